@@ -1,0 +1,31 @@
+# The two commands of the README: `make run` and `make test`. Both create the
+# virtual environment first if it is missing or older than pyproject.toml.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: venv test lint run bench clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+lint: venv
+	$(BIN)/ruff check .
+
+test: lint
+	$(BIN)/python -m pytest -q
+
+run: venv
+	$(BIN)/robotd run
+
+bench: venv
+	$(BIN)/python bench/serial_loop.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,238 @@
+"""K-Team bases (Koala, Labo3, Khepera I/II) on a link and a profile.
+
+Connect: open the link, probe with ``B`` and check the reply, stop (``D,0,0``)
+and reset the position counters (``G,0,0``). After a reconnection the
+handshake runs again but the counters are left alone, so odometry continues
+if the firmware kept running.
+
+Safety: a deadman thread sends ``D,0,0`` when no ``set_speed`` came for
+``deadman_s`` (the robot stops if its controller hangs, like ros2's
+``cmd_vel_timeout``); when the base stops answering the driver writes
+``D,0,0`` blind in case only its replies are lost; and ``close()`` always sends
+``D,0,0`` first (Player's khepera driver leaves the robot running on shutdown;
+this one does not).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import threading
+import time
+from collections.abc import Callable
+
+from firmware_protocol import koala as kp
+from firmware_protocol.profiles import KHEPERA, KOALA, LABO3, Profile
+
+from .base import Base, BaseStatus
+from .errors import LinkLost, RequestFailed, UnsupportedFirmware
+from .link import Link
+
+# K-Team ROM versions are "major.minor" (e.g. b,5.02,5.01); Koala 2.5 answers
+# "b,A-02,..." and speaks another protocol over 115200 8N1.
+_KTEAM_VERSION = re.compile(r"[0-9]+(\.[0-9]+)*\Z")
+
+EventListener = Callable[[str, str], None]
+
+
+class KTeamBase(Base):
+    PROFILE: Profile = KOALA
+
+    def __init__(
+        self,
+        link: Link,
+        profile: Profile | None = None,
+        *,
+        deadman_s: float | None = 0.5,
+        listener: EventListener | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.profile = profile or self.PROFILE
+        if link.codec.ir_count != self.profile.ir_count:
+            link.codec.ir_count = self.profile.ir_count
+        self.link = link
+        self.deadman_s = deadman_s
+        self.listener = listener
+        self._user_link_listener = link.listener
+        link.listener = self._on_link_event
+        self._clock = clock
+        self.firmware = ""
+        self._epoch = -1
+        self._last_speed_t = clock()
+        self._moving = False  # last command sent to the wheels was non-zero
+        self.clamped = 0  # set_speed calls scaled down to the speed limit
+        self.deadman_stops = 0
+        self.blind_stops = 0
+        self._deadman_wake = threading.Event()
+        self._deadman: threading.Thread | None = None
+        self._closing = False
+
+    # -- events --------------------------------------------------------------
+    def _emit(self, event: str, detail: str) -> None:
+        if self.listener:
+            try:
+                self.listener(event, detail)
+            except Exception:
+                pass
+
+    def _on_link_event(self, event: str, detail: str) -> None:
+        if event == "lost":
+            # Motors first: maybe only the replies are lost and the base still listens.
+            self._moving = False
+            if self.link.send_blind(kp.STOP):
+                self.blind_stops += 1
+            self._emit("base_lost", detail)
+        elif event == "recovered":
+            self._emit("base_recovered", detail)
+        if self._user_link_listener:
+            self._user_link_listener(event, detail)
+
+    # -- lifecycle -------------------------------------------------------------
+    def connect(self) -> None:
+        self._closing = False
+        self.link.open()
+        self._handshake(reset_counters=True)
+        if self.deadman_s and self._deadman is None:
+            self._deadman = threading.Thread(target=self._deadman_loop, name="robotd-deadman", daemon=True)
+            self._deadman.start()
+
+    def _handshake(self, reset_counters: bool) -> None:
+        version = self.link.request(kp.READ_VERSION)
+        if not isinstance(version, kp.Version) or not (
+            _KTEAM_VERSION.match(version.os) and _KTEAM_VERSION.match(version.protocol)
+        ):
+            raise UnsupportedFirmware(
+                f"{self.link.name}: B reply {version!r} is not a K-Team ROM version "
+                "(a Koala 2.5 speaks another protocol at 115200 8N1)"
+            )
+        self.firmware = f"{version.os}/{version.protocol}"
+        self._epoch = self.link.epoch  # set before the next requests so they do not re-enter
+        self.link.request(kp.STOP)
+        self._moving = False
+        if reset_counters:
+            self.link.request(kp.set_position_counters(0, 0))
+        self._emit("base_ready", self.firmware)
+
+    def _call(self, cmd: kp.Command):
+        if self._epoch != self.link.epoch and self._epoch >= 0:
+            self._handshake(reset_counters=False)
+        reply = self.link.request(cmd)
+        if self._epoch != self.link.epoch:  # this request recovered a lost link
+            self._handshake(reset_counters=False)
+            if cmd.letter != "D":
+                reply = self.link.request(cmd)
+        return reply
+
+    def close(self) -> None:
+        """Stop the motors (retried, then blind), stop the deadman, release the link."""
+        self._closing = True
+        self._deadman_wake.set()
+        try:
+            self.link.request(kp.STOP)
+        except (LinkLost, RequestFailed):
+            self.link.send_blind(kp.STOP)
+        self._moving = False
+        if self._deadman is not None:
+            self._deadman.join(timeout=2.0)
+            self._deadman = None
+        self._deadman_wake.clear()
+        self.link.close()
+
+    # -- motion ----------------------------------------------------------------
+    def wheel_units(self, left_mps: float, right_mps: float) -> tuple[int, int]:
+        """m/s to D units; over the limit both wheels are scaled by one factor (keeps the curvature)."""
+        for name, v in (("left_mps", left_mps), ("right_mps", right_mps)):
+            if not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"set_speed: {name}={v!r} is not a finite number")
+        p = self.profile
+        vmax = p.max_speed_mps
+        peak = max(abs(left_mps), abs(right_mps))
+        if peak > vmax:
+            scale = vmax / peak
+            left_mps, right_mps = left_mps * scale, right_mps * scale
+            self.clamped += 1
+        lim = p.speed_limit
+        return (max(-lim, min(lim, p.mps_to_units(left_mps))), max(-lim, min(lim, p.mps_to_units(right_mps))))
+
+    def set_speed(self, left_mps: float, right_mps: float) -> None:
+        left, right = self.wheel_units(left_mps, right_mps)
+        self._last_speed_t = self._clock()
+        self._call(kp.set_speed(left, right))
+        self._moving = bool(left or right)
+
+    def stop(self) -> None:
+        self._last_speed_t = self._clock()
+        self._call(kp.STOP)
+        self._moving = False
+
+    def _deadman_loop(self) -> None:
+        assert self.deadman_s
+        while not self._closing:
+            due = self._last_speed_t + self.deadman_s
+            wait = due - self._clock()
+            if wait > 0:
+                self._deadman_wake.wait(wait)
+                continue
+            if self._moving:
+                try:
+                    self.link.request(kp.STOP)
+                    self._moving = False
+                    self.deadman_stops += 1
+                    self._emit("deadman_stop", f"no set_speed for {self.deadman_s} s")
+                except (LinkLost, RequestFailed):
+                    pass
+            # Sleep a whole period; a new set_speed moves the deadline on.
+            self._deadman_wake.wait(self.deadman_s)
+
+    # -- sensors ---------------------------------------------------------------
+    def read_encoders(self) -> tuple[int, int]:
+        r = self._call(kp.READ_POSITION)
+        return r.left, r.right
+
+    def read_speed(self) -> tuple[int, int]:
+        r = self._call(kp.READ_SPEED)
+        return r.left, r.right
+
+    def read_ir(self) -> list[int]:
+        return list(self._call(kp.READ_PROXIMITY).values)
+
+    def read_ambient(self) -> list[int]:
+        return list(self._call(kp.READ_AMBIENT).values)
+
+    def reset_encoders(self, left: int = 0, right: int = 0) -> None:
+        self._call(kp.set_position_counters(left, right))
+
+    def set_led(self, led: int, action: int) -> None:
+        self._call(kp.command("L", led, action))
+
+    def read_management(self, index: int) -> int:
+        return self._call(kp.command("M", index)).value
+
+    def request(self, cmd: kp.Command):
+        """Any command of the table, for scripts (``base.request(kp.command('K'))``)."""
+        return self._call(cmd)
+
+    def status(self) -> BaseStatus:
+        counters = self.link.counters.as_dict()
+        counters.update(clamped=self.clamped, deadman_stops=self.deadman_stops, blind_stops=self.blind_stops)
+        lost = self.link.lost_reason
+        ok = lost is None and self._epoch >= 0 and not self._closing
+        reason = lost or ("not connected" if self._epoch < 0 else ("closed" if self._closing else ""))
+        return BaseStatus(ok=ok, reason=reason, firmware=self.firmware, counters=counters)
+
+
+class KoalaBase(KTeamBase):
+    PROFILE = KOALA
+
+
+class Labo3Base(KTeamBase):
+    """The Labo3 on the assumed K-Team command family (see firmware_protocol.labo3)."""
+
+    PROFILE = LABO3
+
+
+class KheperaBase(KTeamBase):
+    PROFILE = KHEPERA
+
+
+BASES: dict[str, type[KTeamBase]] = {"koala": KoalaBase, "labo3": Labo3Base, "khepera": KheperaBase}
