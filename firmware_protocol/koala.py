@@ -108,7 +108,10 @@ class DigitalInput:
     value: int
 
 
-Reply = Ack | Version | Speed | Position | Proximity | Ambient | MotorStatus | AnalogInput | Management | Battery | DigitalInput
+Reply = (
+    Ack | Version | Speed | Position | Proximity | Ambient | MotorStatus
+    | AnalogInput | Management | Battery | DigitalInput
+)
 
 
 # --- the command table -----------------------------------------------------
@@ -393,7 +396,8 @@ class KTeamCodec:
             raise NoiseError("reply letter not followed by ','", line)
         letter = first.decode()
         if letter == "z":
-            self.pending = None
+            # The pending command stays pending: a noise line can look like "z", and the
+            # link retries on a firmware error anyway.
             raise FirmwareError(line[2:].decode("ascii", "replace"), line)
         if self.pending is None:
             raise UnexpectedReply(f"reply {letter!r} with no command pending", line)
