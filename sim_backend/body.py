@@ -40,6 +40,8 @@ class RectRoomBody:
         self._rng = np.random.default_rng(seed)
         self._angles = np.radians(np.asarray(profile.ir_angles_deg, dtype=float))
         self._rest = 0.0  # time not yet integrated (below one step)
+        # Pulses one speed unit turns in one step (exactly 1 on K-Team bases, by definition of the unit).
+        self._pulses_per_unit_step = round(profile.speed_unit_mps * STEP_S * 1000.0 / profile.mm_per_pulse, 9)
 
     # -- motion ------------------------------------------------------------------
     def set_speed_units(self, left: int, right: int) -> None:
@@ -53,13 +55,13 @@ class RectRoomBody:
         if dt <= 0:
             return
         total = self._rest + dt
-        steps = int(total / STEP_S)
+        steps = int(total / STEP_S + 1e-9)  # 2.0 / 0.01 is 199.99999...
         self._rest = total - steps * STEP_S
         if steps == 0:
             return
         vl, vr = self.wheel_mps()
         # Encoders count what the wheels turned even if the body is blocked (wheel slip at a wall).
-        self.pulses += np.array([vl, vr]) * steps * STEP_S * 1000.0 / self.profile.mm_per_pulse
+        self.pulses += np.array(self.speed_units, dtype=float) * (steps * self._pulses_per_unit_step)
         v, w = (vl + vr) / 2.0, (vr - vl) / self.profile.wheel_base_m
         r = self.profile.body_radius_m
         for _ in range(min(steps, 100_000)):

@@ -136,7 +136,7 @@ class Faults:
     noise: bytes | None = None  # fixed noise bytes (else 1..8 random non-LF bytes)
     mute_after_s: float | None = None  # stop answering this long after start()
     mute_mode: str = "deaf"  # "deaf": ignore commands; "tx_broken": act on them, never reply
-    close_after_commands: int | None = None  # unplug after this many commands
+    close_after_commands: int | None = None  # answer this many commands, then unplug on the next
     throttle: bool = False  # pace bytes at the serial settings' baud rate
     latency_s: float = 0.0  # firmware think time per command
     seed: int = 0
@@ -314,6 +314,11 @@ class PtyDevice:
         muted = self._is_muted()
         if muted and f.mute_mode == "deaf":
             return
+        if f.close_after_commands is not None and self.commands >= f.close_after_commands:
+            # The command after the N-th finds the port gone (deterministic: the N-th reply was read).
+            f.close_after_commands = None
+            self.unplug()
+            return
         self.commands += 1
         t_done = arrived
         if f.throttle:  # the command's own bytes had to cross the wire first
@@ -326,9 +331,6 @@ class PtyDevice:
             if not f.throttle:
                 _sleep_until(t_done)
             self.write(reply, after=t_done)
-        if f.close_after_commands is not None and self.commands >= f.close_after_commands:
-            f.close_after_commands = None
-            self.unplug()
 
     # -- what the device does -----------------------------------------------------
     def on_line(self, line: bytes) -> bytes:

@@ -1,0 +1,56 @@
+import time
+
+import pytest
+
+from sim_backend.body import RectRoomBody
+from sim_backend.firmware import Faults, KTeamFirmware, PtyFirmware
+
+
+class ManualClock:
+    """A clock the test advances: the emulated body moves only when told to."""
+
+    def __init__(self, t: float = 1000.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+    def advance(self, dt: float) -> None:
+        self.t += dt
+
+
+def wait_until(predicate, timeout: float = 3.0, interval: float = 0.01):
+    """Poll a condition (not a timing assertion: the timeout only bounds a hang)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    return predicate()
+
+
+@pytest.fixture
+def clock():
+    return ManualClock()
+
+
+@pytest.fixture
+def make_device(tmp_path):
+    devices = []
+
+    def make(profile=None, *, clock=None, faults=None, pose=None, room=(3.0, 3.0), link=True, **fw_kw):
+        from firmware_protocol.profiles import KOALA
+
+        profile = profile or KOALA
+        kw = {"clock": clock} if clock else {}
+        body = RectRoomBody(profile, room=room, pose=pose)
+        fw = KTeamFirmware(profile, body, **kw, **fw_kw)
+        path = str(tmp_path / f"tty{len(devices)}") if link else None
+        dev = PtyFirmware(fw, link_path=path, faults=faults or Faults()).start()
+        devices.append(dev)
+        return dev
+
+    yield make
+    for d in devices:
+        d.stop()

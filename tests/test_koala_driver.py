@@ -1,0 +1,206 @@
+"""The real KoalaBase driver against the firmware emulator on a pseudo-terminal."""
+
+import math
+import time
+
+import pytest
+
+from drivers import LinkLost, UnsupportedFirmware, open_base
+from firmware_protocol import koala as kp
+from firmware_protocol.errors import ArgumentError
+from firmware_protocol.profiles import KOALA, LABO3
+from sim_backend.firmware import Faults
+from tests.conftest import wait_until
+
+
+def commands(dev):
+    return [line.decode() for line in dev.received]
+
+
+def test_connect_probes_stops_and_resets_counters(make_device):
+    dev = make_device()
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        assert commands(dev)[:3] == ["B", "D,0,0", "G,0,0"]
+        st = base.status()
+        assert st.ok and st.firmware == "6.01/5.02"
+    assert commands(dev)[-1] == "D,0,0"
+
+
+def test_encoders_count_the_commanded_speed_over_time(make_device, clock):
+    dev = make_device(clock=clock)
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        assert base.read_encoders() == (0, 0)
+        base.set_speed(0.1, 0.05)
+        left_units, right_units = KOALA.mps_to_units(0.1), KOALA.mps_to_units(0.05)
+        assert commands(dev)[-1] == f"D,{left_units},{right_units}"
+        clock.advance(2.0)
+        left, right = base.read_encoders()
+        # one D unit = one pulse per 10 ms, so 2 s = 200 periods
+        assert (left, right) == (left_units * 200, right_units * 200)
+        assert KOALA.pulses_to_m(left) == pytest.approx(0.1 * 2, rel=0.02)
+        assert base.read_speed() == (left_units, right_units)
+        base.stop()
+        clock.advance(1.0)
+        assert base.read_encoders() == (left, right)
+
+
+def test_ir_rises_as_the_robot_nears_a_wall(make_device, clock):
+    dev = make_device(clock=clock, pose=(2.0, 1.5, 0.0))  # facing +x, the wall at x = 3
+    front = KOALA.ir_angles_deg.index(5.0)
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        readings = []
+        base.set_speed(0.2, 0.2)
+        for _ in range(6):
+            readings.append(base.read_ir())
+            clock.advance(1.0)
+        fronts = [r[front] for r in readings]
+        assert fronts == sorted(fronts) and fronts[-1] > 500 > fronts[0]
+        assert len(readings[0]) == 16 and all(0 <= v <= 1023 for r in readings for v in r)
+
+
+def test_labo3_reads_twelve_ir_values(make_device):
+    dev = make_device(LABO3)
+    with open_base("labo3", dev.path, deadman_s=None) as base:
+        assert len(base.read_ir()) == 12 and len(base.read_ambient()) == 12
+
+
+def test_set_speed_rejects_non_finite_and_scales_over_the_limit(make_device):
+    dev = make_device()
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        with pytest.raises(ValueError, match="left_mps=nan"):
+            base.set_speed(math.nan, 0.0)
+        base.set_speed(2 * KOALA.max_speed_mps, KOALA.max_speed_mps)  # curvature kept: 2:1
+        assert commands(dev)[-1] == "D,127,64"
+        assert base.status().counters["clamped"] == 1
+        with pytest.raises(ArgumentError, match="'led'=9"):
+            base.request(kp.command("L", 9, 1))
+
+
+def test_deadman_stops_a_base_left_without_commands(make_device, clock):
+    dev = make_device(clock=clock)
+    with open_base("koala", dev.path, deadman_s=0.2) as base:
+        base.set_speed(0.1, 0.1)
+        assert wait_until(lambda: commands(dev)[-1] == "D,0,0", timeout=3.0)
+        assert dev.firmware.body.speed_units == (0, 0)
+        assert base.status().counters["deadman_stops"] == 1
+        # and it keeps quiet while the robot stands still
+        n = len(dev.received)
+        time.sleep(0.5)
+        assert len(dev.received) == n
+
+
+def test_deadman_does_not_fire_while_commands_keep_coming(make_device):
+    dev = make_device()
+    with open_base("koala", dev.path, deadman_s=0.3) as base:
+        for _ in range(12):
+            base.set_speed(0.05, 0.05)
+            time.sleep(0.05)
+        assert "D,0,0" not in commands(dev)[3:]
+        assert base.status().counters["deadman_stops"] == 0
+
+
+def test_noise_is_survived_and_counted(make_device):
+    dev = make_device(faults=Faults(noise_probability=0.3, seed=7))
+    with open_base("koala", dev.path, deadman_s=None, retries=5) as base:
+        for _ in range(100):
+            base.set_speed(0.05, 0.05)
+            assert len(base.read_ir()) == 16
+        c = base.status().counters
+    assert c["corrupt"] > 10 and c["failures"] == 0
+    assert c["retries"] >= c["corrupt"]
+
+
+def test_a_hung_base_is_declared_lost_and_stopped_blind(make_device):
+    dev = make_device()
+    events = []
+    with open_base("koala", dev.path, deadman_s=None, listener=lambda e, d: events.append(e)) as base:
+        base.set_speed(0.1, 0.1)
+        dev.mute("tx_broken")  # the base still hears us, but its replies are lost
+        t0 = time.monotonic()
+        with pytest.raises(LinkLost):
+            base.read_encoders()
+        detected = time.monotonic() - t0
+        assert wait_until(lambda: dev.firmware.body.speed_units == (0, 0))  # the blind D,0,0 reached it
+        assert commands(dev)[-1] == "D,0,0"
+        assert "base_lost" in events and not base.status().ok
+        assert detected < 0.5 + 0.2  # three 0.1 s attempts; bound a hang, not a benchmark
+        # during back-off nothing is written: no busy loop against a dead base
+        sent = base.status().counters["sent"]
+        with pytest.raises(LinkLost):
+            base.read_encoders()
+        assert base.status().counters["sent"] == sent
+        dev.unmute()
+        assert wait_until(lambda: _try(base.read_encoders), timeout=3.0)
+        assert base.status().ok and base.status().counters["reconnects"] == 1
+        assert "base_recovered" in events
+        assert "B" in commands(dev)[-6:]  # the handshake ran again
+
+
+def _try(fn):
+    try:
+        fn()
+        return True
+    except LinkLost:
+        return False
+
+
+def test_unplug_and_replug_reconnects_by_path(make_device):
+    dev = make_device()
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        base.set_speed(0.05, 0.05)
+        dev.unplug()
+        with pytest.raises(LinkLost, match="failed"):
+            base.read_encoders()
+        assert not base.status().ok
+        with pytest.raises(LinkLost, match="next attempt"):
+            base.read_encoders()
+        dev.replug()
+        assert wait_until(lambda: _try(base.read_encoders), timeout=5.0)
+        st = base.status()
+        assert st.ok and st.counters["reconnects"] == 1 and st.counters["lost"] == 1
+        # after a reconnection the handshake stops the motors before anything else moves them
+        after = commands(dev)
+        assert after[after.index("B"):][:2] == ["B", "D,0,0"]
+    assert commands(dev)[-1] == "D,0,0"
+
+
+def test_close_after_n_commands_fault_is_an_unplug(make_device):
+    dev = make_device(faults=Faults(close_after_commands=6))
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        base.read_encoders()
+        base.read_encoders()
+        base.read_encoders()  # the 6th command: answered, then the pty closes
+        with pytest.raises(LinkLost):
+            base.read_ir()
+        assert dev.unplugs == 1
+
+
+def test_a_koala_2_5_is_refused_with_its_reply(make_device):
+    dev = make_device(version=("A-02", "1.0"))
+    base = open_base("koala", dev.path, deadman_s=None)
+    with pytest.raises(UnsupportedFirmware, match="A-02"):
+        base.connect()
+    base.close()
+
+
+def test_missing_port_is_lost_not_a_crash(tmp_path):
+    base = open_base("koala", str(tmp_path / "nope"), deadman_s=None)
+    with pytest.raises(LinkLost, match="cannot open"):
+        base.connect()
+    base.close()
+
+
+def test_unknown_url_scheme_is_a_clear_error():
+    base = open_base("koala", "nosuch://x", deadman_s=None)
+    with pytest.raises(ValueError, match="nosuch"):
+        base.connect()
+
+
+def test_spy_url_wraps_the_port(make_device, tmp_path):
+    dev = make_device()
+    log = tmp_path / "spy.txt"
+    with open_base("koala", f"spy://{dev.tty_name}?file={log}", deadman_s=None) as base:
+        base.read_encoders()
+    tx = [line for line in log.read_text().splitlines() if " TX " in line]
+    assert tx[0].split()[3:5] == ["42", "0D"]  # B\r: the spy saw the probe go out
+    assert tx[-1].split()[3:9] == ["44", "2C", "30", "2C", "30", "0D"]  # and D,0,0\r last
