@@ -117,7 +117,8 @@ def test_random_bytes_only_raise_compass_errors(data):
 
 @given(st.binary(max_size=60).filter(lambda b: b"\n" not in b))
 def test_decoder_resynchronises_after_noise(noise):
-    dec = cp.CompassDecoder()
+    # a fixed format: in "auto" a noise line like b"0" is a valid HMR3300 heading
+    dec = cp.CompassDecoder("hmr3000")
     dec.receive_data(noise + b"\r\n" + cp.encode_hdt(42.0))
     got = None
     for _ in range(3):
