@@ -117,10 +117,11 @@ class KTeamBase(Base):
         if self._epoch != self.link.epoch and self._epoch >= 0:
             self._handshake(reset_counters=False)
         reply = self.link.request(cmd)
-        if self._epoch != self.link.epoch:  # this request recovered a lost link
+        if self._epoch != self.link.epoch:
+            # This request recovered a lost link: stop and re-check the firmware before
+            # anything else, then send the caller's command again on the fresh session.
             self._handshake(reset_counters=False)
-            if cmd.letter != "D":
-                reply = self.link.request(cmd)
+            reply = self.link.request(cmd)
         return reply
 
     def close(self) -> None:

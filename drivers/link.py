@@ -269,8 +269,6 @@ class Link(ABC):
             self.counters.failures += 1
             if not heard_anything:
                 raise self._declare_lost(f"{self.name} does not answer {cmd.letter!r}", transport_gone=False)
-            if isinstance(last, FirmwareError) and attempt == retries:
-                raise RequestFailed(cmd, retries + 1, last) from last
             raise RequestFailed(cmd, retries + 1, last)
 
     def send_blind(self, cmd) -> bool:

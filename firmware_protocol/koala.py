@@ -333,9 +333,10 @@ class KTeamCodec:
     pending command, ``None`` when more bytes are needed, or raises a
     :class:`~firmware_protocol.errors.ProtocolError` for a bad line. After an
     error the offending line is gone and the next call continues at the next
-    line (resynchronisation). A reply for another letter (e.g. a late reply to a
-    command that timed out) raises :class:`UnexpectedReply` and leaves the
-    pending command pending.
+    line (resynchronisation); the command stays pending until a line decodes as
+    its reply (or ``cancel()``), so a reply after a noise line is still taken.
+    A reply for another letter (e.g. a late reply to a command that timed out)
+    raises :class:`UnexpectedReply`.
     """
 
     def __init__(
@@ -404,6 +405,8 @@ class KTeamCodec:
         expected = self.pending.letter.lower()
         if letter != expected:
             raise UnexpectedReply(f"reply {letter!r} while {expected!r} was expected", line)
-        spec = self.pending.spec
-        self.pending = None  # whatever the fields hold, this line answered the command
-        return decode_reply(spec, line, self.ir_count, self.ir_max)
+        # Stay pending until a line decodes: a noise line may look like the start of a
+        # reply ("h"), and the real reply can still follow. The link cancels on timeout.
+        reply = decode_reply(self.pending.spec, line, self.ir_count, self.ir_max)
+        self.pending = None
+        return reply

@@ -175,6 +175,8 @@ class PtyDevice:
         self.muted = False
         self.unplugs = 0
         self.plugged = threading.Event()
+        self._calls: list[tuple[Callable[[], None], threading.Event]] = []
+        self._calls_lock = threading.Lock()
 
     # -- pty life -----------------------------------------------------------------
     @property
@@ -237,17 +239,36 @@ class PtyDevice:
     def __exit__(self, *exc) -> None:
         self.stop()
 
+    def _in_thread(self, fn: Callable[[], None]) -> None:
+        """Run ``fn`` on the device thread: it owns the fds (closing one under its select is a race)."""
+        t = self._thread
+        if t is None or not t.is_alive() or threading.current_thread() is t:
+            fn()
+            return
+        done = threading.Event()
+        with self._calls_lock:
+            self._calls.append((fn, done))
+        os.write(self._wake_w, b"x")
+        if not done.wait(5.0):
+            raise RuntimeError(f"{type(self).__name__} thread did not run {fn.__name__}")
+
     def unplug(self) -> None:
         """Close the pty, as when the USB adapter is pulled out."""
-        self.unplugs += 1
-        self._close_pty()
-        os.write(self._wake_w, b"x")
+
+        def do_unplug() -> None:
+            self.unplugs += 1
+            self._close_pty()
+
+        self._in_thread(do_unplug)
 
     def replug(self) -> None:
         """A new pty (a new /dev/pts number, as after re-enumeration); the symlink follows it."""
-        if self._master is None:
-            self._make_pty()
-            os.write(self._wake_w, b"x")
+
+        def do_replug() -> None:
+            if self._master is None:
+                self._make_pty()
+
+        self._in_thread(do_replug)
 
     def mute(self, mode: str | None = None) -> None:
         if mode:
@@ -292,9 +313,20 @@ class PtyDevice:
             master = self._master
             fds = [self._wake_r] + ([master] if master is not None else [])
             timeout = self.tick_interval()
-            ready, _, _ = select.select(fds, [], [], timeout)
+            try:
+                ready, _, _ = select.select(fds, [], [], timeout)
+            except OSError:
+                continue
             if self._wake_r in ready:
                 os.read(self._wake_r, 64)
+                with self._calls_lock:
+                    calls, self._calls = self._calls, []
+                for fn, done in calls:
+                    try:
+                        fn()
+                    finally:
+                        done.set()
+                continue
             if master is not None and master in ready and self._master == master:
                 try:
                     data = os.read(master, 4096)

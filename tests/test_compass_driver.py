@@ -49,9 +49,12 @@ def test_polled_compass_answers_each_poll(pty_compass):
 
 def test_bad_checksums_are_counted_not_raised(pty_compass):
     dev = pty_compass("hmr3000")
-    dev.corrupt_next = 5
     with Compass(dev.path, "hmr3000") as compass:
-        assert wait_until(lambda: compass.counters.sentences >= 3)
+        assert wait_until(lambda: compass.counters.sentences >= 1)  # connected: nothing is lost from here
+        dev.corrupt_next = 5
+        assert wait_until(lambda: dev.corrupt_next == 0)
+        good = compass.counters.sentences
+        assert wait_until(lambda: compass.counters.sentences >= good + 2)
         assert compass.counters.checksum_errors == 5
 
 
