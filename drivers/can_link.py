@@ -70,6 +70,7 @@ class CanLink(Link):
         self.log_path = log_path
         self._bus: can.BusABC | None = None
         self._logger: can.Listener | None = None
+        self.log_errors = 0
         super().__init__(codec, **kwargs)
 
     @classmethod
@@ -123,13 +124,21 @@ class CanLink(Link):
             self._logger.stop()
             self._logger = None
 
+    def _log(self, msg: can.Message) -> None:
+        """A failing traffic log must never break the link: count it and go on."""
+        if self._logger is None:
+            return
+        try:
+            self._logger.on_message_received(msg)
+        except Exception:
+            self.log_errors += 1
+
     def _write(self, data: bytes) -> None:
         assert self._bus is not None
         try:
             for msg in frames(self.tx_id, data, self.extended):
                 self._bus.send(msg)
-                if self._logger is not None:
-                    self._logger.on_message_received(msg)
+                self._log(msg)
         except can.CanError as e:
             raise TransportError(str(e)) from e
 
@@ -141,8 +150,7 @@ class CanLink(Link):
             while msg is not None:
                 if msg.arbitration_id == self.rx_id and not msg.is_error_frame:
                     out += msg.data
-                    if self._logger is not None:
-                        self._logger.on_message_received(msg)
+                    self._log(msg)
                 msg = self._bus.recv(timeout=0.0)
         except can.CanError as e:
             raise TransportError(str(e)) from e

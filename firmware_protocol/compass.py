@@ -20,8 +20,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from .errors import ChecksumError, LineTooLong, NullFieldError, RangeError, UnknownSentence
-from .framing import DEFAULT_MAX_LINE, LineFramer, Overflow
+from .errors import ChecksumError, NullFieldError, RangeError, UnknownSentence
+from .framing import DEFAULT_MAX_LINE, LineFramer
 
 FORMATS = ("auto", "hmr3000", "hmr3300", "tcm2")
 HPR_STATUS = {"L": "low alarm", "M": "low warning", "N": "normal", "O": "high warning",
@@ -196,14 +196,8 @@ class CompassDecoder:
         self._framer.feed(data)
 
     def next_event(self) -> CompassReading | None:
-        while True:
-            item = self._framer.next_line()
-            if item is None:
-                return None
-            if isinstance(item, Overflow):
-                raise LineTooLong(f"line longer than {self._framer.max_line} bytes", item.data)
-            if item.data.strip():
-                return parse_sentence(item.data, self.format)
+        line = self._framer.next_nonblank()
+        return None if line is None else parse_sentence(line, self.format)
 
 
 # --- device side ---------------------------------------------------------------

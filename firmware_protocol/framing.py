@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import LineTooLong
+
 DEFAULT_MAX_LINE = 256  # a Koala `n` reply with 16 values is < 90 bytes
 
 
@@ -73,3 +75,17 @@ class LineFramer:
             if len(raw) > self.max_line:
                 return Overflow(raw[: self.max_line])
             return Line(raw.rstrip(b"\r").lstrip(b"\r"))
+
+    def next_nonblank(self) -> bytes | None:
+        """The next line that holds something; raises LineTooLong for an over-long one.
+
+        Blank lines are skipped: firmwares echo CRLF, and the terminator may be CRLF.
+        """
+        while True:
+            item = self.next_line()
+            if item is None:
+                return None
+            if isinstance(item, Overflow):
+                raise LineTooLong(f"line longer than {self.max_line} bytes", item.data)
+            if item.data.strip():
+                return item.data

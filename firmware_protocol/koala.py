@@ -28,12 +28,11 @@ from .errors import (
     FieldCountError,
     FieldValueError,
     FirmwareError,
-    LineTooLong,
     LocalProtocolError,
     NoiseError,
     UnexpectedReply,
 )
-from .framing import DEFAULT_MAX_LINE, LineFramer, Overflow
+from .framing import DEFAULT_MAX_LINE, LineFramer
 
 INT32 = (-(2**31), 2**31 - 1)
 INT16 = (-(2**15), 2**15 - 1)
@@ -378,16 +377,8 @@ class KTeamCodec:
         return self._framer.buffered
 
     def next_event(self) -> Reply | None:
-        while True:
-            item = self._framer.next_line()
-            if item is None:
-                return None
-            if isinstance(item, Overflow):
-                raise LineTooLong(f"line longer than {self._framer.max_line} bytes", item.data)
-            line = item.data
-            if not line.strip():
-                continue  # blank line: a firmware that echoes CRLF
-            return self._decode_line(line)
+        line = self._framer.next_nonblank()
+        return None if line is None else self._decode_line(line)
 
     def _decode_line(self, line: bytes) -> Reply:
         first = line[:1]

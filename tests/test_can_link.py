@@ -21,7 +21,8 @@ def _answers(base) -> bool:
 
 @pytest.fixture
 def channel():
-    return f"robotd-{uuid.uuid4().hex[:8]}"  # a private virtual bus per test
+    # A private virtual bus per test. Letters only: BLF stores the digits of a channel name as a 16-bit number.
+    return "robotd-" + "".join(chr(ord("a") + int(c, 16)) for c in uuid.uuid4().hex[:8])
 
 
 @pytest.fixture
@@ -49,6 +50,7 @@ def test_koala_over_can_drives_and_reads(can_firmware, channel, clock, tmp_path)
         assert base.read_encoders() == (1000, 2000)
         assert len(base.read_ir()) == 16
         assert base.status().counters["failures"] == 0
+        assert base.link.log_errors == 0
     assert can_firmware.firmware.received[-1] == b"D,0,0"
     # the traffic log is a real BLF file that python-can reads back
     ids = [m.arbitration_id for m in can.LogReader(str(log))]
