@@ -15,7 +15,6 @@ this one does not).
 
 from __future__ import annotations
 
-import math
 import re
 import threading
 import time
@@ -141,19 +140,9 @@ class KTeamBase(Base):
 
     # -- motion ----------------------------------------------------------------
     def wheel_units(self, left_mps: float, right_mps: float) -> tuple[int, int]:
-        """m/s to D units; over the limit both wheels are scaled by one factor (keeps the curvature)."""
-        for name, v in (("left_mps", left_mps), ("right_mps", right_mps)):
-            if not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"set_speed: {name}={v!r} is not a finite number")
-        p = self.profile
-        vmax = p.max_speed_mps
-        peak = max(abs(left_mps), abs(right_mps))
-        if peak > vmax:
-            scale = vmax / peak
-            left_mps, right_mps = left_mps * scale, right_mps * scale
-            self.clamped += 1
-        lim = p.speed_limit
-        return (max(-lim, min(lim, p.mps_to_units(left_mps))), max(-lim, min(lim, p.mps_to_units(right_mps))))
+        left, right, scaled = self.profile.wheel_units(left_mps, right_mps)
+        self.clamped += scaled
+        return left, right
 
     def set_speed(self, left_mps: float, right_mps: float) -> None:
         left, right = self.wheel_units(left_mps, right_mps)

@@ -87,6 +87,24 @@ class Profile:
         """Wheel speed in m/s to D units (rounded; the caller enforces the limit)."""
         return int(round(v / self.speed_unit_mps))
 
+    def wheel_units(self, left_mps: float, right_mps: float) -> tuple[int, int, bool]:
+        """Wheel speeds in m/s to D units within the limit, and whether they had to be scaled.
+
+        Over the limit both wheels are scaled by one factor, so the curvature of the
+        path is kept (clipping each wheel alone would change the turn).
+        """
+        for name, v in (("left_mps", left_mps), ("right_mps", right_mps)):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"set_speed: {name}={v!r} is not a finite number")
+        peak = max(abs(left_mps), abs(right_mps))
+        scaled = peak > self.max_speed_mps
+        if scaled:
+            k = self.max_speed_mps / peak
+            left_mps, right_mps = left_mps * k, right_mps * k
+        lim = self.speed_limit
+        return (max(-lim, min(lim, self.mps_to_units(left_mps))),
+                max(-lim, min(lim, self.mps_to_units(right_mps))), scaled)
+
     def units_to_mps(self, units: int) -> float:
         return units * self.speed_unit_mps
 

@@ -1,102 +1,210 @@
-"""A differential-drive body in a plain rectangular room.
+"""Differential-drive bodies in a world, many at once (vectorised over animats).
 
-This is the body behind the firmware emulator until the simulator's worlds
-exist: wheels follow the commanded speed units of the profile, encoders count
-pulses (0.045 mm each on a Koala), and each IR sensor sees the distance to the
-nearest wall along its direction. Kinematics are integrated exactly for
-piecewise-constant wheel speeds in 10 ms steps (the firmware's speed period).
+Each step integrates the exact arc of constant wheel speeds, then checks the
+disc against every wall: a move that would bring the body within its radius of
+a wall, or carry its centre across one, is cut back (bisection) to where it
+touches — the robot stops at the wall and cannot tunnel, whatever the speed.
+The wheels keep turning against the wall, so the encoders still count (as on
+a real robot pushing a wall). Encoders count pulses of the profile's
+``mm_per_pulse``; slip and encoder noise are optional.
+
+Sensors: IR by ray casts along the profile's sensor angles with a response
+curve to 0..ir_max; a compass heading (degrees clockwise from north, x being
+east); landmark sightings (identity + azimuth from north) for the
+abstract-landmark mode.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from firmware_protocol.profiles import Profile
 
-STEP_S = 0.01  # K-Team speed unit is pulses per 10 ms
+from .world import World
+
+STEP_S = 0.01  # K-Team speed unit is pulses per 10 ms: the emulator integrates in these steps
 
 
-class RectRoomBody:
+@dataclass(frozen=True)
+class BodyNoise:
+    wheel_slip: float = 0.0  # relative std of each wheel's actual speed vs. commanded, per step
+    encoder_noise: float = 0.0  # relative std of counted vs. turned pulses
+    ir_noise: float = 0.0  # std of IR readings, in IR units
+    ir_range_m: float = 0.03  # IR reading halves at this distance from the body surface
+    compass_noise_deg: float = 0.0
+    compass_offset_deg: float = 0.0  # a fixed bias (magnetic disturbance, misalignment)
+    azimuth_noise_deg: float = 0.0  # abstract mode: per-landmark azimuth noise
+    detect_probability: float = 1.0  # abstract mode: chance a visible landmark is recognised
+    max_landmark_range_m: float = math.inf
+
+
+def heading_from_theta(theta: np.ndarray | float) -> np.ndarray:
+    """World angle (rad, CCW from east) to compass heading (deg, clockwise from north)."""
+    return np.mod(90.0 - np.degrees(theta), 360.0)
+
+
+class Animats:
     def __init__(
         self,
+        world: World,
         profile: Profile,
-        room: tuple[float, float] = (3.0, 3.0),
-        pose: tuple[float, float, float] | None = None,
-        ir_range_m: float = 0.03,
-        ir_noise: float = 0.0,
+        n: int = 1,
+        poses: np.ndarray | None = None,
+        noise: BodyNoise | None = None,
         seed: int = 0,
     ) -> None:
-        self.profile = profile
-        self.room = room
-        x, y, th = pose if pose is not None else (room[0] / 2, room[1] / 2, 0.0)
-        self.x, self.y, self.theta = float(x), float(y), float(th)
-        self.speed_units = (0, 0)  # commanded D units
-        self.pulses = np.zeros(2)  # float pulse counts; the firmware reports int()
-        self.ir_range_m = ir_range_m  # IR value halves at this distance from the body surface
-        self.ir_noise = ir_noise
-        self.collisions = 0
-        self._rng = np.random.default_rng(seed)
-        self._angles = np.radians(np.asarray(profile.ir_angles_deg, dtype=float))
-        self._rest = 0.0  # time not yet integrated (below one step)
-        # Pulses one speed unit turns in one step (exactly 1 on K-Team bases, by definition of the unit).
-        self._pulses_per_unit_step = round(profile.speed_unit_mps * STEP_S * 1000.0 / profile.mm_per_pulse, 9)
+        self.world, self.profile, self.n = world, profile, n
+        self.noise = noise or BodyNoise()
+        self.rng = np.random.default_rng(seed)
+        if poses is None:
+            poses = np.tile(np.asarray(world.start, float), (n, 1))
+        self.pose = np.array(poses, dtype=float).reshape(n, 3)  # x, y, theta
+        self.wheels = np.zeros((n, 2))  # commanded m/s
+        self.pulses = np.zeros((n, 2))  # turned pulses (float; firmware reports int)
+        self.collisions = np.zeros(n, dtype=int)
+        self.t = 0.0
+        self.radius = profile.body_radius_m
+        self._ir_angles = np.radians(np.asarray(profile.ir_angles_deg, float))
+        self._pulses_per_m = 1000.0 / profile.mm_per_pulse
+        bad = world.clearance(self.pose[:, :2]) < self.radius - 1e-9
+        if bad.any():
+            raise ValueError(f"animat(s) {np.nonzero(bad)[0].tolist()} start inside a wall")
 
-    # -- motion ------------------------------------------------------------------
-    def set_speed_units(self, left: int, right: int) -> None:
-        self.speed_units = (int(left), int(right))
+    # -- motion -----------------------------------------------------------------------
+    def set_wheels(self, left_right_mps: np.ndarray) -> None:
+        self.wheels[:] = np.asarray(left_right_mps, dtype=float).reshape(self.n, 2)
 
-    def wheel_mps(self) -> tuple[float, float]:
-        return self.profile.units_to_mps(self.speed_units[0]), self.profile.units_to_mps(self.speed_units[1])
-
-    def advance(self, dt: float) -> None:
-        """Integrate ``dt`` seconds at the current wheel speeds."""
+    def step(self, dt: float) -> None:
+        """Advance every animat by ``dt`` seconds at its commanded wheel speeds."""
         if dt <= 0:
             return
-        total = self._rest + dt
-        steps = int(total / STEP_S + 1e-9)  # 2.0 / 0.01 is 199.99999...
-        self._rest = total - steps * STEP_S
-        if steps == 0:
-            return
-        vl, vr = self.wheel_mps()
-        # Encoders count what the wheels turned even if the body is blocked (wheel slip at a wall).
-        self.pulses += np.array(self.speed_units, dtype=float) * (steps * self._pulses_per_unit_step)
-        v, w = (vl + vr) / 2.0, (vr - vl) / self.profile.wheel_base_m
-        r = self.profile.body_radius_m
-        for _ in range(min(steps, 100_000)):
-            if abs(w) < 1e-12:
-                nx = self.x + v * STEP_S * math.cos(self.theta)
-                ny = self.y + v * STEP_S * math.sin(self.theta)
-            else:
-                th2 = self.theta + w * STEP_S
-                nx = self.x + v / w * (math.sin(th2) - math.sin(self.theta))
-                ny = self.y - v / w * (math.cos(th2) - math.cos(self.theta))
-            self.theta = (self.theta + w * STEP_S + math.pi) % (2 * math.pi) - math.pi
-            cx = min(max(nx, r), self.room[0] - r)
-            cy = min(max(ny, r), self.room[1] - r)
-            if (cx, cy) != (nx, ny):
-                self.collisions += 1
-            self.x, self.y = cx, cy
+        v_wheels = self.wheels
+        if self.noise.wheel_slip:
+            v_wheels = v_wheels * (1.0 + self.rng.normal(0.0, self.noise.wheel_slip, v_wheels.shape))
+        turned = v_wheels * dt * self._pulses_per_m
+        if self.noise.encoder_noise:
+            turned = turned * (1.0 + self.rng.normal(0.0, self.noise.encoder_noise, turned.shape))
+        self.pulses += turned
+        v = v_wheels.mean(axis=1)
+        w = (v_wheels[:, 1] - v_wheels[:, 0]) / self.profile.wheel_base_m
+        x, y, th = self.pose.T
+        dth = w * dt
+        # exact arc; the straight-line limit where |w| is tiny
+        small = np.abs(dth) < 1e-9
+        safe_w = np.where(small, 1.0, w)
+        nx = np.where(small, x + v * dt * np.cos(th), x + v / safe_w * (np.sin(th + dth) - np.sin(th)))
+        ny = np.where(small, y + v * dt * np.sin(th), y - v / safe_w * (np.cos(th + dth) - np.cos(th)))
+        old = self.pose[:, :2].copy()
+        new = np.stack([nx, ny], axis=1)
+        blocked = self._blocked(old, new)
+        if blocked.any():
+            new[blocked] = self._cut_back(old[blocked], new[blocked])
+            self.collisions += blocked
+        self.pose[:, 0], self.pose[:, 1] = new[:, 0], new[:, 1]
+        self.pose[:, 2] = np.mod(th + dth + np.pi, 2 * np.pi) - np.pi
+        self.t += dt
 
-    # -- sensors -----------------------------------------------------------------
+    def _blocked(self, old: np.ndarray, new: np.ndarray) -> np.ndarray:
+        return (self.world.clearance(new) < self.radius) | self.world.crosses_wall(old, new)
+
+    def _cut_back(self, old: np.ndarray, new: np.ndarray, iterations: int = 6) -> np.ndarray:
+        lo = np.zeros(len(old))  # a safe fraction of the move
+        hi = np.ones(len(old))
+        for _ in range(iterations):
+            mid = (lo + hi) / 2
+            cand = old + (new - old) * mid[:, None]
+            bad = self._blocked(old, cand)
+            hi = np.where(bad, mid, hi)
+            lo = np.where(bad, lo, mid)
+        return old + (new - old) * lo[:, None]
+
+    # -- sensors ----------------------------------------------------------------------------
     def wall_distances(self) -> np.ndarray:
-        """Distance from the body surface to the room wall along each IR direction."""
-        a = self.theta + self._angles
-        c, s = np.cos(a), np.sin(a)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tx = np.where(c > 0, (self.room[0] - self.x) / c, np.where(c < 0, -self.x / c, np.inf))
-            ty = np.where(s > 0, (self.room[1] - self.y) / s, np.where(s < 0, -self.y / s, np.inf))
-        return np.maximum(np.minimum(tx, ty) - self.profile.body_radius_m, 0.0)
+        """(n, ir_count) distance from the body surface to the nearest wall along each IR direction."""
+        angles = self.pose[:, 2:3] + self._ir_angles[None, :]
+        dist, _, _ = self.world.ray_cast(self.pose[:, :2], angles, max_range=2.0)
+        return np.maximum(dist - self.radius, 0.0)
 
-    def proximity(self) -> list[int]:
+    def proximity(self) -> np.ndarray:
         d = self.wall_distances()
         vmax = self.profile.ir_max
-        v = vmax / (1.0 + (d / self.ir_range_m) ** 2)
-        if self.ir_noise:
-            v = v + self._rng.normal(0.0, self.ir_noise, size=v.shape)
-        return [int(x) for x in np.clip(np.rint(v), 0, vmax)]
+        v = vmax / (1.0 + (d / self.noise.ir_range_m) ** 2)
+        if self.noise.ir_noise:
+            v = v + self.rng.normal(0.0, self.noise.ir_noise, v.shape)
+        return np.clip(np.rint(v), 0, vmax).astype(int)
+
+    def compass_heading(self) -> np.ndarray:
+        h = heading_from_theta(self.pose[:, 2]) + self.noise.compass_offset_deg
+        if self.noise.compass_noise_deg:
+            h = h + self.rng.normal(0.0, self.noise.compass_noise_deg, h.shape)
+        return np.mod(h, 360.0)
+
+    def landmark_sightings(self) -> tuple[np.ndarray, np.ndarray]:
+        """``seen`` (n, L) and ``azimuth_deg`` (n, L, clockwise from north; NaN where unseen):
+        what the perception stage would deliver (abstract-landmark mode)."""
+        visible, bearing, dist = self.world.landmark_view(self.pose[:, :2])
+        nz = self.noise
+        seen = visible & (dist <= nz.max_landmark_range_m)
+        if nz.detect_probability < 1.0:
+            seen &= self.rng.random(seen.shape) < nz.detect_probability
+        az = heading_from_theta(bearing) + nz.compass_offset_deg
+        if nz.azimuth_noise_deg:
+            az = az + self.rng.normal(0.0, nz.azimuth_noise_deg, az.shape)
+        return seen, np.where(seen, np.mod(az, 360.0), np.nan)
+
+    def on_source(self) -> list[str | None]:
+        return self.world.source_at(self.pose[:, :2])
+
+
+class WorldBody:
+    """One animat as the firmware emulator's body: wheels in D units, pulses, IR."""
+
+    def __init__(self, animats: Animats, index: int = 0) -> None:
+        self.animats, self.index = animats, index
+        self.profile = animats.profile
+        self.speed_units = (0, 0)
+
+    @classmethod
+    def in_world(cls, profile: Profile, world: World, pose=None, noise: BodyNoise | None = None,
+                 seed: int = 0) -> WorldBody:
+        poses = None if pose is None else np.asarray([pose], float)
+        return cls(Animats(world, profile, 1, poses, noise, seed))
+
+    @classmethod
+    def in_rectangle(cls, profile: Profile, room=(3.0, 3.0), pose=None, **kw) -> WorldBody:
+        return cls.in_world(profile, World.rectangle(*room), pose, **kw)
+
+    def set_speed_units(self, left: int, right: int) -> None:
+        self.speed_units = (int(left), int(right))
+        self.animats.wheels[self.index] = (self.profile.units_to_mps(left), self.profile.units_to_mps(right))
+
+    def advance(self, dt: float) -> None:
+        """Integrate in the firmware's 10 ms steps (the rest carries over to the next call)."""
+        self._rest = getattr(self, "_rest", 0.0) + dt
+        steps = int(self._rest / STEP_S + 1e-9)  # 2.0 / 0.01 is 199.99999...
+        self._rest -= steps * STEP_S
+        if steps:
+            for _ in range(steps):
+                self.animats.step(STEP_S)
+
+    @property
+    def pulses(self) -> np.ndarray:
+        # Rounded to a micro-pulse: 22 units x 200 steps must count 4400, not 4399.999...
+        return np.round(self.animats.pulses[self.index], 6)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        x, y, th = self.animats.pose[self.index]
+        return float(x), float(y), float(th)
+
+    def proximity(self) -> list[int]:
+        return self.animats.proximity()[self.index].tolist()
 
     def ambient(self) -> list[int]:
-        # A dim, uniform room: high values mean dark on K-Team ambient sensors.
-        return [450] * self.profile.ir_count
+        return [450] * self.profile.ir_count  # a dim, uniform room (high = dark on K-Team sensors)
+
+    def compass_heading(self) -> float:
+        return float(self.animats.compass_heading()[self.index])

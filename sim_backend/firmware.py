@@ -1,8 +1,8 @@
 """A K-Team firmware emulator, and pseudo-terminals (and a CAN bus) to serve it on.
 
 :class:`KTeamFirmware` is the firmware's behaviour, transport-free: command
-lines in, reply bytes out, driven by a body (:class:`~sim_backend.body.RectRoomBody`
-until the simulator's worlds exist) whose wheels follow ``D`` speeds and whose
+lines in, reply bytes out, driven by a body (:class:`~sim_backend.body.WorldBody`:
+a simulated robot in a world) whose wheels follow ``D`` speeds and whose
 encoders count pulses. It is written on the same codec tables as the host side
 (``firmware_protocol.koala``), so both ends agree on what a command is.
 
@@ -35,7 +35,7 @@ from firmware_protocol.errors import ProtocolError
 from firmware_protocol.framing import LineFramer, Overflow
 from firmware_protocol.profiles import KOALA, Profile, SerialSettings
 
-from .body import RectRoomBody
+from .body import WorldBody
 
 
 class KTeamFirmware:
@@ -44,12 +44,12 @@ class KTeamFirmware:
     def __init__(
         self,
         profile: Profile = KOALA,
-        body: RectRoomBody | None = None,
+        body: WorldBody | None = None,
         version: tuple[str, str] = ("6.01", "5.02"),
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.profile = profile
-        self.body = body or RectRoomBody(profile)
+        self.body = body or WorldBody.in_rectangle(profile)
         self.version = version
         self._clock = clock
         self._t = clock()

@@ -2,7 +2,7 @@ import time
 
 import pytest
 
-from sim_backend.body import RectRoomBody
+from sim_backend.body import WorldBody
 from sim_backend.firmware import Faults, KTeamFirmware, PtyFirmware
 
 
@@ -44,7 +44,7 @@ def make_device(tmp_path):
 
         profile = profile or KOALA
         kw = {"clock": clock} if clock else {}
-        body = RectRoomBody(profile, room=room, pose=pose)
+        body = WorldBody.in_rectangle(profile, room, pose)
         fw = KTeamFirmware(profile, body, **kw, **fw_kw)
         path = str(tmp_path / f"tty{len(devices)}") if link else None
         dev = PtyFirmware(fw, link_path=path, faults=faults or Faults()).start()

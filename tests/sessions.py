@@ -37,13 +37,13 @@ def record(name: str, profile: str = "koala", faults=None, cycles: int = 40, pos
     from drivers import open_base
     from drivers.recording import McapLog, record_link
     from firmware_protocol.profiles import get_profile
-    from sim_backend.body import RectRoomBody
+    from sim_backend.body import WorldBody
     from sim_backend.firmware import KTeamFirmware, PtyFirmware
     from tests.conftest import ManualClock
 
     prof = get_profile(profile)
     clock = ManualClock()
-    fw = KTeamFirmware(prof, RectRoomBody(prof, pose=pose), clock=clock)
+    fw = KTeamFirmware(prof, WorldBody.in_rectangle(prof, pose=pose), clock=clock)
     out = DATA / f"{name}.mcap"
     with tempfile.TemporaryDirectory() as tmp, PtyFirmware(fw, link_path=os.path.join(tmp, "tty"),
                                                            faults=faults) as dev:
