@@ -108,7 +108,14 @@ class Animats:
         self.t += dt
 
     def _blocked(self, old: np.ndarray, new: np.ndarray) -> np.ndarray:
-        return (self.world.clearance(new) < self.radius) | self.world.crosses_wall(old, new)
+        blocked = self.world.clearance(new) < self.radius
+        # A move shorter than the body's diameter that ends clear of every wall cannot
+        # have crossed one (it would have passed within half the move of both ends);
+        # only longer moves need the swept test.
+        long = ((new - old) ** 2).sum(axis=1) >= (2 * self.radius) ** 2
+        if long.any():
+            blocked[long] |= self.world.crosses_wall(old[long], new[long])
+        return blocked
 
     def _cut_back(self, old: np.ndarray, new: np.ndarray, iterations: int = 6) -> np.ndarray:
         lo = np.zeros(len(old))  # a safe fraction of the move
@@ -125,7 +132,7 @@ class Animats:
     def wall_distances(self) -> np.ndarray:
         """(n, ir_count) distance from the body surface to the nearest wall along each IR direction."""
         angles = self.pose[:, 2:3] + self._ir_angles[None, :]
-        dist, _, _ = self.world.ray_cast(self.pose[:, :2], angles, max_range=2.0)
+        dist = self.world.ray_distance(self.pose[:, :2], angles, max_range=2.0)
         return np.maximum(dist - self.radius, 0.0)
 
     def proximity(self) -> np.ndarray:

@@ -79,9 +79,12 @@ class World:
         seg = np.asarray(self.segments, dtype=float).reshape(-1, 4)
         self.segments = seg
         self.segment_texture = np.asarray(self.segment_texture, dtype=int).reshape(-1)
-        self._p = seg[:, :2]
-        self._s = seg[:, 2:] - seg[:, :2]
-        self._len2 = np.einsum("ij,ij->i", self._s, self._s)
+        # Contiguous 1-D columns: the hot loops below broadcast them against (M, K, 1) arrays.
+        self._px, self._py = seg[:, 0].copy(), seg[:, 1].copy()
+        self._sx, self._sy = seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
+        len2 = self._sx**2 + self._sy**2
+        self._inv_len2 = np.where(len2 > 0, 1.0 / np.where(len2 > 0, len2, 1.0), 0.0)
+        self.segment_length = np.sqrt(len2)
         self.landmark_xy = np.array([[lm.x, lm.y] for lm in self.landmarks], dtype=float).reshape(-1, 2)
         self.landmark_ids = np.array([lm.id for lm in self.landmarks], dtype=int)
         self.landmark_texture = np.array([lm.texture for lm in self.landmarks], dtype=int)
@@ -108,84 +111,128 @@ class World:
                       "<rectangle>", 0.0)
 
     # -- geometry --------------------------------------------------------------------------
-    def ray_cast(self, origins: np.ndarray, angles: np.ndarray, max_range: float = np.inf):
-        """Distance to the first segment along each ray.
+    def _ray_params(self, ox, oy, dx, dy):
+        """For rays o + t d against all segments p + u s: (t, hit) without dividing by zero.
 
-        ``origins`` (M, 2), ``angles`` (M, K) radians. Returns ``dist`` (M, K) (inf
-        where nothing is hit within ``max_range``), ``seg`` (M, K) the segment index
-        (-1 for none) and ``u`` (M, K) the hit's position along that segment, 0..1.
-        """
-        o = np.asarray(origins, dtype=float).reshape(-1, 1, 1, 2)
-        a = np.asarray(angles, dtype=float)
-        a = a.reshape(o.shape[0], -1)
-        dx, dy = np.cos(a)[..., None], np.sin(a)[..., None]  # (M, K, 1)
-        sx, sy = self._s[:, 0], self._s[:, 1]  # (N,)
-        wx = self._p[:, 0] - o[..., 0]  # (M, 1, N)
-        wy = self._p[:, 1] - o[..., 1]
-        denom = dx * sy - dy * sx  # (M, K, N)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (wx * sy - wy * sx) / denom
-            u = (wx * dy - wy * dx) / denom
-        hit = (np.abs(denom) > 1e-12) & (t > 1e-9) & (u >= 0.0) & (u <= 1.0) & (t <= max_range)
-        t = np.where(hit, t, np.inf)
+        Solving o + t d = p + u s with 2-D cross products; the sign of the
+        denominator is folded into the numerators so that the range tests need no
+        division (and no floating-point error state)."""
+        wx, wy = self._px - ox, self._py - oy
+        denom = dx * self._sy - dy * self._sx
+        sign = np.where(denom < 0, -1.0, 1.0)
+        a = denom * sign
+        nt = (wx * self._sy - wy * self._sx) * sign
+        nu = (wx * dy - wy * dx) * sign
+        return a, nt, nu
+
+    def ray_distance(self, origins: np.ndarray, angles: np.ndarray, max_range: float = np.inf) -> np.ndarray:
+        """Distance (M, K) to the first segment along each ray (inf if none within ``max_range``).
+
+        ``origins`` (M, 2), ``angles`` (M, K) in radians (world frame)."""
+        o = np.asarray(origins, dtype=float).reshape(-1, 2)
+        a_ = np.asarray(angles, dtype=float).reshape(len(o), -1)
+        ox, oy = o[:, 0, None, None], o[:, 1, None, None]
+        dx, dy = np.cos(a_)[..., None], np.sin(a_)[..., None]
+        a, nt, nu = self._ray_params(ox, oy, dx, dy)
+        hit = (a > 1e-12) & (nt > 1e-9 * a) & (nu >= 0) & (nu <= a)
+        t = np.divide(nt, a, out=np.full(a.shape, np.inf), where=hit)
+        d = t.min(axis=-1) if t.shape[-1] else np.full(a_.shape, np.inf)
+        return np.where(d <= max_range, d, np.inf)
+
+    def ray_cast(self, origins: np.ndarray, angles: np.ndarray, max_range: float = np.inf):
+        """Like :meth:`ray_distance`, plus ``seg`` (M, K) the segment hit (-1 for none) and
+        ``u`` (M, K) where along it, 0..1 (for textures)."""
+        o = np.asarray(origins, dtype=float).reshape(-1, 2)
+        a_ = np.asarray(angles, dtype=float).reshape(len(o), -1)
+        ox, oy = o[:, 0, None, None], o[:, 1, None, None]
+        dx, dy = np.cos(a_)[..., None], np.sin(a_)[..., None]
+        a, nt, nu = self._ray_params(ox, oy, dx, dy)
+        hit = (a > 1e-12) & (nt > 1e-9 * a) & (nu >= 0) & (nu <= a)
+        t = np.divide(nt, a, out=np.full(a.shape, np.inf), where=hit)
         seg = np.argmin(t, axis=-1)
         dist = np.take_along_axis(t, seg[..., None], axis=-1)[..., 0]
-        uu = np.take_along_axis(u, seg[..., None], axis=-1)[..., 0]
-        none = ~np.isfinite(dist)
-        seg = np.where(none, -1, seg)
-        return dist, seg, np.where(none, 0.0, uu)
+        u = np.divide(np.take_along_axis(nu, seg[..., None], axis=-1)[..., 0],
+                      np.take_along_axis(a, seg[..., None], axis=-1)[..., 0],
+                      out=np.zeros(dist.shape), where=np.isfinite(dist))
+        none = ~(dist <= max_range)
+        return np.where(none, np.inf, dist), np.where(none, -1, seg), np.where(none, 0.0, u)
 
     def distance_to_segments(self, points: np.ndarray) -> np.ndarray:
         """Distance from each point (M, 2) to each segment: (M, N)."""
-        q = np.asarray(points, dtype=float).reshape(-1, 1, 2)
-        rel = q - self._p  # (M, N, 2)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.einsum("mnj,nj->mn", rel, self._s) / self._len2
-        u = np.clip(np.nan_to_num(u), 0.0, 1.0)
-        closest = self._p + u[..., None] * self._s
-        return np.linalg.norm(q - closest, axis=-1)
+        q = np.asarray(points, dtype=float).reshape(-1, 2)
+        rx, ry = q[:, 0, None] - self._px, q[:, 1, None] - self._py
+        u = np.clip((rx * self._sx + ry * self._sy) * self._inv_len2, 0.0, 1.0)
+        ex, ey = rx - u * self._sx, ry - u * self._sy
+        return np.sqrt(ex * ex + ey * ey)
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest wall: (M,)."""
+        q = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(self.segments) == 0:
-            return np.full(len(np.asarray(points).reshape(-1, 2)), np.inf)
-        return self.distance_to_segments(points).min(axis=1)
+            return np.full(len(q), np.inf)
+        rx, ry = q[:, 0, None] - self._px, q[:, 1, None] - self._py
+        u = np.clip((rx * self._sx + ry * self._sy) * self._inv_len2, 0.0, 1.0)
+        ex, ey = rx - u * self._sx, ry - u * self._sy
+        return np.sqrt((ex * ex + ey * ey).min(axis=1))
 
     def crosses_wall(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """Whether the straight move p0 -> p1 (M, 2 each) crosses any segment: (M,)."""
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 1, 2)
-        d = np.asarray(p1, dtype=float).reshape(-1, 1, 2) - p0
-        w = self._p - p0  # (M, N, 2)
-        denom = d[..., 0] * self._s[:, 1] - d[..., 1] * self._s[:, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (w[..., 0] * self._s[:, 1] - w[..., 1] * self._s[:, 0]) / denom
-            u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / denom
-        return ((np.abs(denom) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)).any(axis=1)
+        p0 = np.asarray(p0, dtype=float).reshape(-1, 2)
+        d = np.asarray(p1, dtype=float).reshape(-1, 2) - p0
+        a, nt, nu = self._ray_params(p0[:, 0, None], p0[:, 1, None], d[:, 0, None], d[:, 1, None])
+        return ((a > 1e-12) & (nt >= 0) & (nt <= a) & (nu >= 0) & (nu <= a)).any(axis=1)
 
     def disc_collides(self, points: np.ndarray, radius: float) -> np.ndarray:
         return self.clearance(points) < radius
 
+    def _occluders(self) -> tuple[np.ndarray, np.ndarray]:
+        """Segments that can hide a landmark, as float32 (P, S) arrays.
+
+        The enclosure cannot (landmarks and robot are inside it), and an obstacle
+        hides exactly what one of its two diagonals hides (a sight line between two
+        outside points that enters a convex rectangle crosses a diagonal), so 2
+        segments stand for its 4 sides. Fewer segments is what makes sightings for
+        many animats cheap enough to run every cycle.
+        """
+        n_outer = 4 if self._enclosed else 0
+        walls = self.segments[n_outer : n_outer + self._n_walls]
+        diags = [[x0, y0, x1, y1] for x0, y0, x1, y1 in self.obstacles] + \
+                [[x0, y1, x1, y0] for x0, y0, x1, y1 in self.obstacles]
+        occ = np.vstack([walls, np.array(diags, float).reshape(-1, 4)]) if len(diags) else walls
+        if not self._enclosed:
+            occ = self.segments
+        p = occ[:, :2].astype(np.float32)
+        return p, (occ[:, 2:] - occ[:, :2]).astype(np.float32)
+
     def landmark_view(self, points: np.ndarray):
         """Landmarks seen from each point: ``visible`` (M, L) bool, ``bearing`` (M, L) world angle
-        (radians CCW from east), ``dist`` (M, L). A landmark is hidden when a segment cuts the
-        line of sight before it (landmarks on a wall's face are not hidden by that wall)."""
-        q = np.asarray(points, dtype=float).reshape(-1, 1, 2)
-        v = self.landmark_xy[None] - q  # (M, L, 2)
-        dist = np.linalg.norm(v, axis=-1)
-        bearing = np.arctan2(v[..., 1], v[..., 0])
-        if len(self.segments) == 0 or len(self.landmarks) == 0:
+        (radians CCW from east), ``dist`` (M, L). A landmark is hidden when a wall or obstacle
+        cuts the line of sight (landmarks on a wall's face are not hidden by that wall)."""
+        q = np.asarray(points, dtype=float).reshape(-1, 2)
+        vx = self.landmark_xy[:, 0] - q[:, 0, None]  # (M, L)
+        vy = self.landmark_xy[:, 1] - q[:, 1, None]
+        dist = np.sqrt(vx * vx + vy * vy)
+        bearing = np.arctan2(vy, vx)
+        if not hasattr(self, "_occ"):
+            p, sv = self._occluders()
+            lm = self.landmark_xy.astype(np.float32)
+            # side of each landmark w.r.t. each occluder's line, (L, N): fixed for the world;
+            # a landmark within 1 mm of the line counts as on it (a post on a wall's face).
+            side_l = sv[:, 0] * (lm[:, 1, None] - p[:, 1]) - sv[:, 1] * (lm[:, 0, None] - p[:, 0])
+            side_l[np.abs(side_l) < 1e-3 * np.hypot(sv[:, 0], sv[:, 1])] = 0.0
+            self._occ = (p, sv, side_l)
+        p, sv, side_l = self._occ
+        if len(p) == 0 or len(self.landmarks) == 0:
             return np.ones(dist.shape, bool), bearing, dist
-        # line of sight q -> landmark against every segment: (M, L, N)
-        wx = self._p[:, 0] - q[..., 0][..., None]
-        wy = self._p[:, 1] - q[..., 1][..., None]
-        vx, vy = v[..., 0][..., None], v[..., 1][..., None]
-        sx, sy = self._s[:, 0], self._s[:, 1]
-        denom = vx * sy - vy * sx
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (wx * sy - wy * sx) / denom
-            u = (wx * vy - wy * vx) / denom
-        blocked = (np.abs(denom) > 1e-12) & (t > 1e-6) & (t < 1.0 - 1e-3) & (u >= 0) & (u <= 1)
-        return ~blocked.any(axis=-1), bearing, dist
+        q32 = q.astype(np.float32)
+        pqx, pqy = p[:, 0] - q32[:, 0, None], p[:, 1] - q32[:, 1, None]  # (M, N)
+        side_q = sv[:, 1] * pqx - sv[:, 0] * pqy  # robot's side of each occluder line, (M, N)
+        opposite = (side_q[:, None, :] * side_l[None]) < 0  # (M, L, N)
+        vx32, vy32 = vx.astype(np.float32)[..., None], vy.astype(np.float32)[..., None]
+        c1 = vx32 * pqy[:, None, :] - vy32 * pqx[:, None, :]  # occluder start vs. the sight line
+        c2 = c1 + (vx32 * sv[:, 1] - vy32 * sv[:, 0])  # occluder end
+        blocked = (opposite & ((c1 * c2) <= 0)).any(axis=-1)
+        return ~blocked, bearing, dist
 
     def free_cells(self, cell: float = 0.25, clearance: float = DEFAULT_CLEARANCE) -> np.ndarray:
         """Centres (K, 2) of grid cells a robot of ``clearance`` radius can occupy and reach from the start."""
