@@ -1,0 +1,171 @@
+"""Panoramic camera model: what the robot's omnidirectional camera sees from a pose.
+
+The real camera looks up into a convex mirror and produces a circular 640x480
+image whose unwrap is a 1500x240 panorama (paper, section 2). We render the
+panorama first, by column-wise ray casting (one ray per column, against every
+wall at once), then wrap it into the circular image with ``cv2.remap``:
+
+- panorama column ``j`` looks at bearing ``360 j / 1500`` degrees clockwise from
+  the robot's front; row ``i`` at an elevation from ``elev_top_deg`` (row 0) down to
+  ``elev_bottom_deg`` (last row);
+- in the circular image the robot's front is up, bearings run clockwise, and
+  the outer radius is the top row of the panorama.
+
+Walls carry vertical stripes whose period and grey level depend on their
+texture id; landmark posts are thin cylinders, taller than the walls, banded
+by their texture id. Sensor noise comes from noise frames drawn once from the
+seed, so a (pose, frame number) renders the same image every time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .world import World
+
+
+@dataclass(frozen=True)
+class MirrorGeometry:
+    width: int = 640
+    height: int = 480
+    cx: float = 320.0
+    cy: float = 240.0
+    r_inner: float = 40.0  # the mirror's centre shows the camera itself: no scene inside this radius
+    r_outer: float = 236.0
+    pano_width: int = 1500
+    pano_height: int = 240
+    elev_top_deg: float = 25.0
+    elev_bottom_deg: float = -35.0
+
+    def elevations(self) -> np.ndarray:
+        return np.radians(np.linspace(self.elev_top_deg, self.elev_bottom_deg, self.pano_height))
+
+    def wrap_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """For cv2.remap: each circular-image pixel's (column, row) in the panorama."""
+        ys, xs = np.mgrid[0 : self.height, 0 : self.width].astype(np.float32)
+        dx, dy = xs - self.cx, ys - self.cy
+        r = np.sqrt(dx * dx + dy * dy)
+        bearing = np.mod(np.arctan2(dx, -dy), 2 * np.pi)  # clockwise from up
+        col = bearing / (2 * np.pi) * self.pano_width
+        row = (self.r_outer - r) / (self.r_outer - self.r_inner) * (self.pano_height - 1)
+        outside = (r < self.r_inner) | (r > self.r_outer)
+        col[outside], row[outside] = -10.0, -10.0
+        return col.astype(np.float32), row.astype(np.float32)
+
+    def unwrap_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """For cv2.remap: each panorama pixel's (x, y) in the circular image."""
+        rows, cols = np.mgrid[0 : self.pano_height, 0 : self.pano_width].astype(np.float32)
+        bearing = cols / self.pano_width * 2 * np.pi
+        r = self.r_outer - rows / (self.pano_height - 1) * (self.r_outer - self.r_inner)
+        return (self.cx + r * np.sin(bearing)).astype(np.float32), (self.cy - r * np.cos(bearing)).astype(np.float32)
+
+
+class PanoramicCamera:
+    def __init__(
+        self,
+        world: World,
+        geometry: MirrorGeometry | None = None,
+        *,
+        camera_height: float = 0.30,
+        post_radius: float = 0.03,
+        post_height: float = 0.90,
+        noise_sd: float = 2.0,
+        seed: int = 0,
+        noise_frames: int = 8,
+    ) -> None:
+        self.world = world
+        self.geom = g = geometry or MirrorGeometry()
+        self.hc, self.post_radius, self.post_height = camera_height, post_radius, post_height
+        self._tan_e = np.tan(g.elevations()).astype(np.float32)
+        self._rows = np.arange(g.pano_height, dtype=np.float32)
+        self._bearings = 2 * np.pi * np.arange(g.pano_width) / g.pano_width
+        e_top, e_bot = math.radians(g.elev_top_deg), math.radians(g.elev_bottom_deg)
+        self._row_of = lambda e: (e_top - e) / (e_top - e_bot) * (g.pano_height - 1)
+        # background: a bright ceiling above the horizon, a dark floor below
+        self._background = np.where(self._tan_e > 0, 205, 45).astype(np.uint8)
+        tex = world.segment_texture
+        self._wall_period = (0.08 + 0.04 * (tex % 7)).astype(np.float32)
+        self._wall_level = (70 + 25 * (tex % 4)).astype(np.float32)
+        # post band patterns: fixed per texture id (not per seed), so a landmark always looks the same
+        self._band_h = 0.1
+        n_bands = int(math.ceil(post_height / self._band_h))
+        patterns = np.random.default_rng(20060101).integers(0, 256, size=(256, n_bands))
+        self._post_pattern = patterns.astype(np.uint8)
+        rng = np.random.default_rng(seed)
+        self._noise = (
+            rng.normal(0.0, noise_sd, size=(noise_frames, g.pano_height, g.pano_width)).astype(np.int16)
+            if noise_sd > 0 else None
+        )
+        mx, my = g.wrap_maps()
+        self._wrap = (mx, my)
+
+    def panorama(self, x: float, y: float, theta: float, frame: int = 0) -> np.ndarray:
+        """The (pano_height, pano_width) grey panorama seen from pose (x, y, theta)."""
+        w = self.world
+        angles = theta - self._bearings  # column j looks clockwise from the front
+        dist, seg, u = w.ray_cast(np.array([[x, y]]), angles[None, :])
+        dist, seg, u = dist[0], seg[0], u[0]
+        d = np.where(np.isfinite(dist), dist, 1e3).astype(np.float32)
+        top = self._row_of(np.arctan2(w.wall_height - self.hc, d))
+        bottom = self._row_of(np.arctan2(-self.hc, d))
+        along = u * w.segment_length[seg]
+        stripes = (np.floor(along / self._wall_period[seg]) % 2).astype(np.float32)
+        value = (self._wall_level[seg] + 60.0 * stripes).astype(np.uint8)
+        rows = self._rows[:, None]
+        wall = (rows >= top[None, :]) & (rows <= bottom[None, :]) & (seg >= 0)[None, :]
+        pano = np.where(wall, value[None, :], self._background[:, None])
+        self._draw_posts(pano, x, y, theta, d)
+        if self._noise is not None:
+            noisy = pano.astype(np.int16) + self._noise[frame % len(self._noise)]
+            pano = np.clip(noisy, 0, 255).astype(np.uint8)
+        return pano
+
+    def _draw_posts(self, pano: np.ndarray, x: float, y: float, theta: float, wall_d: np.ndarray) -> None:
+        w, gw = self.world, self.geom.pano_width
+        if not len(w.landmarks):
+            return
+        visible, bearing, dist = w.landmark_view(np.array([[x, y]]))
+        visible, bearing, dist = visible[0], bearing[0], dist[0]
+        idx = np.nonzero(visible & (dist > self.post_radius))[0]
+        if not len(idx):
+            return
+        centre = np.mod(theta - bearing[idx], 2 * np.pi) / (2 * np.pi) * gw  # (L,)
+        half = np.arcsin(np.minimum(1.0, self.post_radius / dist[idx])) / (2 * np.pi) * gw
+        cols = np.arange(gw)
+        off = np.abs(np.mod(cols[None, :] - centre[:, None] + gw / 2, gw) - gw / 2)  # (L, W) circular
+        covers = off <= np.maximum(half[:, None], 0.5)
+        dmat = np.where(covers, dist[idx][:, None], np.inf)
+        nearest = np.argmin(dmat, axis=0)
+        post_d = dmat[nearest, cols]
+        shown = np.nonzero(post_d < wall_d)[0]
+        if not len(shown):
+            return
+        pd = post_d[shown].astype(np.float32)
+        z = self.hc + pd[None, :] * self._tan_e[:, None]  # height seen by each row, (H, n)
+        inside = (z >= 0) & (z <= self.post_height)
+        band = np.clip((z / self._band_h).astype(np.int32), 0, self._post_pattern.shape[1] - 1)
+        tex = w.landmark_texture[idx][nearest[shown]] % len(self._post_pattern)
+        values = self._post_pattern[tex[None, :], band]
+        pano[:, shown] = np.where(inside, values, pano[:, shown])
+
+    def wrap(self, pano: np.ndarray) -> np.ndarray:
+        """Panorama -> circular camera image (grey)."""
+        padded = np.concatenate([pano, pano[:, :1]], axis=1)  # column W is column 0 again
+        return cv2.remap(padded, self._wrap[0], self._wrap[1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+    def render(self, x: float, y: float, theta: float, frame: int = 0) -> np.ndarray:
+        """The circular 640x480 BGR image the camera delivers."""
+        return cv2.cvtColor(self.wrap(self.panorama(x, y, theta, frame)), cv2.COLOR_GRAY2BGR)
+
+
+def unwrap(image: np.ndarray, geometry: MirrorGeometry | None = None) -> np.ndarray:
+    """Circular image -> panorama (the perception stage has its own, from the same geometry)."""
+    g = geometry or MirrorGeometry()
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    mx, my = g.unwrap_maps()
+    return cv2.remap(gray, mx, my, cv2.INTER_LINEAR)
