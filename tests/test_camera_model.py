@@ -1,0 +1,89 @@
+"""The panoramic camera model, checked against the world's geometry and itself."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sim_backend.camera import MirrorGeometry, PanoramicCamera, unwrap
+from sim_backend.world import World
+
+G = MirrorGeometry()
+
+
+def posts_only(name):
+    """The preset with zero-height walls: walls still hide landmarks, but only posts rise above the horizon."""
+    d = World.load(name).to_dict()
+    d["wall_height"] = 0.0
+    return World.from_dict(d)
+
+
+def runs(mask):
+    """Centres (in columns, circular) of the runs of True in a 1-D mask."""
+    idx = np.nonzero(mask)[0]
+    if not len(idx):
+        return []
+    if mask.all():
+        return [0.0]
+    start = np.nonzero(~mask)[0][0]  # rotate so that no run wraps around
+    m = np.roll(mask, -start)
+    edges = np.diff(np.concatenate([[0], m.astype(int), [0]]))
+    lo, hi = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    return [((a + b - 1) / 2 + start) % len(mask) for a, b in zip(lo, hi, strict=True)]
+
+
+@pytest.mark.parametrize("name,pose", [("one-room", (1.3, 2.2, 0.7)), ("two-rooms", (3.2, 2.0, -2.5)),
+                                       ("four-rooms", (2.0, 2.0, 2.0))])
+def test_landmarks_appear_at_the_azimuth_geometry_predicts(name, pose):
+    w = posts_only(name)
+    cam = PanoramicCamera(w, noise_sd=0)
+    pano = cam.panorama(*pose)
+    row = int(np.argmin(np.abs(G.elevations() - math.radians(4.0))))  # just above the horizon
+    found = runs(pano[row] != pano[0, 0])  # anything but ceiling is a post
+    vis, bearing, dist = w.landmark_view(np.array([pose[:2]]))
+    predicted = np.degrees(np.mod(pose[2] - bearing[0, vis[0]], 2 * np.pi))  # clockwise from the front
+    deg_per_col = 360.0 / G.pano_width
+    found_deg = np.array(found) * deg_per_col
+    assert len(found) >= 0.6 * vis[0].sum() > 0  # posts close together in bearing may merge
+    for f in found_deg:
+        err = np.abs((predicted - f + 180) % 360 - 180).min()
+        assert err < 1.0, f"a post at {f:.2f} deg matches no visible landmark"
+    # and nothing is drawn where a hidden landmark is
+    hidden = np.degrees(np.mod(pose[2] - bearing[0, ~vis[0]], 2 * np.pi))
+    for h in hidden:
+        if np.abs((predicted - h + 180) % 360 - 180).min() > 3:
+            col = int(round(h / deg_per_col)) % G.pano_width
+            assert pano[row, col] == pano[0, 0]
+
+
+def test_panoramas_change_smoothly_with_pose():
+    cam = PanoramicCamera(World.load("two-rooms"), noise_sd=0)
+    x, y, th = 2.0, 2.0, 0.3
+    base = cam.panorama(x, y, th).astype(float)
+    diff = [np.abs(cam.panorama(x + d, y, th).astype(float) - base).mean() for d in (0.005, 0.02, 0.1, 0.4)]
+    assert diff == sorted(diff) and diff[0] < 0.2 * diff[-1]
+
+
+def test_rotation_shifts_the_panorama_by_whole_columns():
+    cam = PanoramicCamera(World.load("one-room"), noise_sd=0)
+    k = 125
+    a = cam.panorama(1.5, 2.5, 0.4)
+    b = cam.panorama(1.5, 2.5, 0.4 + 2 * math.pi * k / G.pano_width)  # turned left: scene moves right
+    assert (np.roll(a, k, axis=1) == b).mean() > 0.995
+
+
+def test_circular_image_and_unwrap_agree():
+    cam = PanoramicCamera(World.load("one-room"), noise_sd=0)
+    img = cam.render(2.0, 2.0, 0.0)
+    assert img.shape == (480, 640, 3) and img.dtype == np.uint8
+    assert (img[240, 320] == 0).all()  # the mirror's blind centre
+    rows, cols = np.mgrid[0 : G.pano_height, 0 : G.pano_width]
+    smooth = (128 + 60 * np.sin(cols * 2 * np.pi / G.pano_width * 3) + 0.3 * rows).astype(np.uint8)
+    back = unwrap(cam.wrap(smooth))
+    assert np.abs(back[2:-2, 2:-2].astype(int) - smooth[2:-2, 2:-2]).mean() < 1.5
+
+
+def test_rendering_is_deterministic_for_a_seed():
+    w = World.load("one-room")
+    a, b, c = (PanoramicCamera(w, seed=s).render(1.0, 1.0, 0.2, frame=3) for s in (5, 5, 6))
+    assert (a == b).all() and not (a == c).all()
