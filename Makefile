@@ -26,6 +26,7 @@ run: venv
 
 bench: venv
 	$(BIN)/python bench/serial_loop.py
+	$(BIN)/python bench/sim.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

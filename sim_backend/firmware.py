@@ -484,3 +484,56 @@ class CanFirmware:
                 if not self.muted:
                     for m in self._frames(self.device_id, reply):
                         self.bus.send(m)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Serve a simulated robot on pseudo-terminals, for scripts and robotd without hardware::
+
+        python -m sim_backend.firmware [--world one-room] [--profile koala] [--link /tmp/ttyKoala]
+                                       [--compass hmr3000 --compass-link /tmp/ttyCompass]
+    """
+    import argparse
+    import signal
+
+    from firmware_protocol.profiles import PROFILES, get_profile
+
+    from .world import World, WorldError
+
+    ap = argparse.ArgumentParser(prog="python -m sim_backend.firmware", description="K-Team firmware emulator on a pty")
+    ap.add_argument("--world", default="one-room", help="preset name or world file")
+    ap.add_argument("--profile", default="koala", choices=sorted(PROFILES))
+    ap.add_argument("--link", default=None, help="symlink to create for the base's pty")
+    ap.add_argument("--compass", default=None, choices=sorted(cp.POLL), help="also serve a compass")
+    ap.add_argument("--compass-link", default=None)
+    ap.add_argument("--noise", type=float, default=0.0, help="probability of noise bytes before a reply")
+    a = ap.parse_args(argv)
+    try:
+        world = World.load(a.world)
+    except WorldError as e:
+        print(f"firmware: {e}")
+        return 2
+    profile = get_profile(a.profile)
+    body = WorldBody.in_world(profile, world)
+    dev = PtyFirmware(KTeamFirmware(profile, body), link_path=a.link, faults=Faults(noise_probability=a.noise))
+    devices: list[PtyDevice] = [dev.start()]
+    print(f"{profile.name} in {world.name}: {dev.path}", flush=True)
+    if a.compass:
+        comp = PtyCompass(a.compass, heading=lambda: (dev.firmware.advance(), body.compass_heading())[1],
+                          link_path=a.compass_link)
+        devices.append(comp.start())
+        print(f"{a.compass} compass: {comp.path}", flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        stop.wait()
+    except KeyboardInterrupt:
+        pass
+    for d in devices:
+        d.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

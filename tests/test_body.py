@@ -108,3 +108,17 @@ def test_animats_are_independent_when_vectorised():
 def test_start_inside_a_wall_is_refused():
     with pytest.raises(ValueError, match=r"animat\(s\) \[0\] start inside a wall"):
         Animats(World.load("one-room"), KOALA, 1, np.array([[0.05, 2.0, 0.0]]))
+
+
+def test_wheel_slip_and_encoder_noise_are_seeded_and_change_odometry():
+    runs = []
+    for seed in (4, 4, 5):
+        a = animat((1.0, 2.0, 0.0), noise=BodyNoise(wheel_slip=0.05, encoder_noise=0.02), seed=seed)
+        a.set_wheels([[0.2, 0.2]])
+        for _ in range(20):
+            a.step(0.1)
+        runs.append((a.pose.copy(), a.pulses.copy()))
+    assert (runs[0][0] == runs[1][0]).all() and (runs[0][1] == runs[1][1]).all()
+    assert not (runs[0][1] == runs[2][1]).all()
+    assert runs[0][1][0, 0] != runs[0][1][0, 1]  # the wheels no longer count alike
+    assert abs(runs[0][0][0, 2]) > 1e-4  # and the robot no longer drives straight

@@ -99,3 +99,20 @@ def test_render_command_writes_pngs(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "sim_backend.render", "nowhere", "--out", str(out)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "nowhere" in bad.stderr
+
+
+def test_emulator_command_serves_a_robot_on_a_pty(tmp_path):
+    import os
+    import signal
+
+    link = tmp_path / "ttySim"
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    proc = subprocess.Popen([sys.executable, "-m", "sim_backend.firmware", "--world", "two-rooms",
+                             "--link", str(link)], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert "koala in two-rooms" in proc.stdout.readline()
+        with open_base("koala", str(link), deadman_s=None) as base:
+            assert base.status().firmware == "6.01/5.02" and len(base.read_ir()) == 16
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=5) == 0
