@@ -1,0 +1,82 @@
+"""The cognitive map (paper section 5): a graph whose nodes are transitions.
+
+Each time a transition is used right after another, the link previous -> current
+is created with a fixed value below one (``link_init``), or reinforced
+(``w <- w + reinforce (1 - w)``). Links that are not used decay towards
+``link_floor``; the decay is applied lazily and exactly (a link remembers when
+it was last used, and its value at time t is computed in closed form), so
+nothing loops over all links every cycle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from .params import MapParams
+
+
+class CognitiveMap:
+    def __init__(self, params: MapParams | None = None) -> None:
+        self.p = params or MapParams()
+        if not 0.0 < self.p.link_init < 1.0:
+            raise ValueError(f"map.link_init={self.p.link_init} must be in (0, 1) (section 5: below one)")
+        if not 0.0 < self.p.link_floor <= self.p.link_init:
+            raise ValueError(f"map.link_floor={self.p.link_floor} must be in (0, link_init]")
+        self.n_nodes = 0
+        self.src = np.zeros(0, np.int64)
+        self.dst = np.zeros(0, np.int64)
+        self.w_used = np.zeros(0)  # value right after the last use
+        self.t_used = np.zeros(0)  # cycle of the last use
+        self._index: dict[tuple[int, int], int] = {}
+        self.last_node = -1
+
+    @property
+    def n_links(self) -> int:
+        return len(self.src)
+
+    def add_node(self, node: int) -> None:
+        self.n_nodes = max(self.n_nodes, node + 1)
+
+    def weights(self, t: float) -> np.ndarray:
+        """Every link's value at cycle ``t``."""
+        f = self.p.link_floor
+        return f + (self.w_used - f) * np.exp(-self.p.decay * np.maximum(t - self.t_used, 0.0))
+
+    def use(self, node: int, t: float) -> int:
+        """The robot just used transition ``node``: link it from the previous one. Returns the link or -1."""
+        self.add_node(node)
+        prev, self.last_node = self.last_node, node
+        if prev < 0 or prev == node:
+            return -1
+        e = self._index.get((prev, node))
+        if e is None:
+            e = len(self.src)
+            self._index[(prev, node)] = e
+            self.src = np.append(self.src, prev)
+            self.dst = np.append(self.dst, node)
+            self.w_used = np.append(self.w_used, self.p.link_init)
+            self.t_used = np.append(self.t_used, t)
+            return e
+        w = self.weights(t)[e]
+        self.w_used[e] = w + self.p.reinforce * (1.0 - w)
+        self.t_used[e] = t
+        return e
+
+    def forget_position(self) -> None:
+        """After a jump (kidnapping, reset): the next transition has no predecessor."""
+        self.last_node = -1
+
+    def matrix(self, t: float) -> sparse.csr_matrix:
+        """Link values as an n x n sparse matrix, row = from, column = to."""
+        return sparse.csr_matrix((self.weights(t), (self.src, self.dst)), shape=(self.n_nodes, self.n_nodes))
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"src": self.src, "dst": self.dst, "w_used": self.w_used, "t_used": self.t_used,
+                "n_nodes": np.array([self.n_nodes]), "last_node": np.array([self.last_node])}
+
+    def load_state(self, st: dict[str, np.ndarray]) -> None:
+        self.src, self.dst = st["src"].astype(np.int64), st["dst"].astype(np.int64)
+        self.w_used, self.t_used = st["w_used"].astype(float), st["t_used"].astype(float)
+        self.n_nodes, self.last_node = int(st["n_nodes"][0]), int(st["last_node"][0])
+        self._index = {(int(a), int(b)): i for i, (a, b) in enumerate(zip(self.src, self.dst, strict=True))}

@@ -1,0 +1,115 @@
+"""Every parameter of the model, in one place.
+
+The paper gives the recognition threshold (RT = 0.97, Table 1), the forms of
+f_s and g_d (Eq. 1), the form of the field (Eq. 2) and the sensors (32
+landmarks per panorama, 12/16 IR). Everything else below was chosen for this
+implementation; the comment on each says why. Units: angles in radians unless
+named ``_deg``, times in cycles unless named ``_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass(frozen=True)
+class VisionParams:
+    pano_width: int = 1500  # section 2: a 1500 x 240 panorama unwrapped from the 640 x 480 image
+    pano_height: int = 240
+    n_focal: int = 32  # section 2: 32 (landmark, azimuth) pairs per panorama
+    snapshot: int = 32  # 32 x 32 local views, log-polar
+    dog_sigma: tuple[float, float] = (2.0, 4.0)  # chosen: curvature points of the low-resolution gradient image
+    min_separation_px: int = 12  # chosen: focal points closer than this are one point
+    vigilance: float = 0.80  # chosen: a snapshot whose best landmark neuron matches less recruits a new neuron
+    soft_margin: float = 0.05  # chosen: neurons within this of the best also respond (several interpretations)
+    learning_rate: float = 0.1  # chosen: the winning prototype moves this far towards the snapshot
+    max_landmarks: int = 4096
+
+
+@dataclass(frozen=True)
+class PlaceParams:
+    rt: float = 0.97  # recognition threshold (Table 1)
+    s: float = 0.0  # f_s threshold; 0: landmark activities used as they are (abstract landmarks are 0 or 1)
+    d: float = 0.1  # chosen: g_d reaches 0 at d*pi = 18 degrees of azimuth error
+    min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded)
+
+
+@dataclass(frozen=True)
+class MapParams:
+    link_init: float = 0.9  # section 5: links start with a fixed value below one
+    reinforce: float = 0.1  # chosen: a used link moves this fraction of the way to 1
+    decay: float = 1e-5  # chosen: per cycle, an unused link relaxes towards link_floor (lazily, exactly)
+    link_floor: float = 0.5
+    max_neighbours: int = 16  # the N of the M x N transition store (grows if a place ever needs more)
+
+
+@dataclass(frozen=True)
+class MotivationParams:
+    kinds: tuple[str, ...] = ("eat", "drink", "rest")  # section 5
+    fall: float = 2e-4  # chosen: satisfaction lost per cycle (from 1 to the threshold in ~3,500 cycles)
+    rise: float = 0.05  # chosen: satisfaction gained per cycle on the matching source
+    threshold: float = 0.3  # chosen: below this the motivation triggers and its source becomes the goal
+    sated: float = 0.95  # chosen: goal-directed behaviour ends when the need is this satisfied
+
+
+@dataclass(frozen=True)
+class PlanParams:
+    soft_margin: float = 0.3  # chosen: candidates within this fraction of the best goal activity compete softly
+    max_candidates: int = 6  # chosen
+    near_place: float = 0.8  # chosen: places at least this active count as "the current place(s)" (section 7)
+    strict: bool = False  # True: strict competition (argmax only), for comparison
+
+
+@dataclass(frozen=True)
+class FieldParams:
+    n: int = 360  # neurons over 2 pi (one per degree)
+    tau: float = 5.0  # in units of dt (navigation.md: tau/dt of 5-10)
+    h: float = -4.0  # negative resting level (Eq. 2; navigation.md: -4 to -5)
+    # Kernel and gains chosen (see tests/test_field.py) so that: one input settles a peak on its angle;
+    # inputs up to 50 degrees apart merge at their mean, 70 and more give two attractors of which the
+    # occupied one holds (hysteresis); a peak dies without input (no memory of old goals).
+    exc_sigma_deg: float = 12.0  # DoG kernel: local excitation ...
+    exc_amp: float = 12.0
+    inh_sigma_deg: float = 40.0  # ... wider inhibition (off: the global term does the selecting)
+    inh_amp: float = 0.0
+    global_inh: float = 6.0
+    input_sigma_deg: float = 25.0  # section 8: Dirac-like inputs convolved with a Gaussian; wider merges more
+    input_gain: float = 5.0
+    obstacle_gain: float = 6.0  # Braitenberg reflex: negative input towards obstacles
+    obstacle_sigma_deg: float = 20.0
+    obstacle_ir_scale: float = 200.0  # IR reading at which an obstacle counts fully
+    beta: float = 4.0  # logistic output function (navigation.md: beta = 4)
+    readout_sigma_deg: float = 60.0  # chosen: the turn is read off a widely smoothed output (see field.py)
+    settle_steps: int = 2  # field updates per control cycle
+    turn_gain: float = 0.08  # rad/s of rotation per unit of field slope at the current heading
+    max_turn: float = 2.5  # rad/s
+    speed: float = 0.25  # m/s forward speed in the open
+
+
+@dataclass(frozen=True)
+class ExploreParams:
+    hold_cycles: tuple[int, int] = (10, 40)  # chosen: how long one random exploration direction is kept
+    turn_sd_deg: float = 60.0  # chosen: spread of the next random direction around the current heading
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    vision: VisionParams = field(default_factory=VisionParams)
+    place: PlaceParams = field(default_factory=PlaceParams)
+    map: MapParams = field(default_factory=MapParams)
+    motivation: MotivationParams = field(default_factory=MotivationParams)
+    plan: PlanParams = field(default_factory=PlanParams)
+    field_: FieldParams = field(default_factory=FieldParams)
+    explore: ExploreParams = field(default_factory=ExploreParams)
+    dt_s: float = 0.1  # control cycle (10 Hz)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def wrap_angle(a):
+    """Angles to [-pi, pi)."""
+    import numpy as np
+
+    return np.mod(np.asarray(a) + math.pi, 2 * math.pi) - math.pi
