@@ -98,7 +98,8 @@ class Animats:
         nx = np.where(small, x + v * dt * np.cos(th), x + v / safe_w * (np.sin(th + dth) - np.sin(th)))
         ny = np.where(small, y + v * dt * np.sin(th), y - v / safe_w * (np.cos(th + dth) - np.cos(th)))
         old = self.pose[:, :2].copy()
-        new = np.stack([nx, ny], axis=1)
+        new = np.empty_like(old)
+        new[:, 0], new[:, 1] = nx, ny
         blocked = self._blocked(old, new)
         if blocked.any():
             new[blocked] = self._cut_back(old[blocked], new[blocked])
@@ -161,6 +162,17 @@ class Animats:
         if nz.azimuth_noise_deg:
             az = az + self.rng.normal(0.0, nz.azimuth_noise_deg, az.shape)
         return seen, np.where(seen, np.mod(az, 360.0), np.nan)
+
+    def landmark_sightings_rad(self) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`landmark_sightings`, azimuths in radians and 0 where unseen (the fast path
+        for experiments feeding place cells directly)."""
+        nz = self.noise
+        if nz.detect_probability < 1.0 or nz.azimuth_noise_deg or math.isfinite(nz.max_landmark_range_m):
+            seen, az = self.landmark_sightings()
+            return seen, np.where(seen, np.radians(np.nan_to_num(az)), 0.0)
+        visible, bearing, _ = self.world.landmark_view(self.pose[:, :2])
+        az = np.mod(math.pi / 2 - bearing + math.radians(nz.compass_offset_deg), 2 * math.pi)
+        return visible, np.where(visible, az, 0.0)
 
     def on_source(self) -> list[str | None]:
         return self.world.source_at(self.pose[:, :2])

@@ -90,7 +90,7 @@ def test_abstract_landmark_sightings():
 
 def test_animats_are_independent_when_vectorised():
     w = World.load("four-rooms")
-    poses = np.array([[1.0, 1.0, 0.0], [5.0, 5.0, 1.0], [2.0, 6.0, -2.0]])
+    poses = np.array([[1.0, 1.0, 0.0], [4.0, 4.0, 1.0], [1.5, 5.0, -2.0]])
     wheels = np.array([[0.2, 0.25], [0.3, 0.1], [0.5, 0.5]])
     together = Animats(w, KOALA, 3, poses)
     together.set_wheels(wheels)

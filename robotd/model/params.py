@@ -31,7 +31,8 @@ class VisionParams:
 class PlaceParams:
     rt: float = 0.97  # recognition threshold (Table 1)
     s: float = 0.0  # f_s threshold; 0: landmark activities used as they are (abstract landmarks are 0 or 1)
-    d: float = 0.1  # chosen: g_d reaches 0 at d*pi = 18 degrees of azimuth error
+    d: float = 1.0  # chosen: g_d falls to 0 at d*pi = 180 degrees, so RT = 0.97 tolerates a mean azimuth
+    # error of about 5 degrees: 150-200 cells tile the one-room world, as the paper's 134 (Table 1)
     min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded)
 
 

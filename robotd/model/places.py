@@ -8,10 +8,16 @@ cell is recruited when every cell is below the recognition threshold RT; it
 learns the landmarks seen now and their azimuths. Among cells at or above RT
 the most active wins.
 
-Speed: since ``f_s <= 1`` and ``g_d <= 1``, ``P_k <= (1/l_k) sum_i w_ik f_s(L_i)``,
-a matrix-vector product. Only cells whose bound reaches RT can win or prevent a
-recruitment, so Eq. 1 is evaluated in full only for them (usually a handful of
-thousands). :meth:`PlaceCells.activity` evaluates it for every cell.
+Speed: only cells that can reach RT can win or prevent a recruitment, so Eq. 1
+is evaluated in full only for cells whose upper bound reaches RT — usually a
+handful of thousands. Two bounds, each a matrix-vector product:
+
+- ``f_s <= 1``, ``g_d <= 1``: ``P_k <= B_k = (1/l_k) sum_i w_ik f_i``;
+- for ``d >= 1`` (so that ``g_d(x) = 1 - |x|/(d pi)`` on the whole circle) and
+  ``|x| >= 1 - cos x``:  ``P_k <= B_k - (B_k l_k - C_k . (f cos theta) - S_k . (f sin theta)) / (d pi l_k)``
+  with ``C = w cos theta^L`` and ``S = w sin theta^L`` stored with the cells.
+
+:meth:`PlaceCells.activity` evaluates Eq. 1 for every cell.
 
 The ``batch`` axis holds independent agents (each its own cells), so an
 experiment with ten animats is one set of array operations per cycle.
@@ -44,8 +50,8 @@ class PlaceCells:
         self.p = params or PlaceParams()
         if not 0.0 <= self.p.s < 1.0:
             raise ValueError(f"place.s={self.p.s} must be in [0, 1)")
-        if not 0.0 < self.p.d <= 1.0:
-            raise ValueError(f"place.d={self.p.d} must be in (0, 1]")
+        if not 0.0 < self.p.d <= 4.0:
+            raise ValueError(f"place.d={self.p.d} must be in (0, 4]")
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
@@ -55,11 +61,14 @@ class PlaceCells:
         old = getattr(self, "omega", None)
         omega = np.zeros((self.batch, cap, nl), np.float32)
         theta = np.zeros((self.batch, cap, nl), np.float32)
-        length = np.ones((self.batch, cap), np.float32)  # 1 where unused: no division by zero
+        cos_t = np.zeros((self.batch, cap, nl), np.float32)
+        sin_t = np.zeros((self.batch, cap, nl), np.float32)
+        length = np.full((self.batch, cap), np.inf, np.float32)  # unused rows: bounds of 0, never candidates
         if old is not None:
             c, n = old.shape[1], old.shape[2]
             omega[:, :c, :n], theta[:, :c, :n], length[:, :c] = self.omega, self.theta, self.length
-        self.omega, self.theta, self.length = omega, theta, length
+            cos_t[:, :c, :n], sin_t[:, :c, :n] = self._cos, self._sin
+        self.omega, self.theta, self.length, self._cos, self._sin = omega, theta, length, cos_t, sin_t
         self.capacity, self.n_landmarks = cap, nl
 
     def grow_landmarks(self, n: int) -> None:
@@ -78,9 +87,11 @@ class PlaceCells:
         return (w * fl[None, :] * g).sum(axis=1) / self.length[b, :k]
 
     def _exact(self, bs: np.ndarray, ks: np.ndarray, fl: np.ndarray, th: np.ndarray) -> np.ndarray:
-        w = self.omega[bs, ks].astype(float)
-        g = g_d(angle_diff(self.theta[bs, ks].astype(float), th[bs]), self.p.d)
-        return (w * fl[bs] * g).sum(axis=1) / self.length[bs, ks]
+        # azimuths are in [0, 2 pi): the wrapped |difference| is min(|a - b|, 2 pi - |a - b|)
+        x = np.abs(self.theta[bs, ks] - th[bs])
+        x = np.minimum(x, 2 * math.pi - x)
+        g = np.maximum(1.0 - x / (self.p.d * math.pi), 0.0)
+        return (self.omega[bs, ks] * fl[bs] * g).sum(axis=1) / self.length[bs, ks]
 
     def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
@@ -88,25 +99,39 @@ class PlaceCells:
         Returns ``winner`` (batch,) cell index (-1: too few landmarks to be a place),
         ``activity`` (batch,) the winner's P, and ``recruited`` (batch,) bool.
         """
-        L = np.asarray(L, dtype=float).reshape(self.batch, -1)[:, : self.n_landmarks]
-        th = np.nan_to_num(np.asarray(theta, dtype=float).reshape(self.batch, -1)[:, : self.n_landmarks])
-        fl = f_s(np.nan_to_num(L), self.p.s)
+        n = self.n_landmarks
+        L = np.asarray(L).reshape(self.batch, -1)[:, :n]
+        th = np.asarray(theta, dtype=float).reshape(self.batch, -1)[:, :n]
+        if np.isnan(th).any():
+            th = np.nan_to_num(th)
+        th = np.mod(th, 2 * math.pi)
+        fl = f_s(L, self.p.s) if (self.p.s > 0 or L.dtype != bool) else L.astype(float)
         seen = fl > 0
-        enough = seen.sum(axis=1) >= self.p.min_landmarks
-        cap = self.capacity
-        used = np.arange(cap)[None, :] < self.count[:, None]
-        bound = np.matmul(self.omega, fl.astype(np.float32)[:, :, None])[..., 0] / self.length
-        cand_b, cand_k = np.nonzero(used & (bound >= self.p.rt - 1e-4) & enough[:, None])
+        enough = np.count_nonzero(seen, axis=1) >= self.p.min_landmarks
+        kmax = int(self.count.max())
+        f32 = fl.astype(np.float32)
+        length = self.length[:, :kmax]
+        wf = np.matmul(self.omega[:, :kmax], f32[:, :, None])[..., 0]  # sum_i w_ik f_i
+        if self.p.d >= 1.0:
+            fc = (fl * np.cos(th)).astype(np.float32)[:, :, None]
+            fsn = (fl * np.sin(th)).astype(np.float32)[:, :, None]
+            dot = np.matmul(self._cos[:, :kmax], fc)[..., 0] + np.matmul(self._sin[:, :kmax], fsn)[..., 0]
+            bound = (wf - (wf - dot) / (self.p.d * math.pi)) / length
+        else:
+            bound = wf / length
+        used = enough[:, None]
+        cand_b, cand_k = np.nonzero((bound >= self.p.rt - 1e-4) & used)
         winner = np.full(self.batch, -1, dtype=np.int64)
         best = np.zeros(self.batch)
         if len(cand_b):
             p = self._exact(cand_b, cand_k, fl, th)
             ok = p >= self.p.rt
-            order = np.lexsort((-p, cand_b))  # per agent, the most active candidate first
-            for i in order:
-                b = cand_b[i]
-                if ok[i] and winner[b] < 0:
-                    winner[b], best[b] = cand_k[i], p[i]
+            if ok.any():
+                cb, ck, cp = cand_b[ok], cand_k[ok], p[ok]
+                order = np.lexsort((-cp, cb))  # per agent, the most active first
+                sb = cb[order]
+                first = order[np.concatenate(([True], sb[1:] != sb[:-1]))]
+                winner[cb[first]], best[cb[first]] = ck[first], cp[first]
         recruit = enough & (winner < 0) & learn
         if recruit.any():
             self._recruit(np.nonzero(recruit)[0], seen, th)
@@ -120,6 +145,8 @@ class PlaceCells:
         ks = self.count[bs]
         self.omega[bs, ks] = seen[bs]
         self.theta[bs, ks] = np.where(seen[bs], th[bs], 0.0)
+        self._cos[bs, ks] = np.where(seen[bs], np.cos(th[bs]), 0.0)
+        self._sin[bs, ks] = np.where(seen[bs], np.sin(th[bs]), 0.0)
         self.length[bs, ks] = seen[bs].sum(axis=1)
         self.count[bs] += 1
 
@@ -142,4 +169,6 @@ class PlaceCells:
         cap = max(self.capacity, 1 << max(k, 1).bit_length())
         self._alloc(cap, max(nl, self.n_landmarks))
         self.omega[b, :k, :nl], self.theta[b, :k, :nl], self.length[b, :k] = st["omega"], st["theta"], st["length"]
+        self._cos[b, :k, :nl] = st["omega"] * np.cos(st["theta"])
+        self._sin[b, :k, :nl] = st["omega"] * np.sin(st["theta"])
         self.count[b] = k

@@ -1,0 +1,259 @@
+"""One robot's model: the stages chained, ``step(observation) -> decision``.
+
+perception (landmark neurons + azimuths) -> place cells (section 3) ->
+transition cells (section 4) -> cognitive map + motivations (section 5) ->
+motor transitions (section 6) -> planning (section 7) -> neural field
+(section 8) -> wheel speeds.
+
+Behaviour (section 5 and 8): ``explore`` (a random direction, held for a
+while, learning on); when a motivation triggers and the map knows where its
+source is, ``goal`` (planning through the map); back to ``explore`` when the
+need is sated. ``joystick`` follows an operator's heading through the same
+field and obstacle reflex (Fig. 8); ``stop`` stands still.
+
+Nothing here reads a clock, a port or a global RNG: time is the cycle number in
+the observation, randomness a ``numpy.random.Generator`` passed in, so the same
+observations give the same decisions bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cognitive_map import CognitiveMap
+from .field import NeuralField
+from .landmarks import AbstractLandmarks
+from .motivation import Motivation
+from .motor import MotorTransitions
+from .params import ModelParams
+from .places import PlaceCells
+from .planner import Candidate, Planner, goal_activity
+from .transitions import TransitionCells
+
+MODES = ("explore", "goal", "joystick", "stop")
+
+
+@dataclass(frozen=True)
+class BodyGeometry:
+    """What the model needs to know of the body (no import of the drivers' profiles)."""
+
+    wheel_base_m: float
+    mm_per_pulse: float
+    ir_angles_deg: tuple[float, ...]
+    max_speed_mps: float
+
+
+@dataclass
+class Observation:
+    cycle: int
+    heading_deg: float | None  # compass, clockwise from north; None: compass lost
+    encoders: tuple[int, int] | None  # cumulative pulses; None: base lost
+    ir: np.ndarray | list[int] | None
+    landmarks: tuple[np.ndarray, np.ndarray] | None = None  # (L, theta rad); None: camera lost
+    landmark_ids: tuple[np.ndarray, np.ndarray] | None = None  # abstract mode: (ids, azimuths deg)
+    on_source: str | None = None
+
+
+@dataclass
+class Decision:
+    wheels: tuple[float, float]
+    mode: str
+    place: int = -1
+    place_activity: float = 0.0
+    recruited: bool = False
+    transition: int = -1
+    new_transition: bool = False
+    goal: str | None = None
+    candidates: list[Candidate] = field(default_factory=list)
+    target_deg: float | None = None  # the field's peak, azimuth
+    turn_rate: float = 0.0  # rad/s, counter-clockwise positive
+    events: list[str] = field(default_factory=list)
+
+
+class Agent:
+    def __init__(self, body: BodyGeometry, params: ModelParams | None = None,
+                 rng: np.random.Generator | None = None) -> None:
+        self.params = p = params or ModelParams()
+        self.body = body
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.abstract = AbstractLandmarks()
+        self.places = PlaceCells(16, p.place, capacity=64)
+        self.transitions = TransitionCells(1, p.map.max_neighbours)
+        self.map = CognitiveMap(p.map)
+        self.motivation = Motivation(p.motivation)
+        self.motor = MotorTransitions()
+        self.planner = Planner(p.plan)
+        self.field = NeuralField(p.field_)
+        self.mode = "explore"
+        self.learning = True
+        self.joystick_deg = 0.0
+        self.place = -1
+        self._last_enc: tuple[int, int] | None = None
+        self._heading = 0.0
+        self._explore_dir = float(self.rng.uniform(0, 2 * math.pi))
+        self._explore_until = 0
+        self._plan_cache: tuple | None = None
+        self.strict = p.plan.strict
+
+    # -- commands from outside -----------------------------------------------------------------
+    def set_mode(self, mode: str, heading_deg: float | None = None, goal: str | None = None) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r} not one of {MODES}")
+        if mode == "joystick":
+            if heading_deg is None or not math.isfinite(heading_deg):
+                raise ValueError("joystick mode needs a finite heading_deg")
+            self.joystick_deg = float(heading_deg) % 360.0
+        if mode == "goal":
+            self.motivation.force(goal)
+        self.mode = mode
+
+    # -- the cycle ---------------------------------------------------------------------------------
+    def step(self, obs: Observation) -> Decision:
+        events: list[str] = []
+        if self.mode == "stop" or obs.heading_deg is None or obs.encoders is None:
+            self._last_enc = obs.encoders if obs.encoders is not None else self._last_enc
+            if obs.heading_deg is None and self.mode != "stop":
+                events.append("compass lost: holding")
+            return Decision((0.0, 0.0), self.mode, self.place, events=events)
+        heading = math.radians(obs.heading_deg % 360.0)
+        self._heading = heading
+        self._odometry(obs.encoders, heading)
+
+        # needs and behaviour switching (section 5)
+        active = self.motivation.step(obs.on_source)
+        if self.mode == "explore" and active and self.motivation.goal_nodes[active]:
+            self.mode = "goal"
+            events.append(f"goal: {active}")
+        elif self.mode == "goal" and active is None:
+            self.mode = "explore"
+            events.append("sated: exploring")
+
+        # perception -> places -> transitions -> map (sections 3-6)
+        dec = Decision((0.0, 0.0), self.mode, goal=active if self.mode == "goal" else None, events=events)
+        view = self._view(obs)
+        if view is not None:
+            self._recognise(view, obs, dec)
+
+        # inputs to the field (section 8)
+        inp = self._targets(obs, view, dec)
+        if obs.ir is not None:
+            inp = inp + self.field.obstacle_input(heading, obs.ir, self.body.ir_angles_deg)
+        self.field.step(inp)
+        dec.target_deg = math.degrees(self.field.peak())
+        dec.wheels, dec.turn_rate = self._wheels(heading, obs.ir, obs.on_source, active)
+        return dec
+
+    def _odometry(self, enc: tuple[int, int], heading: float) -> None:
+        if self._last_enc is not None:
+            dl, dr = enc[0] - self._last_enc[0], enc[1] - self._last_enc[1]
+            self.motor.integrate((dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0, heading)
+        self._last_enc = tuple(enc)
+
+    def _view(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
+        if obs.landmark_ids is not None:
+            L, th = self.abstract.encode(*obs.landmark_ids)
+        elif obs.landmarks is not None:
+            L, th = (np.asarray(a, float) for a in obs.landmarks)
+        else:
+            return None
+        if len(L) > self.places.n_landmarks:
+            self.places.grow_landmarks(len(L))
+        n = self.places.n_landmarks
+        return np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
+
+    def _recognise(self, view, obs: Observation, dec: Decision) -> None:
+        L, th = view
+        win, act, rec = self.places.recognise(L[None], th[None], learn=self.learning)
+        w = int(win[0])
+        dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
+        if rec[0]:
+            dec.events.append(f"new place {w}")
+        if w < 0 or w == self.place:
+            return
+        if self.place >= 0:
+            if self.learning:
+                t, created = self.transitions.observe(self.place, w)
+            else:
+                t, created = self.transitions.lookup(self.place, w), False
+            if t >= 0:
+                self.map.use(t, obs.cycle)
+                self.motor.arrive(t)
+                if self.motivation.learn(t, obs.on_source):
+                    dec.events.append(f"learned {obs.on_source} at transition {t}")
+                dec.transition, dec.new_transition = t, created
+        else:
+            self.motor.reset()
+        self.place = w
+
+    def _targets(self, obs: Observation, view, dec: Decision) -> np.ndarray:
+        f = self.field
+        if self.mode == "joystick":
+            return f.target_input([math.radians(self.joystick_deg)], [1.0])
+        if self.mode == "goal" and view is not None:
+            cands = self._plan(view, obs.cycle, dec.goal)
+            dec.candidates = cands
+            if cands:
+                az = self.motor.direction([c.node for c in cands])
+                return f.target_input(az, [c.weight for c in cands])
+        # exploration: a random direction, held for a while, then a new one near the current heading
+        if obs.cycle >= self._explore_until:
+            lo, hi = self.params.explore.hold_cycles
+            self._explore_until = obs.cycle + int(self.rng.integers(lo, hi + 1))
+            spread = math.radians(self.params.explore.turn_sd_deg)
+            self._explore_dir = float((self._heading + self.rng.normal(0.0, spread)) % (2 * math.pi))
+        return f.target_input([self._explore_dir], [1.0])
+
+    def _plan(self, view, cycle: int, goal: str | None) -> list[Candidate]:
+        if goal is None:
+            return []
+        goals = np.array(sorted(self.motivation.goal_nodes[goal]), dtype=np.int64)
+        key = (goal, self.map.n_links, self.map.n_nodes, cycle // 50)
+        if self._plan_cache is None or self._plan_cache[0] != key:
+            self._plan_cache = (key, goal_activity(self.map.matrix(cycle), goals))
+        activity = self._plan_cache[1]
+        L, th = view
+        pact = self.places.activity(L, th)
+        near = np.nonzero(pact >= self.params.plan.near_place)[0]
+        if self.place >= 0 and self.place not in near:
+            near = np.append(near, self.place)
+        nodes, origin = [], []
+        for place in near.tolist():
+            out = self.transitions.outgoing(place)
+            out = out[out < len(activity)]
+            nodes.extend(out.tolist())
+            origin.extend([float(pact[place]) if place < len(pact) else 1.0] * len(out))
+        if not nodes:
+            return []
+        nodes_a = np.array(nodes, dtype=np.int64)
+        return self.planner.select(nodes_a, activity[nodes_a], np.array(origin), strict=self.strict)
+
+    def _wheels(self, heading: float, ir, on_source: str | None, active: str | None):
+        fp = self.params.field_
+        turn_cw = self.field.turn_rate(heading)
+        w = -turn_cw  # counter-clockwise positive, as the body turns
+        front = 0.0
+        if ir is not None:
+            a = np.radians(np.asarray(self.body.ir_angles_deg, float))
+            strength = np.clip(np.asarray(ir, float) / fp.obstacle_ir_scale, 0, 1)
+            front = float((strength * (np.cos(a) > math.cos(math.radians(50)))).max())
+        v = fp.speed * (1.0 - front) * max(0.0, 1.0 - 0.8 * abs(w) / fp.max_turn)
+        if self.mode == "goal" and active is not None and on_source == active:
+            v, w = 0.0, 0.0  # at the source: stay until sated
+        half = w * self.body.wheel_base_m / 2.0
+        left, right = v - half, v + half
+        peak = max(abs(left), abs(right))
+        if peak > self.body.max_speed_mps:
+            left, right = left * self.body.max_speed_mps / peak, right * self.body.max_speed_mps / peak
+        return (float(left), float(right)), float(w)
+
+    # -- inspection -------------------------------------------------------------------------------------
+    def summary(self) -> dict:
+        return {
+            "mode": self.mode, "place": self.place, "place_cells": int(self.places.count[0]),
+            "transitions": int(self.transitions.count[0]), "links": self.map.n_links,
+            "motivations": dict(zip(self.motivation.kinds, self.motivation.level.round(3).tolist(), strict=True)),
+            "goal": self.motivation.active,
+        }
