@@ -148,3 +148,56 @@ def format_table1(res: dict) -> str:
 
 def table1_json(res: dict) -> str:
     return json.dumps(res, default=float)
+
+
+# -- one agent on the simulator ------------------------------------------------------------------------
+
+
+def body_of(profile):
+    from .model.agent import BodyGeometry
+
+    return BodyGeometry(profile.wheel_base_m, profile.mm_per_pulse, tuple(profile.ir_angles_deg), profile.max_speed_mps)
+
+
+class SimRun:
+    """An Agent driving a simulated robot with abstract landmarks (the experiments' and tests' rig)."""
+
+    def __init__(self, world="one-room", seed: int = 1, params: ModelParams | None = None, pose=None,
+                 agent=None) -> None:
+        from firmware_protocol.profiles import KOALA
+        from sim_backend.backend import Simulation
+
+        from .model.agent import Agent
+
+        poses = None if pose is None else np.asarray([pose], float)
+        self.sim = Simulation(world, KOALA, 1, poses=poses, seed=seed)
+        self.base = self.sim.base(deadman_s=None)
+        self.base.connect()
+        self.agent = agent or Agent(body_of(KOALA), params, np.random.default_rng(seed))
+        self.cycle = 0
+        self.trajectory: list[tuple[float, float, float]] = []
+
+    def observation(self):
+        from .model.agent import Observation
+
+        sim = self.sim
+        ids, az = sim.landmarks()
+        src = sim.world.source_at(sim.animats.pose[:, :2])[0]
+        return Observation(self.cycle, float(sim.animats.compass_heading()[0]), self.base.read_encoders(),
+                           sim.animats.proximity()[0], landmark_ids=(ids, az), on_source=src)
+
+    def step(self):
+        obs = self.observation()
+        d = self.agent.step(obs)
+        self.base.set_speed(*d.wheels)
+        self.sim.step(self.agent.params.dt_s)
+        self.cycle += 1
+        self.trajectory.append(tuple(self.sim.animats.pose[0]))
+        return obs, d
+
+    def run(self, cycles: int, until=None):
+        for _ in range(cycles):
+            obs, d = self.step()
+            if until is not None and until(obs, d):
+                return True
+        return False

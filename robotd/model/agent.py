@@ -249,6 +249,17 @@ class Agent:
             left, right = left * self.body.max_speed_mps / peak, right * self.body.max_speed_mps / peak
         return (float(left), float(right)), float(w)
 
+    # -- persistence ---------------------------------------------------------------------------------------
+    def save(self, path, extra: dict | None = None) -> None:
+        from .persistence import save
+
+        save(self, path, extra)
+
+    def load(self, path) -> dict:
+        from .persistence import load_into
+
+        return load_into(self, path)
+
     # -- inspection -------------------------------------------------------------------------------------
     def summary(self) -> dict:
         return {

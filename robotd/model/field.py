@@ -15,10 +15,11 @@ attractor at their mean; far apart, two attractors (bifurcation); a peak, once
 formed, holds against a competitor of equal strength (hysteresis, so the robot
 does not oscillate between two directions).
 
-Movement: the robot turns along the slope of the field's output at its
-current heading (the paper: rotation proportional to the field's derivative
-at x_c). The output is first smoothed widely so that a peak behind the robot
-still produces a slope to follow; near the peak the turn rate goes to zero.
+Movement: the robot turns along the slope of the field at its current heading
+(the paper: rotation proportional to the field's derivative at x_c). The
+activity is first smoothed widely, so that a peak behind the robot still gives
+a slope to follow, and a bump that an obstacle holds below threshold still
+steers; at the peak the turn rate goes to zero.
 """
 
 from __future__ import annotations
@@ -106,7 +107,8 @@ class NeuralField:
     def turn_rate(self, heading: float) -> float:
         """Turn rate (rad/s, clockwise positive) along the smoothed output's slope at ``heading``."""
         p = self.p
-        smooth = np.fft.irfft(np.fft.rfft(self.output()) * self._read_f, n=p.n)
+        # The activity itself, not the output: a bump held below threshold by an obstacle still has a slope
+        smooth = np.fft.irfft(np.fft.rfft(self.u) * self._read_f, n=p.n)
         pos = (heading % (2 * math.pi)) / self.dx
         i = int(pos) % p.n
         slope = (smooth[(i + 1) % p.n] - smooth[(i - 1) % p.n]) / (2 * self.dx)

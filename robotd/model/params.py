@@ -83,7 +83,7 @@ class FieldParams:
     beta: float = 4.0  # logistic output function (navigation.md: beta = 4)
     readout_sigma_deg: float = 60.0  # chosen: the turn is read off a widely smoothed output (see field.py)
     settle_steps: int = 2  # field updates per control cycle
-    turn_gain: float = 0.08  # rad/s of rotation per unit of field slope at the current heading
+    turn_gain: float = 0.004  # rad/s of rotation per unit of field slope (per radian) at the current heading
     max_turn: float = 2.5  # rad/s
     speed: float = 0.25  # m/s forward speed in the open
 

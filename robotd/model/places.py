@@ -60,7 +60,7 @@ class PlaceCells:
     def _alloc(self, cap: int, nl: int) -> None:
         old = getattr(self, "omega", None)
         omega = np.zeros((self.batch, cap, nl), np.float32)
-        theta = np.zeros((self.batch, cap, nl), np.float32)
+        theta = np.zeros((self.batch, cap, nl))  # float64: Eq. 1 itself is evaluated exactly
         cos_t = np.zeros((self.batch, cap, nl), np.float32)
         sin_t = np.zeros((self.batch, cap, nl), np.float32)
         length = np.full((self.batch, cap), np.inf, np.float32)  # unused rows: bounds of 0, never candidates

@@ -1,0 +1,250 @@
+"""The paper's claims, stage by stage, each a test that can fail."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import sparse
+
+from robotd.model.cognitive_map import CognitiveMap
+from robotd.model.field import NeuralField
+from robotd.model.motivation import Motivation
+from robotd.model.motor import MotorTransitions
+from robotd.model.params import MapParams, MotivationParams, PlaceParams
+from robotd.model.places import PlaceCells, f_s, g_d
+from robotd.model.planner import Planner, diffuse_literal, goal_activity
+from robotd.model.transitions import TransitionCells
+
+# -- Eq. 1 -----------------------------------------------------------------------------------------
+
+
+def test_f_s_and_g_d_as_written():
+    assert f_s(np.array([0.2, 0.6, 1.0]), 0.5).tolist() == pytest.approx([0.0, 0.2, 1.0])
+    assert g_d(np.array([0.0, 0.25 * math.pi, -0.5 * math.pi, math.pi]), 0.5).tolist() == pytest.approx(
+        [1.0, 0.5, 0.0, 0.0])
+
+
+def test_eq1_hand_computed():
+    # cell learned landmarks 0, 1, 2 at azimuths 0, pi/2, pi (l = 3); landmark 3 never used
+    pc = PlaceCells(4, PlaceParams(rt=0.5, s=0.5, d=0.5))
+    k = pc.learn_cell(np.array([1.0, 1.0, 1.0, 0.0]), np.array([0.0, math.pi / 2, math.pi, 0.0]))
+    # now: L = (1, 0.75, 0.25, 1), azimuth errors (0, pi/8, 0, anything)
+    L = np.array([1.0, 0.75, 0.25, 1.0])
+    th = np.array([0.0, math.pi / 2 + math.pi / 8, math.pi, 2.0])
+    # f_0.5: (1, 0.5, 0, 1); g_0.5: (1, 1 - (pi/8)/(pi/2) = 0.75, 1); landmark 3 has w = 0
+    expected = (1 * 1 + 0.5 * 0.75 + 0 * 1) / 3
+    assert pc.activity(L, th)[k] == pytest.approx(expected)
+
+
+def test_azimuth_error_wraps_around_north():
+    pc = PlaceCells(3, PlaceParams(d=0.5))
+    pc.learn_cell(np.ones(3), np.radians([359.0, 10.0, 180.0]))
+    a = pc.activity(np.ones(3), np.radians([1.0, 10.0, 180.0]))[0]  # 2 degrees off across north
+    assert a == pytest.approx((g_d(math.radians(2.0), 0.5) + 2) / 3)
+
+
+def test_recruitment_exactly_at_rt():
+    view = np.array([1.0, 1.0, 1.0, 1.0]), np.array([0.1, 1.0, 2.0, 3.0])
+    partial = np.array([1.0, 1.0, 1.0, 0.0]), view[1]  # 3 of the 4 learned landmarks: P = 0.75 exactly
+    at = PlaceCells(4, PlaceParams(rt=0.75, d=1.0, min_landmarks=1))
+    at.recognise(view[0][None], view[1][None])
+    win, act, rec = at.recognise(partial[0][None], partial[1][None])
+    assert (win[0], act[0], rec[0]) == (0, 0.75, False) and at.count[0] == 1
+    above = PlaceCells(4, PlaceParams(rt=0.7500001, d=1.0, min_landmarks=1))
+    above.recognise(view[0][None], view[1][None])
+    win, act, rec = above.recognise(partial[0][None], partial[1][None])
+    assert rec[0] and win[0] == 1 and above.count[0] == 2
+
+
+def test_winner_take_all_among_cells_above_rt():
+    pc = PlaceCells(3, PlaceParams(rt=0.6, d=1.0, min_landmarks=1))
+    pc.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
+    pc.learn_cell(np.ones(3), np.array([0.1, 1.1, 2.1]))
+    win, act, rec = pc.recognise(np.ones((1, 3)), np.array([[0.09, 1.09, 2.09]]))
+    assert win[0] == 1 and not rec[0]
+    assert act[0] == pytest.approx(pc.activity(np.ones(3), np.array([0.09, 1.09, 2.09])).max())
+
+
+def test_pruned_recognition_equals_exhaustive_eq1():
+    rng = np.random.default_rng(3)
+    for d in (0.3, 1.0, 2.0):
+        pc = PlaceCells(25, PlaceParams(rt=0.9, d=d), batch=4)
+        L, th = (rng.random((4, 25)) < 0.6).astype(float), rng.uniform(0, 2 * np.pi, (4, 25))
+        for step in range(300):
+            if step % 4 == 0:
+                L = (rng.random((4, 25)) < 0.6).astype(float)
+                th = rng.uniform(0, 2 * np.pi, (4, 25))
+            th = np.mod(th + rng.normal(0, 0.04, th.shape), 2 * np.pi)
+            expected = []
+            for b in range(4):
+                a = pc.activity(L[b], th[b], b) if pc.count[b] else np.zeros(0)
+                expected.append(int(np.argmax(a)) if len(a) and a.max() >= 0.9 else int(pc.count[b]))
+            win, _, _ = pc.recognise(L, th)
+            assert win.tolist() == expected
+
+
+def test_cells_grow_past_their_capacity_and_too_few_landmarks_is_no_place():
+    pc = PlaceCells(5, PlaceParams(rt=0.99, min_landmarks=3), capacity=2)
+    for i in range(5):
+        pc.recognise(np.ones((1, 5)), np.full((1, 5), 0.5 * i))
+    assert pc.count[0] == 5 and pc.capacity >= 5
+    win, _, rec = pc.recognise(np.array([[1.0, 1.0, 0, 0, 0]]), np.zeros((1, 5)))
+    assert win[0] == -1 and not rec[0]
+
+
+# -- transitions ----------------------------------------------------------------------------------
+
+
+def test_transitions_only_between_successive_winners():
+    tc = TransitionCells(max_neighbours=2)
+    winners = [0, 0, 1, 2, 2, 1, 3, 1, 0, 1, 2]
+    first_seen = []
+    for a, b in zip(winners, winners[1:], strict=False):
+        if a != b:
+            t, created = tc.observe(a, b)
+            assert created == ((a, b) not in first_seen)
+            if created:
+                first_seen.append((a, b))
+                assert t == len(first_seen) - 1
+    stored = list(zip(tc.state()["source"].tolist(), tc.state()["target"].tolist(), strict=True))
+    assert stored == first_seen == [(0, 1), (1, 2), (2, 1), (1, 3), (3, 1), (1, 0)]
+    assert tc.succ.shape[2] >= 3  # place 1 has 3 successors: the M x N table widened past N = 2
+    assert sorted(tc.target[0, tc.outgoing(1)].tolist()) == [0, 2, 3]
+    assert tc.lookup(0, 2) == -1  # never observed, never created
+    with pytest.raises(ValueError, match="two different places"):
+        tc.observe(2, 2)
+
+
+# -- cognitive map -----------------------------------------------------------------------------------
+
+
+def test_links_start_below_one_are_reinforced_when_used_and_decay_when_not():
+    p = MapParams(link_init=0.8, reinforce=0.5, decay=0.01, link_floor=0.5)
+    m = CognitiveMap(p)
+    m.use(0, t=0)
+    e = m.use(1, t=0)
+    assert m.weights(0)[e] == pytest.approx(0.8)
+    m.use(0, t=10)
+    m.use(1, t=10)  # used again: 0.8 decayed for 10 cycles, then half way to 1
+    w10 = 0.5 + 0.3 * math.exp(-0.1)
+    assert m.weights(10)[e] == pytest.approx(w10 + 0.5 * (1 - w10))
+    assert m.weights(1000)[e] == pytest.approx(0.5, abs=1e-3)  # unused: back to the floor
+    with pytest.raises(ValueError, match="link_init"):
+        CognitiveMap(MapParams(link_init=1.0))
+
+
+# -- planning -------------------------------------------------------------------------------------------
+
+
+def test_exact_diffusion_equals_the_literal_iteration_on_random_graphs():
+    rng = np.random.default_rng(11)
+    for n, e in ((30, 80), (200, 900), (500, 1500)):
+        pairs = np.unique(rng.integers(0, n, (e, 2)), axis=0)  # one link per ordered pair, as in the map
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+        w = sparse.csr_matrix((rng.uniform(0.3, 0.99, len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        goals = rng.choice(n, 3, replace=False)
+        literal, iters = diffuse_literal(w, goals)
+        assert iters > 2
+        np.testing.assert_allclose(goal_activity(w, goals), literal, rtol=1e-10, atol=1e-300)
+
+
+def test_diffusion_prefers_the_shorter_path_and_flows_against_links():
+    # 0 -> 1 -> 3 (goal) and 0 -> 2 -> 4 -> 3
+    w = sparse.csr_matrix(([0.9, 0.9, 0.9, 0.9, 0.9], ([0, 1, 0, 2, 4], [1, 3, 2, 4, 3])), shape=(5, 5))
+    a = goal_activity(w, [3])
+    assert a[3] == 1 and a[1] == pytest.approx(0.9) and a[0] == pytest.approx(0.81)
+    assert a[2] == pytest.approx(0.81) and a[4] == pytest.approx(0.9)
+
+
+def test_soft_competition_keeps_several_candidates_strict_one():
+    pl = Planner()
+    nodes, goal, origin = np.array([5, 6, 7, 8]), np.array([0.9, 0.85, 0.5, 0.0]), np.array([1.0, 1.0, 1.0, 1.0])
+    soft = pl.select(nodes, goal, origin)
+    strict = pl.select(nodes, goal, origin, strict=True)
+    assert [c.node for c in soft] == [5, 6] and [c.node for c in strict] == [5]
+    assert soft[0].weight == 1.0 and soft[1].weight == pytest.approx(0.85 / 0.9)
+    assert pl.select(nodes, np.zeros(4), origin) == []
+
+
+# -- motor transitions and motivations --------------------------------------------------------------------
+
+
+def test_motor_transition_integrates_resets_and_averages():
+    mt = MotorTransitions()
+    mt.integrate(1.0, 0.0)  # 1 m north
+    mt.integrate(1.0, math.pi / 2)  # 1 m east
+    v = mt.arrive(3)
+    assert v.tolist() == pytest.approx([1.0, 1.0]) and mt.iv.tolist() == [0.0, 0.0]
+    assert math.degrees(mt.direction([3])[0]) == pytest.approx(45.0)
+    mt.integrate(2.0, math.pi / 2)
+    mt.arrive(3)  # averaged with the learned (1, 1): ((1 + 2) / 2, (1 + 0) / 2)
+    assert mt.vec[3].tolist() == pytest.approx([1.5, 0.5]) and mt.uses[3] == 2
+
+
+def test_motivation_falls_triggers_is_satisfied_and_learns_latently():
+    mo = Motivation(MotivationParams(fall=0.1, rise=0.3, threshold=0.35, sated=0.9))
+    assert [mo.step(None) for _ in range(6)][-1] is None  # 1 - 0.6 = 0.4
+    assert mo.step(None) == "eat"  # all equal: the first kind below threshold
+    assert mo.learn(12, "drink") and not mo.learn(12, "drink") and mo.goal_nodes["drink"] == {12}
+    for _ in range(4):
+        mo.step("eat")
+    assert mo.active != "eat" and mo.level[0] > 0.9
+    with pytest.raises(ValueError, match="unknown motivation 'sleep'"):
+        mo.force("sleep")
+
+
+# -- neural field (section 8, Eq. 2) ----------------------------------------------------------------------
+
+
+def settle(f, inp, steps=300):
+    for _ in range(steps):
+        f.step(inp, 1)
+    return f
+
+
+def deg(a):
+    return (math.degrees(a) + 180) % 360 - 180
+
+
+def test_field_settles_on_a_single_inputs_angle():
+    for target in (0.0, 73.0, 200.0):
+        f = settle(NeuralField(), NeuralField().target_input([math.radians(target)], [1.0]))
+        assert f.peaks() == [pytest.approx(math.radians(target), abs=math.radians(1.0))]
+    empty = settle(NeuralField(), np.zeros(360))
+    assert empty.u.max() == pytest.approx(NeuralField().p.h)  # no input: the resting level h < 0
+
+
+def test_two_close_inputs_merge_near_their_mean():
+    for start in (-1, 1):
+        f = NeuralField()
+        settle(f, f.target_input([math.radians(180 + 15 * start)], [1.0]), 50)
+        settle(f, f.target_input(np.radians([165.0, 195.0]), [1.0, 1.0]))
+        assert [math.degrees(p) for p in f.peaks()] == [pytest.approx(180.0, abs=2.0)]
+
+
+def test_two_far_inputs_give_two_attractors_bifurcation():
+    ends = []
+    for start in (-1, 1):
+        f = NeuralField()
+        settle(f, f.target_input([math.radians(180 + 45 * start)], [1.0]), 50)
+        settle(f, f.target_input(np.radians([135.0, 225.0]), [1.0, 1.0]))
+        ends.append([round(math.degrees(p)) for p in f.peaks()])
+    # each start ends on the input it began near: two attractors, hysteresis, no averaging to 180
+    assert ends == [[135], [225]]
+
+
+def test_an_obstacle_moves_the_chosen_heading_away():
+    ir_angles = [30.0, 0.0, -30.0]  # left, front, right of the robot
+    f0 = settle(NeuralField(), NeuralField().target_input([0.0], [1.0]))
+    f = NeuralField()
+    inp = f.target_input([0.0], [1.0]) + f.obstacle_input(0.0, [0, 0, 400], ir_angles)  # something on the right
+    settle(f, inp)
+    assert deg(f0.peak()) == pytest.approx(0.0, abs=1.0)
+    assert deg(f.peak()) < -5.0  # turned left (anticlockwise), away from it
+    assert f.turn_rate(0.0) < 0  # and the robot, facing the goal, turns left too
+
+
+def test_turn_rate_follows_the_slope_and_vanishes_at_the_peak():
+    f = settle(NeuralField(), NeuralField().target_input([math.radians(90.0)], [1.0]))
+    assert abs(f.turn_rate(math.radians(90.0))) < 0.05
+    assert f.turn_rate(math.radians(60.0)) > 0.3 > -0.3 > f.turn_rate(math.radians(120.0))
