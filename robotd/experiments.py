@@ -201,3 +201,239 @@ class SimRun:
             if until is not None and until(obs, d):
                 return True
         return False
+
+
+# -- goal reaching ------------------------------------------------------------------------------------
+
+
+def geodesic(world, target_xy, radius: float, cell: float = 0.05):
+    """Shortest free-space distance (m) from every grid cell to the target disc, for a robot of ``radius``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    nx, ny = int(np.ceil(world.size[0] / cell)), int(np.ceil(world.size[1] / cell))
+    gx, gy = np.meshgrid((np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell, indexing="ij")
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    free = (world.clearance(pts) >= radius) & ~world.inside_obstacle(pts)
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, w = [], [], []
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        a = idx[max(0, -dx): nx - max(0, dx), max(0, -dy): ny - max(0, dy)].ravel()
+        b = a + dx * ny + dy  # the neighbour (i + dx, j + dy)
+        ok = free[a] & free[b]
+        step = cell * np.hypot(dx, dy)
+        rows += [a[ok], b[ok]]
+        cols += [b[ok], a[ok]]
+        w += [np.full(ok.sum(), step)] * 2
+    g = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny,) * 2).tocsr()
+    tx, ty, tr = target_xy
+    goal = np.nonzero(free & (np.hypot(pts[:, 0] - tx, pts[:, 1] - ty) <= tr))[0]
+    dist = dijkstra(g, indices=goal, min_only=True)
+    return dist.reshape(nx, ny), cell
+
+
+def _lookup(grid, cell, x, y):
+    i = min(grid.shape[0] - 1, max(0, int(x / cell)))
+    j = min(grid.shape[1] - 1, max(0, int(y / cell)))
+    return grid[i, j]
+
+
+def _best_direction(grid, cell, x, y) -> float | None:
+    """Azimuth (radians from north) of the steepest descent of the geodesic distance."""
+    i, j = int(x / cell), int(y / cell)
+    here, best, arg = _lookup(grid, cell, x, y), 0.0, None
+    for di in (-2, -1, 0, 1, 2):
+        for dj in (-2, -1, 0, 1, 2):
+            if (di or dj) and 0 <= i + di < grid.shape[0] and 0 <= j + dj < grid.shape[1]:
+                slope = (grid[i + di, j + dj] - here) / np.hypot(di, dj)  # most negative: steepest descent
+                if slope < best:
+                    best, arg = slope, (di, dj)
+    if arg is None:
+        return None
+    return float(np.mod(np.arctan2(arg[0], arg[1]), 2 * np.pi))
+
+
+def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
+          timeout: int = 3000, out=sys.stderr) -> dict:
+    """Explore, then for each motivation reach its source from random starts, soft then strict competition."""
+    import copy
+
+    from firmware_protocol.profiles import KOALA
+
+    run = SimRun(world, seed=seed)
+    t0 = time.perf_counter()
+    for c in range(0, cycles, 5000):
+        run.run(min(5000, cycles - c))
+        print(f"  exploring: {min(c + 5000, cycles)}/{cycles} cycles, {run.agent.summary()['place_cells']} places",
+              file=out, flush=True)
+    learned = copy.deepcopy(run.agent)
+    w = run.sim.world
+    rng = np.random.default_rng(seed + 1)
+    free = w.free_cells(0.2)
+    results: dict = {"world": world, "exploration_cycles": cycles, "trials": trials, "motivations": {}}
+    for kind in learned.motivation.kinds:
+        src = next(s for s in w.sources if s.kind == kind)
+        grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
+        starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
+                  and _lookup(grid, cell, *s) > 1.0][:trials]
+        row = {}
+        for mode in ("soft", "strict"):
+            ok, ratios, errors = 0, [], []
+            for k, (x, y) in enumerate(starts):
+                agent = copy.deepcopy(learned)
+                agent.strict = mode == "strict"
+                agent.learning = False
+                agent.motivation.level[:] = 1.0
+                agent.motivation.level[agent.motivation.index(kind)] = 0.05
+                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, rng.uniform(-np.pi, np.pi)), agent=agent)
+                length, prev = 0.0, (x, y)
+                best = _lookup(grid, cell, x, y)
+                reached = False
+                for _ in range(timeout):
+                    obs, d = trial.step()
+                    px, py, _ = trial.sim.animats.pose[0]
+                    length += float(np.hypot(px - prev[0], py - prev[1]))
+                    prev = (px, py)
+                    if d.mode == "goal" and d.candidates:
+                        opt = _best_direction(grid, cell, px, py)
+                        if opt is not None and d.target_deg is not None:
+                            errors.append(abs((d.target_deg - np.degrees(opt) + 180) % 360 - 180))
+                    if obs.on_source == kind:
+                        reached = True
+                        break
+                ok += reached
+                if reached:
+                    ratios.append(length / best)
+            row[mode] = {"success_rate": ok / max(1, len(starts)),
+                         "path_over_geodesic_median": float(np.median(ratios)) if ratios else None,
+                         "heading_error_deg_median": float(np.median(errors)) if errors else None,
+                         "heading_error_deg_mean": float(np.mean(errors)) if errors else None}
+            print(f"  {kind} {mode}: {ok}/{len(starts)} reached", file=out, flush=True)
+        results["motivations"][kind] = row
+    results["seconds"] = time.perf_counter() - t0
+    results["place_cells"] = learned.summary()["place_cells"]
+    return results
+
+
+def format_goals(res: dict) -> str:
+    lines = [f"goal reaching in {res['world']} after {res['exploration_cycles']} exploration cycles "
+             f"({res['place_cells']} place cells), {res['trials']} random starts per motivation, "
+             f"{res['seconds']:.0f} s",
+             f"{'motivation':<10} {'competition':<8} {'success':>8} {'path/geodesic':>14} {'heading err (median)':>22}"]
+    for kind, row in res["motivations"].items():
+        for mode, r in row.items():
+            pg = r["path_over_geodesic_median"]
+            he = r["heading_error_deg_median"]
+            lines.append(f"{kind:<10} {mode:<8} {100 * r['success_rate']:>7.0f}% "
+                         f"{'-' if pg is None else f'{pg:.2f}':>14} {'-' if he is None else f'{he:.1f} deg':>22}")
+    return "\n".join(lines)
+
+
+# -- figures ---------------------------------------------------------------------------------------------
+
+
+def _place_regions(agent, world, cell: float = 0.04):
+    """Winner of Eq. 1 at every grid point (-1 outside the free space): Fig. 3's tiling."""
+    nx, ny = int(world.size[0] / cell), int(world.size[1] / cell)
+    gx, gy = np.meshgrid((np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell, indexing="ij")
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
+    free = (world.clearance(pts) >= 0.05) & ~world.inside_obstacle(pts)
+    visible, bearing, _ = world.landmark_view(pts)
+    az = np.degrees(np.mod(np.pi / 2 - bearing, 2 * np.pi))
+    win = np.full(len(pts), -1)
+    for i in np.nonzero(free)[0]:
+        L, th = agent.abstract.encode(world.landmark_ids[visible[i]], az[i, visible[i]])
+        L = np.pad(L, (0, agent.places.n_landmarks - len(L)))
+        th = np.pad(th, (0, agent.places.n_landmarks - len(th)))
+        act = agent.places.activity(L, th)
+        if len(act):
+            win[i] = int(np.argmax(act))
+    return win.reshape(nx, ny), cell
+
+
+def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: int = 1) -> list[str]:
+    import cv2
+
+    from sim_backend.render import Canvas
+
+    from .model.field import NeuralField
+    from .model.planner import goal_activity
+
+    os.makedirs(out_dir, exist_ok=True)
+    run = SimRun(world, seed=seed)
+    node_xy: dict[int, list] = {}
+    for _ in range(cycles):
+        _, d = run.step()
+        if d.transition >= 0:
+            node_xy.setdefault(d.transition, []).append(run.sim.animats.pose[0, :2].copy())
+    agent, w = run.agent, run.sim.world
+    written = []
+
+    # Fig. 3: the place cells' winning regions tile the world
+    regions, cell = _place_regions(agent, w)
+    canvas = Canvas(w)
+    colours = np.random.default_rng(0).integers(60, 255, (max(1, int(agent.places.count[0])), 3))
+    for (i, j), k in np.ndenumerate(regions):
+        if k >= 0:
+            a = canvas.px([i * cell, (j + 1) * cell])
+            b = canvas.px([(i + 1) * cell, j * cell])
+            canvas.image[a[1]:b[1], a[0]:b[0]] = colours[k]
+    canvas.draw_world()
+    path = os.path.join(out_dir, "fig3_place_regions.png")
+    canvas.save(path)
+    written.append(path)
+
+    # Fig. 5: the cognitive map over the world, with a trajectory to a goal
+    pos = {n: np.mean(v, axis=0) for n, v in node_xy.items()}
+    canvas = Canvas(w).draw_world()
+    for a, b in zip(agent.map.src.tolist(), agent.map.dst.tolist(), strict=True):
+        if a in pos and b in pos:
+            cv2.line(canvas.image, tuple(map(int, canvas.px(pos[a]))), tuple(map(int, canvas.px(pos[b]))),
+                     (80, 80, 230), 1, cv2.LINE_AA)
+    kind = next((k for k in agent.motivation.kinds if agent.motivation.goal_nodes[k]), None)
+    if kind is not None:
+        agent.motivation.level[:] = 1.0
+        agent.motivation.level[agent.motivation.index(kind)] = 0.05
+        start = len(run.trajectory)
+        run.run(3000, until=lambda obs, d: obs.on_source == kind)
+        canvas.draw_trajectory(np.array(run.trajectory[start:]), colour=(0, 140, 0), thickness=2)
+    path = os.path.join(out_dir, "fig5_cognitive_map.png")
+    canvas.save(path)
+    written.append(path)
+
+    # Fig. 6: goal activity diffused through the map
+    canvas = Canvas(w).draw_world()
+    if kind is not None:
+        act = goal_activity(agent.map.matrix(run.cycle), np.array(sorted(agent.motivation.goal_nodes[kind])))
+        lo = act[act > 0].min() if (act > 0).any() else 0.0
+        level = np.clip((act - lo) / max(1e-9, 1.0 - lo), 0, 1)
+        cmap = cv2.applyColorMap((level * 255).astype(np.uint8).reshape(-1, 1), cv2.COLORMAP_JET).reshape(-1, 3)
+        for n, xy in pos.items():
+            if n < len(act):
+                cv2.circle(canvas.image, tuple(map(int, canvas.px(xy))), 4, tuple(int(c) for c in cmap[n]), -1)
+    path = os.path.join(out_dir, "fig6_diffusion.png")
+    canvas.save(path)
+    written.append(path)
+
+    # Fig. 8: field activity without and with an obstacle (goal straight ahead, north)
+    img = np.full((300, 720, 3), 255, np.uint8)
+    for obstacle, colour in ((False, (200, 60, 0)), (True, (0, 0, 220))):
+        f = NeuralField(agent.params.field_)
+        inp = f.target_input([0.0], [1.0])
+        if obstacle:
+            inp = inp + f.obstacle_input(0.0, [0, 0, 400], [30.0, 0.0, -30.0])
+        for _ in range(300):
+            f.step(inp, 1)
+        u = np.roll(f.u, 180)  # -180 .. 180 degrees, north in the middle
+        ys = (150 - u * 12).astype(np.int32)
+        cv2.polylines(img, [np.column_stack([np.arange(360) * 2, ys]).reshape(-1, 1, 2)], False, colour, 2,
+                      cv2.LINE_AA)
+    cv2.line(img, (360, 0), (360, 299), (150, 150, 150), 1)
+    cv2.line(img, (0, 150), (719, 150), (150, 150, 150), 1)
+    cv2.putText(img, "field activity vs azimuth (-180..180); blue: free, red: obstacle on the right", (10, 20),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    path = os.path.join(out_dir, "fig8_field.png")
+    if not cv2.imwrite(path, img):
+        raise OSError(f"could not write {path}")
+    written.append(path)
+    return written

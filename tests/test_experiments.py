@@ -1,0 +1,48 @@
+"""The experiment commands run end to end (small sizes; the full Table 1 is a benchmark, not a test)."""
+
+import json
+import subprocess
+import sys
+
+import cv2
+
+from robotd.experiments import PAPER_TABLE1, format_table1, table1
+
+
+def test_table1_counts_and_prints_beside_the_paper():
+    res = table1(animats=2, cycles=400, workers=1, worlds=("one-room", "two-rooms"))
+    for w, row in res["worlds"].items():
+        assert 0 < row["nbp"] < row["nbt"] + row["nbp"]
+        assert row["paper"]["ratio"] == PAPER_TABLE1[w][4]
+    text = format_table1(res)
+    assert "133.8" in text and "606.2" in text and "vs paper" in text
+
+
+def test_table1_is_reproducible_for_a_seed():
+    a = table1(animats=2, cycles=300, workers=1, worlds=("one-room",), seed=4)
+    b = table1(animats=2, cycles=300, workers=1, worlds=("one-room",), seed=4)
+    assert a["worlds"]["one-room"]["nbp"] == b["worlds"]["one-room"]["nbp"]
+    assert a["worlds"]["one-room"]["nbt"] == b["worlds"]["one-room"]["nbt"]
+
+
+def test_experiment_cli_table1_json_and_figures(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1", "--animats", "2", "--cycles", "200",
+                        "--workers", "1", "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert set(res["worlds"]) == {"one-room", "two-rooms", "four-rooms"} and "200/200" not in r.stdout
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "figures", "--out", str(tmp_path),
+                        "--cycles", "1500"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    for name in ("fig3_place_regions", "fig5_cognitive_map", "fig6_diffusion", "fig8_field"):
+        img = cv2.imread(str(tmp_path / f"{name}.png"))
+        assert img is not None and img.std() > 5  # something was drawn
+
+
+def test_goals_experiment_small():
+    from robotd.experiments import format_goals, goals
+
+    res = goals(cycles=3000, trials=1, timeout=400)
+    assert set(res["motivations"]) == {"eat", "drink", "rest"}
+    assert all(set(r) == {"soft", "strict"} for r in res["motivations"].values())
+    assert "path/geodesic" in format_goals(res)
