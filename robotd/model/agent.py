@@ -55,6 +55,7 @@ class Observation:
     landmarks: tuple[np.ndarray, np.ndarray] | None = None  # (L, theta rad); None: camera lost
     landmark_ids: tuple[np.ndarray, np.ndarray] | None = None  # abstract mode: (ids, azimuths deg)
     on_source: str | None = None
+    frame: np.ndarray | None = None  # a camera frame, for an agent with a vision stage
 
 
 @dataclass
@@ -75,8 +76,9 @@ class Decision:
 
 class Agent:
     def __init__(self, body: BodyGeometry, params: ModelParams | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+                 rng: np.random.Generator | None = None, vision=None) -> None:
         self.params = p = params or ModelParams()
+        self.vision = vision  # a LandmarkVision for camera frames; None: abstract landmarks only
         self.body = body
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.abstract = AbstractLandmarks()
@@ -153,7 +155,9 @@ class Agent:
         self._last_enc = tuple(enc)
 
     def _view(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
-        if obs.landmark_ids is not None:
+        if obs.frame is not None and self.vision is not None:
+            L, th = self.vision.process(obs.frame, obs.heading_deg, learn=self.learning)
+        elif obs.landmark_ids is not None:
             L, th = self.abstract.encode(*obs.landmark_ids)
         elif obs.landmarks is not None:
             L, th = (np.asarray(a, float) for a in obs.landmarks)

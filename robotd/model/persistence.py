@@ -101,7 +101,10 @@ def load_into(agent, path: str | os.PathLike) -> dict:
         prefix, _, name = k.partition("/")
         groups.setdefault(prefix, {})[name] = v
     # Build every stage on fresh objects first; swap them in only when all loaded.
-    fresh = type(agent)(agent.body, agent.params, agent.rng)
+    vision = None
+    if getattr(agent, "vision", None) is not None:
+        vision = type(agent.vision)(agent.vision.p, agent.vision.mirror)
+    fresh = type(agent)(agent.body, agent.params, agent.rng, vision=vision)
     try:
         fresh.places.load_state(groups["places"])
         fresh.transitions.load_state(groups["transitions"])

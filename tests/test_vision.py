@@ -1,0 +1,92 @@
+"""The vision stage (section 2) on frames from the simulator's camera model."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from robotd.experiments import body_of
+from robotd.model.agent import Agent, Observation
+from robotd.model.vision import LandmarkVision
+from sim_backend.camera import PanoramicCamera
+from sim_backend.world import World
+
+
+@pytest.fixture(scope="module")
+def cam():
+    return PanoramicCamera(World.load("one-room"), noise_sd=0)
+
+
+def test_unwrap_agrees_with_the_camera_model(cam):
+    v = LandmarkVision()
+    pano = cam.panorama(1.2, 2.3, 0.4)
+    back = v.unwrap(cam.render(1.2, 2.3, 0.4))
+    # the inner rows are sampled from a small circle: compare where the mirror has resolution
+    assert np.abs(back[:150].astype(int) - pano[:150]).mean() < 8
+    assert back.shape == (240, 1500)
+
+
+def test_focal_points_are_the_strongest_and_apart(cam):
+    v = LandmarkVision()
+    grad = v.gradient(cam.panorama(2.0, 2.0, 0.0))
+    cols, rows, resp = v.focal_points(grad)
+    assert len(cols) == 32 and (cols >= 0).all() and (cols < 1500).all()
+    pts = np.column_stack([cols, rows]).astype(float)
+    d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1)) + np.eye(len(pts)) * 1e9
+    assert d.min() >= v.p.min_separation_px - 2
+    views = v.snapshots(grad, cols, rows)
+    assert views.shape == (32, 1024) and np.allclose(np.linalg.norm(views, axis=1), 1.0)
+
+
+def test_same_frame_same_neurons_and_new_views_recruit(cam):
+    v = LandmarkVision()
+    f = cam.render(1.5, 1.5, 0.2)
+    L1, t1 = v.process(f, 30.0)
+    n = v.n
+    assert 10 < n <= 32
+    L2, t2 = v.process(f, 30.0, learn=False)
+    assert v.n == n and (L2 > 0).sum() >= 0.9 * (L1 > 0).sum()
+    v.process(cam.render(3.2, 3.0, 2.0), 30.0)
+    assert v.n > n  # another place: other snapshots, new landmark neurons
+
+
+def test_soft_competition_gives_several_interpretations():
+    v = LandmarkVision()
+    a = np.zeros(1024, np.float32)
+    a[:512] = 1
+    b = a.copy()
+    b[500:520] = 0
+    for p in (a, b):
+        v._add(p / np.linalg.norm(p))
+    pairs, acts = v.recognise((a / np.linalg.norm(a))[None], learn=False)
+    assert sorted(pairs[:, 1].tolist()) == [0, 1] and acts.max() == pytest.approx(1.0)
+
+
+def test_azimuths_are_relative_to_north_not_to_the_robot(cam):
+    """Turn the robot on the spot and tell the vision stage the new compass heading: the same landmark
+    neurons answer, at the same azimuths."""
+    v = LandmarkVision()
+    x, y, th = 2.2, 1.8, 0.3
+    L0, a0 = v.process(cam.render(x, y, th), heading_deg=math.degrees(math.pi / 2 - th))
+    turn = 2 * math.pi * 150 / 1500  # 36 degrees to the left
+    L1, a1 = v.process(cam.render(x, y, th + turn), heading_deg=math.degrees(math.pi / 2 - th - turn), learn=False)
+    both = (L0[: len(L1)] > 0) & (L1 > 0)
+    assert both.sum() >= 0.6 * (L0 > 0).sum()
+    err = np.degrees(np.abs((a1[both] - a0[: len(L1)][both] + math.pi) % (2 * math.pi) - math.pi))
+    assert np.median(err) < 1.0
+
+
+def test_an_agent_with_vision_learns_places_from_frames(cam, tmp_path):
+    from firmware_protocol.profiles import KOALA
+
+    agent = Agent(body_of(KOALA), vision=LandmarkVision())
+    for i in range(20):
+        x = 1.0 + 0.05 * i
+        agent.step(Observation(i, 90.0, (i * 100, i * 100), np.zeros(16), frame=cam.render(x, 2.0, 0.0)))
+    assert agent.places.count[0] >= 1 and agent.vision.n > 10
+    agent.save(tmp_path / "v.npz")
+    other = Agent(body_of(KOALA), vision=LandmarkVision())
+    other.load(tmp_path / "v.npz")
+    assert other.vision.n == agent.vision.n and np.array_equal(other.vision.prototypes, agent.vision.prototypes)
+    assert cv2.getNumThreads() >= 1
