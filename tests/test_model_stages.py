@@ -248,3 +248,20 @@ def test_turn_rate_follows_the_slope_and_vanishes_at_the_peak():
     f = settle(NeuralField(), NeuralField().target_input([math.radians(90.0)], [1.0]))
     assert abs(f.turn_rate(math.radians(90.0))) < 0.05
     assert f.turn_rate(math.radians(60.0)) > 0.3 > -0.3 > f.turn_rate(math.radians(120.0))
+
+
+def test_reversed_costs_follow_reinforcement_and_decay():
+    m = CognitiveMap(MapParams(link_init=0.8, reinforce=0.5, decay=0.01, link_floor=0.5))
+    for node in (0, 1, 2, 0, 1):
+        m.use(node, t=0)
+    rev = m.reversed_costs(5.0)
+    dense = rev.toarray()
+    w = m.weights(5.0)
+    for e, (a, b) in enumerate(zip(m.src, m.dst, strict=True)):
+        assert dense[b, a] == pytest.approx(-math.log(w[e]))
+    m.use(2, t=7)  # reinforces 1 -> 2 on an existing structure
+    e = m._index[(1, 2)]
+    assert m.reversed_costs(9.0).toarray()[2, 1] == pytest.approx(-math.log(m.weights(9.0)[e]))
+    np.testing.assert_allclose(goal_activity(m.matrix(9.0), [2]),
+                               __import__("robotd.model.planner", fromlist=["x"]).activity_from_costs(
+                                   m.reversed_costs(9.0), [2]))

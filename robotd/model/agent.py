@@ -30,7 +30,7 @@ from .motivation import Motivation
 from .motor import MotorTransitions
 from .params import ModelParams
 from .places import PlaceCells
-from .planner import Candidate, Planner, goal_activity
+from .planner import Candidate, Planner, activity_from_costs
 from .transitions import TransitionCells
 
 MODES = ("explore", "goal", "joystick", "stop")
@@ -216,7 +216,7 @@ class Agent:
         goals = np.array(sorted(self.motivation.goal_nodes[goal]), dtype=np.int64)
         key = (goal, self.map.n_links, self.map.n_nodes, cycle // 50)
         if self._plan_cache is None or self._plan_cache[0] != key:
-            self._plan_cache = (key, goal_activity(self.map.matrix(cycle), goals))
+            self._plan_cache = (key, activity_from_costs(self.map.reversed_costs(cycle), goals))
         activity = self._plan_cache[1]
         L, th = view
         pact = self.places.activity(L, th)

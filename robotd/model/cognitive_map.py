@@ -26,6 +26,7 @@ class CognitiveMap:
         self.n_nodes = 0
         self.src = np.zeros(0, np.int64)
         self.dst = np.zeros(0, np.int64)
+        self._t0 = 0.0
         self.w_used = np.zeros(0)  # value right after the last use
         self.t_used = np.zeros(0)  # cycle of the last use
         self._index: dict[tuple[int, int], int] = {}
@@ -61,6 +62,7 @@ class CognitiveMap:
         w = self.weights(t)[e]
         self.w_used[e] = w + self.p.reinforce * (1.0 - w)
         self.t_used[e] = t
+        self._refresh_link(e)
         return e
 
     def forget_position(self) -> None:
@@ -70,6 +72,34 @@ class CognitiveMap:
     def matrix(self, t: float) -> sparse.csr_matrix:
         """Link values as an n x n sparse matrix, row = from, column = to."""
         return sparse.csr_matrix((self.weights(t), (self.src, self.dst)), shape=(self.n_nodes, self.n_nodes))
+
+    def reversed_costs(self, t: float) -> sparse.csr_matrix:
+        """``-log w`` on the reversed links (v -> u for a link u -> v): the graph planning runs Dijkstra on.
+
+        Links are only ever added, so the sparse structure is rebuilt only when their number changes.
+        Values are refreshed with one multiply-add and one log per link: the decay
+        ``floor + (w - floor) exp(-k (t - t_used))`` is ``floor + a exp(-k (t - t0))`` with
+        ``a = (w - floor) exp(k (t_used - t0))`` kept per link (``t0`` moves on before it overflows)."""
+        n, e, k = self.n_nodes, self.n_links, self.p.decay
+        if getattr(self, "_rev_key", None) != (n, e) or k * (t - self._t0) > 500.0:
+            order = sparse.csr_matrix((np.arange(1, e + 1, dtype=float), (self.dst, self.src)), shape=(n, n))
+            self._rev = order
+            self._rev_perm = order.data.astype(np.int64) - 1  # CSR slot -> link index
+            self._t0 = float(t)
+            self._rev_a = ((self.w_used - self.p.link_floor) * np.exp(k * (self.t_used - self._t0)))[self._rev_perm]
+            self._rev_key = (n, e)
+            self._slot = np.empty(e, np.int64)
+            self._slot[self._rev_perm] = np.arange(e)
+        w = self.p.link_floor + self._rev_a * np.exp(-k * (t - self._t0))
+        cost = -np.log(w)
+        cost[cost <= 0] = 1e-12  # a link of value 1: a zero would read as "no edge"
+        self._rev.data = cost
+        return self._rev
+
+    def _refresh_link(self, e: int) -> None:
+        if getattr(self, "_rev_key", None) == (self.n_nodes, self.n_links):
+            a = (self.w_used[e] - self.p.link_floor) * np.exp(self.p.decay * (self.t_used[e] - self._t0))
+            self._rev_a[self._slot[e]] = a
 
     def state(self) -> dict[str, np.ndarray]:
         return {"src": self.src, "dst": self.dst, "w_used": self.w_used, "t_used": self.t_used,

@@ -26,21 +26,25 @@ from scipy.sparse import csgraph
 from .params import PlanParams
 
 
-def goal_activity(weights: sparse.csr_matrix, goals: np.ndarray) -> np.ndarray:
-    """Exact fixed point of the diffusion: (n_nodes,), 1 at goals, 0 where no path leads."""
-    n = weights.shape[0]
-    act = np.zeros(n)
-    goals = np.asarray(sorted(set(int(g) for g in goals if 0 <= g < n)), dtype=np.int64)
+def activity_from_costs(reversed_costs: sparse.csr_matrix, goals) -> np.ndarray:
+    """Exact fixed point of the diffusion from the reversed ``-log w`` graph: (n_nodes,)."""
+    n = reversed_costs.shape[0]
+    goals = np.unique(np.asarray([g for g in goals if 0 <= g < n], dtype=np.int64))
     if not len(goals):
-        return act
-    w = weights.tocoo()
-    cost = sparse.csr_matrix((-np.log(w.data), (w.col, w.row)), shape=(n, n))  # reversed: from v back to u
-    # log(1) = 0 would drop a stored entry: a link of value 1 costs a hair instead
-    cost.data[cost.data <= 0] = 1e-12
-    dist = csgraph.dijkstra(cost, directed=True, indices=goals, min_only=True)
+        return np.zeros(n)
+    dist = csgraph.dijkstra(reversed_costs, directed=True, indices=goals, min_only=True)
     act = np.exp(-dist)
     act[goals] = 1.0
     return act
+
+
+def goal_activity(weights: sparse.csr_matrix, goals) -> np.ndarray:
+    """Exact fixed point of the diffusion for a link-value matrix: (n_nodes,), 1 at goals, 0 where no path leads."""
+    n = weights.shape[0]
+    w = weights.tocoo()
+    cost = sparse.csr_matrix((-np.log(w.data), (w.col, w.row)), shape=(n, n))  # reversed: from v back to u
+    cost.data[cost.data <= 0] = 1e-12  # log(1) = 0 would read as "no edge": a hair instead
+    return activity_from_costs(cost, goals)
 
 
 def diffuse_literal(weights: sparse.csr_matrix, goals: np.ndarray, max_iter: int = 100_000) -> tuple[np.ndarray, int]:

@@ -5,7 +5,7 @@ frame (640 x 480, circular, from the omnidirectional mirror)
   -> gradient image (Sobel magnitude: luminance changes cancel out)
   -> difference of Gaussians: its local maxima are the curvature (focal) points
   -> the 32 strongest, at least ``min_separation_px`` apart
-  -> around each, a 32 x 32 log-polar snapshot (``cv2.warpPolar``), binarised
+  -> around each, a 32 x 32 log-polar snapshot (one ``cv2.remap`` for all), binarised
   -> landmark neurons: each snapshot activates every prototype within
      ``soft_margin`` of the best match (a soft competition: several
      interpretations); no prototype above ``vigilance`` recruits a new neuron;
@@ -116,15 +116,24 @@ class LandmarkVision:
         return cols - self._pad, rows, resp
 
     def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """(n, snapshot^2) binarised log-polar views around each focal point, unit-normalised."""
+        """(n, snapshot^2) binarised log-polar views around each focal point, unit-normalised.
+
+        One ``cv2.remap`` samples every view at once: rows are angles, columns log-radii
+        (the layout of ``cv2.warpPolar(..., WARP_POLAR_LOG)``), out to half the snapshot size."""
         s = self.p.snapshot
-        half = s // 2
-        out = np.empty((len(cols), s * s), np.float32)
-        for i, (c, r) in enumerate(zip(cols + self._pad, rows, strict=True)):  # 32 small warps a frame
-            patch = grad[r - half : r + half, c - half : c + half]
-            lp = cv2.warpPolar(patch, (s, s), (half, half), half, cv2.WARP_POLAR_LOG | cv2.INTER_LINEAR)
-            out[i] = (lp > np.median(lp)).ravel()
-        out = out * 2.0 - 1.0
+        if not hasattr(self, "_lp"):
+            half = s / 2
+            rho = np.exp(np.arange(s) * math.log(half) / s)  # 1 .. half pixels, log-spaced
+            phi = 2 * math.pi * np.arange(s) / s
+            self._lp = ((np.cos(phi)[:, None] * rho[None, :]).astype(np.float32),
+                        (np.sin(phi)[:, None] * rho[None, :]).astype(np.float32))
+        n = len(cols)
+        if n == 0:
+            return np.zeros((0, s * s), np.float32)
+        mx = (self._lp[0][None] + (cols + self._pad).astype(np.float32)[:, None, None]).reshape(n * s, s)
+        my = (self._lp[1][None] + rows.astype(np.float32)[:, None, None]).reshape(n * s, s)
+        lp = cv2.remap(grad, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(n, s * s)
+        out = (lp > np.median(lp, axis=1, keepdims=True)).astype(np.float32) * 2.0 - 1.0
         return out / math.sqrt(s * s)
 
     # -- landmark neurons ---------------------------------------------------------------------------

@@ -1,0 +1,181 @@
+"""Model speed: perception, place cells, planning, neural field — each beside a peer measured in the same run.
+
+- perception per frame (OpenCV on 1 thread) vs cv2.SIFT_create(nfeatures=32).detectAndCompute on the same
+  panorama (goal: <= 4 ms and >= 15x faster than SIFT);
+- place-cell recognition for 2,000 cells: the pruned winner search vs Eq. 1 evaluated for every cell;
+- planning on maps of 3,389 and 33,890 transitions: our exact diffusion vs scipy dijkstra alone on the same
+  graph (goal <= 1.2x) vs the literal iterative diffusion;
+- the neural field: one control cycle (settle_steps updates) of 360 neurons.
+
+    python bench/model.py [--repeats 5] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.sparse import csgraph  # noqa: E402
+
+from robotd.model.field import NeuralField  # noqa: E402
+from robotd.model.params import PlaceParams  # noqa: E402
+from robotd.model.places import PlaceCells  # noqa: E402
+from robotd.model.planner import diffuse_literal, goal_activity  # noqa: E402
+from robotd.model.vision import LandmarkVision  # noqa: E402
+from sim_backend.body import Animats  # noqa: E402
+from sim_backend.camera import PanoramicCamera  # noqa: E402
+from sim_backend.world import World  # noqa: E402
+
+
+def timed(fn, repeats: int, number: int = 1) -> float:
+    """Median seconds per call."""
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        out.append((time.perf_counter() - t0) / number)
+    return statistics.median(out)
+
+
+def bench_perception(repeats: int) -> dict:
+    cv2.setNumThreads(1)
+    world = World.load("one-room")
+    cam = PanoramicCamera(world)
+    vision = LandmarkVision()
+    frames = [cam.render(0.6 + 0.02 * i, 1.0 + 0.01 * i, 0.3 + 0.01 * i, frame=i) for i in range(120)]
+    for f in frames[:60]:  # learn the landmarks first, as a robot that has been here
+        vision.process(f, 10.0)
+    per_frame = [timed(lambda f=f: vision.process(f, 10.0), 1) for f in frames[60:]]
+    pano = vision.unwrap(frames[60])
+    sift = cv2.SIFT_create(nfeatures=32)
+    sift_t = statistics.median(timed(lambda: sift.detectAndCompute(pano, None), 1) for _ in range(max(10, repeats)))
+    ours = statistics.median(per_frame)
+    return {"perception_ms": 1e3 * ours, "peer_sift32_ms": 1e3 * sift_t, "sift_over_ours": sift_t / ours,
+            "landmark_neurons": vision.n}
+
+
+def bench_places(repeats: int, n_cells: int = 2000) -> dict:
+    world = World.load("four-rooms")
+    a = Animats(world, __import__("firmware_protocol.profiles", fromlist=["KOALA"]).KOALA, 1)
+    free = world.free_cells(0.05)
+    rng = np.random.default_rng(0)
+    pc = PlaceCells(len(world.landmarks), PlaceParams(), capacity=4096)
+    while pc.count[0] < n_cells:
+        a.pose[0, :2] = free[rng.integers(len(free))]
+        seen, az = a.landmark_sightings_rad()
+        pc.learn_cell(seen[0].astype(float), az[0])
+    a.pose[0, :2] = free[rng.integers(len(free))]
+    seen, az = a.landmark_sightings_rad()
+    L, th = seen.astype(float), az
+    ours = timed(lambda: pc.recognise(L, th, learn=False), repeats, 50)
+    full = timed(lambda: pc.activity(L[0], th[0]), repeats, 50)
+    return {"cells": int(pc.count[0]), "recognise_us": 1e6 * ours, "peer_eq1_all_cells_us": 1e6 * full,
+            "full_over_pruned": full / ours}
+
+
+def random_map(n_transitions: int, seed: int = 0):
+    """A cognitive map shaped like the robot's: places tiling the plane (Delaunay neighbours, about six
+    each, as in Fig. 3), a transition per ordered pair of neighbours, and a link from each transition
+    A->B to every B->C that can follow it."""
+    from scipy.spatial import Delaunay
+
+    from robotd.model.cognitive_map import CognitiveMap
+
+    rng = np.random.default_rng(seed)
+    n_places = max(8, n_transitions // 6)
+    tri = Delaunay(rng.uniform(0, 1, (n_places, 2)))
+    indptr, indices = tri.vertex_neighbor_vertices
+    src = np.repeat(np.arange(n_places), np.diff(indptr))
+    dst = indices
+    tid = {(a, b): i for i, (a, b) in enumerate(zip(src.tolist(), dst.tolist(), strict=True))}
+    ls, ld = [], []
+    for (a, b), t in tid.items():
+        for c in indices[indptr[b]: indptr[b + 1]].tolist():
+            if c != a:
+                ls.append(t)
+                ld.append(tid[(b, c)])
+    m = CognitiveMap()
+    m.n_nodes = len(tid)
+    m.src, m.dst = np.array(ls), np.array(ld)
+    m.w_used = rng.uniform(0.6, 0.95, len(ls))
+    m.t_used = np.zeros(len(ls))
+    return m, rng.choice(len(tid), 3, replace=False)
+
+
+def bench_planning(repeats: int) -> dict:
+    from robotd.model.planner import activity_from_costs
+
+    out = {}
+    for n in (3389, 33890):
+        m, goals = random_map(n)
+        m.reversed_costs(0.0)  # the structure is built once, when links are added
+        clock = iter(range(1, 10**9))
+
+        def ours(m=m, g=goals, clock=clock):  # refresh every link's (decayed) value, then the fixed point
+            return activity_from_costs(m.reversed_costs(float(next(clock))), g)
+
+        cost = m.reversed_costs(0.0).copy()
+        peer = timed(lambda c=cost, g=goals: csgraph.dijkstra(c, directed=True, indices=g, min_only=True), repeats)
+        ours_t = timed(ours, repeats)
+        w = m.matrix(0.0)
+        lit_t0 = time.perf_counter()
+        lit, iters = diffuse_literal(w, goals)
+        lit_t = time.perf_counter() - lit_t0
+        assert np.allclose(goal_activity(w, goals), lit)
+        out[str(n)] = {"transitions": m.n_nodes, "links": m.n_links, "reached_nodes": int((lit > 0).sum()),
+                       "ours_ms": 1e3 * ours_t,
+                       "peer_scipy_dijkstra_ms": 1e3 * peer, "ours_over_dijkstra": ours_t / peer,
+                       "literal_diffusion_ms": 1e3 * lit_t, "literal_iterations": iters}
+    return out
+
+
+def bench_field(repeats: int) -> dict:
+    f = NeuralField()
+    inp = f.target_input([0.5, 1.0], [1.0, 0.7]) + f.obstacle_input(0.0, [300, 0, 0], [30.0, 0.0, -30.0])
+    cycle = timed(lambda: (f.step(inp), f.turn_rate(0.3)), repeats, 200)
+    return {"neurons": f.p.n, "updates_per_cycle": f.p.settle_steps, "cycle_us": 1e6 * cycle}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    res = {"machine": f"{platform.machine()} {os.cpu_count()} cpu, Python {platform.python_version()}, "
+                      f"OpenCV {cv2.__version__}, numpy {np.__version__}",
+           "perception": bench_perception(a.repeats), "place_cells": bench_places(a.repeats),
+           "planning": bench_planning(a.repeats), "field": bench_field(a.repeats)}
+    if a.json:
+        print(json.dumps(res))
+        return 0
+    p, pc, fl = res["perception"], res["place_cells"], res["field"]
+    print(f"model, {res['machine']} (medians)")
+    print(f"  perception per frame (1 thread)     {p['perception_ms']:8.2f} ms   goal <= 4 ms")
+    print(f"    peer: SIFT, 32 features           {p['peer_sift32_ms']:8.2f} ms   SIFT/ours {p['sift_over_ours']:.1f}x "
+          f"(goal >= 15x); {p['landmark_neurons']} landmark neurons")
+    print(f"  place cells, {pc['cells']} cells: recognise {pc['recognise_us']:8.1f} us")
+    print(f"    peer: Eq. 1 for every cell        {pc['peer_eq1_all_cells_us']:8.1f} us   "
+          f"ratio {pc['full_over_pruned']:.1f}x")
+    for r in res["planning"].values():
+        print(f"  planning, {r['transitions']:>5} transitions, {r['links']} links: ours {r['ours_ms']:8.2f} ms")
+        print(f"    peer: scipy dijkstra alone        {r['peer_scipy_dijkstra_ms']:8.2f} ms   ours/dijkstra "
+              f"{r['ours_over_dijkstra']:.2f} (goal <= 1.2)")
+        print(f"    literal diffusion                 {r['literal_diffusion_ms']:8.2f} ms   "
+              f"({r['literal_iterations']} iterations)")
+    print(f"  neural field, {fl['neurons']} neurons, {fl['updates_per_cycle']} updates: "
+          f"{fl['cycle_us']:8.1f} us a cycle")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
