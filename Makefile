@@ -27,6 +27,7 @@ run: venv
 bench: venv
 	$(BIN)/python bench/serial_loop.py
 	$(BIN)/python bench/sim.py
+	$(BIN)/python bench/model.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
