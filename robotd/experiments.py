@@ -65,7 +65,7 @@ def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams
         sim.set_wheels(policy(sim.proximity(), run.dt_s))
         sim.step(run.dt_s)
         seen, az = sim.landmark_sightings_rad()
-        win, _, _ = places.recognise(seen, az)
+        win, _, _ = places.recognise(seen, az, clean=True)
         changed = np.nonzero((win >= 0) & (prev >= 0) & (win != prev))[0]
         for b in changed.tolist():  # a few animats a cycle at most
             trans.observe(int(prev[b]), int(win[b]), b)
@@ -78,7 +78,11 @@ def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams
 
 
 def _job(args):
-    return explore_world(*args)
+    def progress(world: str, cycle: int) -> None:
+        if cycle % 10_000 == 0:
+            print(f"  {world} ({args[1]} animats): {cycle}/{args[2]} cycles", file=sys.stderr, flush=True)
+
+    return explore_world(*args, progress=progress)
 
 
 _COST = {"four-rooms": 3, "two-rooms": 2, "one-room": 1}  # rough relative run times: longest first

@@ -93,18 +93,22 @@ class PlaceCells:
         g = np.maximum(1.0 - x / (self.p.d * math.pi), 0.0)
         return (self.omega[bs, ks] * fl[bs] * g).sum(axis=1) / self.length[bs, ks]
 
-    def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True):
+    def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
 
         Returns ``winner`` (batch,) cell index (-1: too few landmarks to be a place),
-        ``activity`` (batch,) the winner's P, and ``recruited`` (batch,) bool.
+        ``activity`` (batch,) the winner's P, and ``recruited`` (batch,) bool. ``clean=True`` promises
+        arrays of the right shape with azimuths already in [0, 2 pi) (the experiments' fast path).
         """
         n = self.n_landmarks
-        L = np.asarray(L).reshape(self.batch, -1)[:, :n]
-        th = np.asarray(theta, dtype=float).reshape(self.batch, -1)[:, :n]
-        if np.isnan(th).any():
-            th = np.nan_to_num(th)
-        th = np.mod(th, 2 * math.pi)
+        if clean:
+            th = theta
+        else:
+            L = np.asarray(L).reshape(self.batch, -1)[:, :n]
+            th = np.asarray(theta, dtype=float).reshape(self.batch, -1)[:, :n]
+            if np.isnan(th).any():
+                th = np.nan_to_num(th)
+            th = np.mod(th, 2 * math.pi)
         fl = f_s(L, self.p.s) if (self.p.s > 0 or L.dtype != bool) else L.astype(float)
         seen = fl > 0
         enough = np.count_nonzero(seen, axis=1) >= self.p.min_landmarks
