@@ -2,7 +2,7 @@
 
 frame (640 x 480, circular, from the omnidirectional mirror)
   -> unwrap to the 1500 x 240 panorama (``cv2.remap`` with maps built once)
-  -> gradient image (Sobel magnitude: luminance changes cancel out)
+  -> gradient image (L1 Sobel magnitude: luminance changes cancel out)
   -> difference of Gaussians: its local maxima are the curvature (focal) points
   -> the 32 strongest, at least ``min_separation_px`` apart
   -> around each, a 32 x 32 log-polar snapshot (one ``cv2.remap`` for all), binarised
@@ -55,8 +55,7 @@ class LandmarkVision:
     def __init__(self, params: VisionParams | None = None, mirror: MirrorParams | None = None) -> None:
         self.p = p = params or VisionParams()
         self.mirror = mirror or MirrorParams()
-        mx, my = unwrap_maps(self.mirror, p.pano_width, p.pano_height)
-        self._maps = cv2.convertMaps(mx, my, cv2.CV_16SC2)  # fixed-point maps: remap twice as fast
+        self._maps = unwrap_maps(self.mirror, p.pano_width, p.pano_height)
         self._pad = p.snapshot  # columns borrowed from the other end of the panorama
         self._protos = np.zeros((64, p.snapshot * p.snapshot), np.float32)  # grows by doubling
         self._uses = np.zeros(64, np.int64)
@@ -85,14 +84,15 @@ class LandmarkVision:
     # -- image stages -------------------------------------------------------------------------------
     def unwrap(self, frame: np.ndarray) -> np.ndarray:
         gray = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        # bilinear: nearest-pixel sampling makes the snapshots of a rotated view differ (measured)
         return cv2.remap(gray, self._maps[0], self._maps[1], cv2.INTER_LINEAR)
 
     def gradient(self, pano: np.ndarray) -> np.ndarray:
         padded = cv2.copyMakeBorder(pano, 0, 0, self._pad, self._pad, cv2.BORDER_WRAP)
-        f = padded.astype(np.float32)
-        gx = cv2.Sobel(f, cv2.CV_32F, 1, 0, ksize=3)
-        gy = cv2.Sobel(f, cv2.CV_32F, 0, 1, ksize=3)
-        return cv2.magnitude(gx, gy)
+        # |gx| + |gy| in 8 bits: the L1 gradient magnitude, luminance offsets cancel out
+        gx = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 1, 0, ksize=3), alpha=0.5)
+        gy = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 0, 1, ksize=3), alpha=0.5)
+        return cv2.add(gx, gy)
 
     def focal_points(self, grad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(columns in the unpadded panorama, rows, DoG responses) of the strongest curvature points."""
@@ -100,7 +100,8 @@ class LandmarkVision:
         s1, s2 = p.dog_sigma
         # The DoG at half resolution: focal points are a low-resolution notion (section 2), and the
         # blurs cost a quarter as much.
-        small = cv2.resize(grad, (grad.shape[1] // 2, grad.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        small = cv2.resize(grad, (grad.shape[1] // 2, grad.shape[0] // 2),
+                           interpolation=cv2.INTER_AREA).astype(np.float32)
         dog = cv2.GaussianBlur(small, (0, 0), s1 / 2) - cv2.GaussianBlur(small, (0, 0), s2 / 2)
         k = 2 * ((p.min_separation_px + 1) // 2) + 1  # +-min_separation/2 at half resolution
         peaks = (dog >= cv2.dilate(dog, np.ones((k, k), np.uint8))) & (dog > 0)
