@@ -125,30 +125,27 @@ class World:
         nu = (wx * dy - wy * dx) * sign
         return a, nt, nu
 
+    def _ray_hits(self, origins: np.ndarray, angles: np.ndarray):
+        """Hit distances (M, K, N) of every ray against every segment (inf for a miss), and nu, a for u."""
+        o = np.asarray(origins, dtype=float).reshape(-1, 2)
+        ang = np.asarray(angles, dtype=float).reshape(len(o), -1)
+        a, nt, nu = self._ray_params(o[:, 0, None, None], o[:, 1, None, None],
+                                     np.cos(ang)[..., None], np.sin(ang)[..., None])
+        hit = (a > 1e-12) & (nt > 1e-9 * a) & (nu >= 0) & (nu <= a)
+        return np.divide(nt, a, out=np.full(a.shape, np.inf), where=hit), nu, a, ang.shape
+
     def ray_distance(self, origins: np.ndarray, angles: np.ndarray, max_range: float = np.inf) -> np.ndarray:
         """Distance (M, K) to the first segment along each ray (inf if none within ``max_range``).
 
         ``origins`` (M, 2), ``angles`` (M, K) in radians (world frame)."""
-        o = np.asarray(origins, dtype=float).reshape(-1, 2)
-        a_ = np.asarray(angles, dtype=float).reshape(len(o), -1)
-        ox, oy = o[:, 0, None, None], o[:, 1, None, None]
-        dx, dy = np.cos(a_)[..., None], np.sin(a_)[..., None]
-        a, nt, nu = self._ray_params(ox, oy, dx, dy)
-        hit = (a > 1e-12) & (nt > 1e-9 * a) & (nu >= 0) & (nu <= a)
-        t = np.divide(nt, a, out=np.full(a.shape, np.inf), where=hit)
-        d = t.min(axis=-1) if t.shape[-1] else np.full(a_.shape, np.inf)
+        t, _, _, shape = self._ray_hits(origins, angles)
+        d = t.min(axis=-1) if t.shape[-1] else np.full(shape, np.inf)
         return np.where(d <= max_range, d, np.inf)
 
     def ray_cast(self, origins: np.ndarray, angles: np.ndarray, max_range: float = np.inf):
         """Like :meth:`ray_distance`, plus ``seg`` (M, K) the segment hit (-1 for none) and
         ``u`` (M, K) where along it, 0..1 (for textures)."""
-        o = np.asarray(origins, dtype=float).reshape(-1, 2)
-        a_ = np.asarray(angles, dtype=float).reshape(len(o), -1)
-        ox, oy = o[:, 0, None, None], o[:, 1, None, None]
-        dx, dy = np.cos(a_)[..., None], np.sin(a_)[..., None]
-        a, nt, nu = self._ray_params(ox, oy, dx, dy)
-        hit = (a > 1e-12) & (nt > 1e-9 * a) & (nu >= 0) & (nu <= a)
-        t = np.divide(nt, a, out=np.full(a.shape, np.inf), where=hit)
+        t, nu, a, _ = self._ray_hits(origins, angles)
         seg = np.argmin(t, axis=-1)
         dist = np.take_along_axis(t, seg[..., None], axis=-1)[..., 0]
         u = np.divide(np.take_along_axis(nu, seg[..., None], axis=-1)[..., 0],
