@@ -22,7 +22,7 @@ test: lint
 	$(BIN)/python -m pytest -q
 
 run: venv
-	$(BIN)/robotd run
+	$(BIN)/robotd run --status
 
 bench: venv
 	$(BIN)/python bench/serial_loop.py

@@ -5,15 +5,157 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
 from firmware_protocol.profiles import PROFILES
 
 from . import __version__
 
 
+def effective_config(args: argparse.Namespace):
+    from . import config as C
+
+    cfg = C.load(args.config)
+    cfg = C.override(cfg, "robot", backend=args.backend, port=args.port, world=args.world, rate_hz=args.rate,
+                     state_dir=args.state_dir, name=args.name, seed=args.seed)
+    if args.zenoh_listen or args.zenoh_connect or args.zenoh_config:
+        cfg = C.override(cfg, "zenoh", listen=tuple(args.zenoh_listen) if args.zenoh_listen else None,
+                         connect=tuple(args.zenoh_connect) if args.zenoh_connect else None,
+                         config_file=args.zenoh_config)
+    return cfg
+
+
+def make_backend(cfg):
+    from .backends import HardwareBackend, SimBackend
+
+    r, b = cfg.robot, cfg.base
+    if r.backend == "sim":
+        return SimBackend(r.world, "koala", seed=r.seed, vision=cfg.camera.vision, deadman_s=b.deadman_s)
+    compass = camera = None
+    if cfg.compass.port:
+        from drivers.compass import Compass
+        from firmware_protocol.profiles import SerialSettings
+
+        compass = Compass(cfg.compass.port, cfg.compass.format, mode=cfg.compass.mode,
+                          settings=SerialSettings(baudrate=cfg.compass.baudrate, stopbits=1))
+    if cfg.camera.source:
+        from drivers.camera import Camera
+
+        camera = Camera(cfg.camera.source)
+    return HardwareBackend(r.backend, r.port, deadman_s=b.deadman_s, timeout_s=b.timeout_s, retries=b.retries,
+                           baudrate=b.baudrate, compass=compass, camera=camera)
+
+
+def status_line(state: dict) -> str:
+    lp = state["loop"]
+    mot = " ".join(f"{k}={v:.2f}" for k, v in state["motivations"].items())
+    base = "ok" if state["base"]["ok"] else f"LOST ({state['base']['reason'][:30]})"
+    faults = (" faults: " + ",".join(state["faults"])) if state["faults"] else ""
+    return (f"cycle {state['cycle']:>6}  {state['mode']:<8} place {state['place']['id']:>4} "
+            f"cells {state['place_cells']:>4} transitions {state['transitions']:>5}  {mot}  base {base}  "
+            f"late {1e3 * lp['lateness']:5.1f} ms overruns {lp['overruns']}{faults}")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    print("robotd run: not yet — the perception-plan-act loop lands with the daemon issue (#5).")
-    print("Meanwhile: `robotd stop-base --port DEV` and the drivers API (see README).")
+    import signal
+
+    from .bus import Bus
+    from .loop import Daemon
+
+    cfg = effective_config(args)
+    backend = make_backend(cfg)
+    daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
+                    save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed)
+    bus = Bus(cfg.robot.name, cfg.zenoh, map_provider=daemon.map_json)
+    daemon.bus = bus
+    signal.signal(signal.SIGTERM, daemon.request_stop)
+    signal.signal(signal.SIGINT, daemon.request_stop)
+    live = args.status or (args.status is None and sys.stdout.isatty())
+    if live:
+        last = [0.0]
+
+        def show(state: dict) -> None:
+            now = time.monotonic()
+            if now - last[0] >= 0.5:
+                last[0] = now
+                print("\r" + status_line(state)[:200], end="", flush=True)
+
+        daemon.on_cycle = show
+    try:
+        what = daemon.start()
+        print(f"robotd {cfg.robot.name}: {what}; zenoh {', '.join(cfg.zenoh.listen)}; "
+              f"keys robot/{cfg.robot.name}/{{state,cmd,map,events}}", flush=True)
+        stats = daemon.run(duration_s=args.duration)
+    finally:
+        bus.close()
+    if live:
+        print()
+    print(f"robotd {cfg.robot.name}: stopped after {stats.cycles} cycles, {stats.overruns} overruns; "
+          f"{daemon.agent.summary()['place_cells']} place cells", flush=True)
+    return 0
+
+
+def cmd_send(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from .bus import client_config
+
+    with zenoh.open(client_config(args.connect)) as session:
+        replies = list(session.get(f"robot/{args.name}/{args.key}", payload=args.json, timeout=args.timeout))
+    if not replies:
+        print(f"robotd send: no answer from robot/{args.name}/{args.key} on {', '.join(args.connect)}",
+              file=sys.stderr)
+        return 1
+    r = replies[0]
+    if r.ok is not None:
+        print(r.ok.payload.to_string())
+        return 0
+    print(r.err.payload.to_string(), file=sys.stderr)
+    return 1
+
+
+def cmd_watch(args: argparse.Namespace) -> int:
+    import json as _json
+
+    import zenoh
+
+    from .bus import client_config
+
+    seen = {"n": 0}
+
+    def on_state(sample) -> None:
+        seen["n"] += 1
+        st = _json.loads(sample.payload.to_string())
+        view = (f"{st['name']}  cycle {st['cycle']}  mode {st['mode']}  goal {st['goal']}\n"
+                f"  pose x={st['pose']['x']:.2f} y={st['pose']['y']:.2f} theta={st['pose']['theta']:.2f}  "
+                f"heading {st['heading_deg']}  wheels {st['wheels']}\n"
+                f"  place {st['place']['id']} ({st['place']['activity']:.3f})  place cells {st['place_cells']}  "
+                f"transitions {st['transitions']}  links {st['links']}\n"
+                f"  motivations {st['motivations']}\n"
+                f"  base {'ok' if st['base']['ok'] else 'LOST: ' + st['base']['reason']}  faults {st['faults']}\n"
+                f"  loop lateness {1e3 * st['loop']['lateness']:.2f} ms  overruns {st['loop']['overruns']}  "
+                f"stages {st['loop']['stage_ms']}")
+        if args.once:
+            print(view, flush=True)
+        else:
+            print("\x1b[2J\x1b[H" + view, flush=True)
+
+    with zenoh.open(client_config(args.connect)) as session:
+        session.declare_subscriber(f"robot/{args.name}/state", on_state)
+        end = time.monotonic() + (args.duration if args.duration else 1e18)
+        while time.monotonic() < end and not (args.once and seen["n"]):
+            time.sleep(0.05)
+    if args.once and not seen["n"]:
+        print(f"robotd watch: no state from robot/{args.name} on {', '.join(args.connect)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_config_check(args: argparse.Namespace) -> int:
+    from . import config as C
+
+    cfg = C.load(args.file)
+    print(cfg.to_json())
     return 0
 
 
@@ -69,7 +211,42 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run the daemon (simulator backend by default)")
+    run.add_argument("--config", default=None, help="TOML file (e.g. /etc/robotd/robotd.toml)")
+    run.add_argument("--backend", default=None, choices=["sim", "koala", "labo3", "khepera"])
+    run.add_argument("--port", default=None, help="the base's serial device or URL")
+    run.add_argument("--world", default=None, help="sim backend: preset or world file")
+    run.add_argument("--rate", type=float, default=None, help="loop rate in Hz (default 20)")
+    run.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    run.add_argument("--state-dir", default=None, help="where the learned map is loaded and saved")
+    run.add_argument("--name", default=None, help="robot name: zenoh keys robot/NAME/...")
+    run.add_argument("--seed", type=int, default=None)
+    run.add_argument("--zenoh-listen", action="append", default=[], metavar="ENDPOINT")
+    run.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT")
+    run.add_argument("--zenoh-config", default=None, help="a zenoh JSON5 config file")
+    run.add_argument("--status", action=argparse.BooleanOptionalAction, default=None,
+                     help="live status line (default: when stdout is a terminal)")
     run.set_defaults(func=cmd_run)
+
+    for verb, helptext in (("watch", "a live view of a robot's state"), ("send", "send a JSON command")):
+        sp = sub.add_parser(verb, help=helptext)
+        sp.add_argument("--name", default="robot")
+        sp.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help="zenoh endpoint of the robot (default tcp/127.0.0.1:7447)")
+        if verb == "send":
+            sp.add_argument("json", help='e.g. \'{"mode": "stop"}\'')
+            sp.add_argument("--key", default="cmd", choices=["cmd", "map"])
+            sp.add_argument("--timeout", type=float, default=3.0)
+            sp.set_defaults(func=cmd_send)
+        else:
+            sp.add_argument("--once", action="store_true", help="print one state and exit")
+            sp.add_argument("--duration", type=float, default=None)
+            sp.set_defaults(func=cmd_watch)
+
+    cfgp = sub.add_parser("config", help="configuration tools")
+    cfg_sub = cfgp.add_subparsers(dest="config_command", required=True)
+    chk = cfg_sub.add_parser("check", help="validate a TOML config and print the effective configuration")
+    chk.add_argument("file")
+    chk.set_defaults(func=cmd_config_check)
 
     sb = sub.add_parser("stop-base", help="send D,0,0 to a base and exit (for systemd ExecStopPost)")
     sb.add_argument("--port", required=True, help="device path, pyserial URL or can://IFACE/CH?tx=ID&rx=ID")
@@ -107,9 +284,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "connect", "absent") is None:
+        args.connect = ["tcp/127.0.0.1:7447"]
     try:
         return args.func(args)
-    except ValueError as e:  # a bad option value: name it, no traceback
+    except ValueError as e:  # a bad option or config value: name it, no traceback
         print(f"robotd {args.command}: {e}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,158 @@
+"""What the loop drives: the simulator, or a real base with its compass and camera.
+
+Both give the loop the same three things each cycle: ``sense()`` (the readings
+of the cycle, with ``None`` for whatever is lost), ``act(wheels)``, and
+``advance(dt)`` (the simulator's clock; a no-op on hardware). Faults are
+readings, not exceptions: a lost base reads ``encoders=None`` and its motors
+were stopped by the driver; a lost camera or compass reads ``None``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.errors import DriverError, LinkLost, RequestFailed
+
+
+@dataclass
+class Readings:
+    encoders: tuple[int, int] | None
+    ir: list[int] | None
+    heading_deg: float | None
+    frame: np.ndarray | None = None
+    landmark_ids: tuple[np.ndarray, np.ndarray] | None = None
+    on_source: str | None = None
+    faults: dict[str, str] = field(default_factory=dict)  # what is lost, and why
+
+
+class SimBackend:
+    """The in-process simulator (``sim_backend.backend.Simulation``), abstract landmarks or camera frames."""
+
+    kind = "sim"
+
+    def __init__(self, world: str = "one-room", profile: str = "koala", seed: int = 0, vision: bool = False,
+                 deadman_s: float = 0.5) -> None:
+        from sim_backend.backend import Simulation
+
+        self.sim = Simulation(world, profile, 1, seed=seed)
+        self.profile = self.sim.profile
+        self.base = self.sim.base(deadman_s=deadman_s or None)
+        self.compass = self.sim.compass()
+        self.camera = self.sim.camera() if vision else None
+        self.vision = vision
+
+    def connect(self) -> str:
+        self.base.connect()
+        return f"simulated {self.profile.name} in {self.sim.world.name}"
+
+    def sense(self) -> Readings:
+        sim = self.sim
+        r = Readings(self.base.read_encoders(), self.base.read_ir(), self.compass.latest().reading.heading_deg,
+                     on_source=sim.world.source_at(sim.animats.pose[:, :2])[0])
+        if self.vision:
+            r.frame = self.camera.latest().image
+        else:
+            r.landmark_ids = sim.landmarks()
+        return r
+
+    def act(self, wheels: tuple[float, float]) -> None:
+        self.base.set_speed(*wheels)
+
+    def advance(self, dt: float) -> None:
+        self.sim.step(dt)
+
+    def stop(self) -> None:
+        self.base.stop()
+
+    def close(self) -> None:
+        self.base.close()
+
+    def status(self) -> dict:
+        st = self.base.status()
+        x, y, th = self.sim.animats.pose[0]
+        return {"ok": st.ok, "reason": st.reason, "firmware": st.firmware, "counters": st.counters,
+                "true_pose": [round(float(x), 3), round(float(y), 3), round(float(th), 3)]}
+
+
+class HardwareBackend:
+    """A K-Team base on a serial/CAN port, with an optional compass and camera."""
+
+    kind = "hardware"
+
+    def __init__(self, profile: str, port: str, *, deadman_s: float = 0.5, timeout_s: float = 0.1,
+                 retries: int = 2, baudrate: int = 0, compass=None, camera=None, listener=None) -> None:
+        from drivers import open_base
+
+        options = {"timeout": timeout_s, "retries": retries, "deadman_s": deadman_s or None, "listener": listener}
+        if baudrate:
+            options["baudrate"] = baudrate
+        self.base = open_base(profile, port, **options)
+        self.profile = self.base.profile
+        self.compass = compass
+        self.camera = camera
+        self.vision = camera is not None
+        self._last_ir: list[int] | None = None
+
+    def connect(self) -> str:
+        self.base.connect()
+        if self.compass is not None:
+            self.compass.start()
+        if self.camera is not None:
+            self.camera.start()
+        return f"{self.profile.name} on {self.base.link.name}, firmware {self.base.firmware}"
+
+    def sense(self) -> Readings:
+        faults: dict[str, str] = {}
+        try:
+            enc = self.base.read_encoders()
+            ir = self.base.read_ir()
+        except (LinkLost, RequestFailed, DriverError) as e:
+            enc, ir = None, None
+            faults["base"] = str(e)
+        heading = None
+        if self.compass is not None:
+            st = self.compass.status()
+            sample = self.compass.latest()
+            if st.ok and sample is not None:
+                heading = sample.reading.heading_deg
+            else:
+                faults["compass"] = st.reason or "no reading"
+        else:
+            faults["compass"] = "no compass configured"
+        frame = None
+        if self.camera is not None:
+            st = self.camera.status()
+            f = self.camera.latest()
+            if st.ok and f is not None:
+                frame = f.image
+            else:
+                faults["camera"] = st.reason or st.state
+        return Readings(enc, ir, heading, frame=frame, faults=faults)
+
+    def act(self, wheels: tuple[float, float]) -> None:
+        try:
+            self.base.set_speed(*wheels)
+        except (LinkLost, RequestFailed):
+            pass  # reported by the next sense(); the driver has stopped the motors
+
+    def advance(self, dt: float) -> None:
+        pass
+
+    def stop(self) -> None:
+        try:
+            self.base.stop()
+        except (LinkLost, RequestFailed):
+            pass
+
+    def close(self) -> None:
+        self.base.close()  # D,0,0 first, always
+        if self.compass is not None:
+            self.compass.close()
+        if self.camera is not None:
+            self.camera.close()
+
+    def status(self) -> dict:
+        st = self.base.status()
+        return {"ok": st.ok, "reason": st.reason, "firmware": st.firmware, "counters": st.counters}

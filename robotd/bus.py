@@ -1,0 +1,105 @@
+"""The daemon on Eclipse Zenoh (1.x): keys under ``robot/<name>/``.
+
+- ``state``: JSON (``application/json``), every cycle or every ``publish_every`` cycles;
+- ``events``: faults and recoveries, new places, goals reached;
+- ``cmd``: a queryable; a get whose payload is a command (:mod:`robotd.commands`) is
+  answered ok or with an error reply naming the bad field. Valid commands are queued
+  for the loop, which applies them at the start of its next cycle: the zenoh thread
+  never touches the model;
+- ``map``: a queryable answering the cognitive map as JSON;
+- a liveliness token ``robot/<name>``.
+
+Defaults: peer mode, listening on ``tcp/127.0.0.1:7447``, multicast scouting off.
+Remote access is opt-in: endpoints and ``[zenoh.extra]`` (user/password, TLS,
+``access_control``) from the configuration are passed to zenoh as they are.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+from collections.abc import Callable
+
+import zenoh
+
+from .commands import Command, CommandError, parse
+from .config import ZenohConfig
+
+JSON = zenoh.Encoding.APPLICATION_JSON
+
+
+def zenoh_config(zc: ZenohConfig) -> zenoh.Config:
+    cfg = zenoh.Config.from_file(zc.config_file) if zc.config_file else zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("listen/endpoints", json.dumps(list(zc.listen)))
+    if zc.connect:
+        cfg.insert_json5("connect/endpoints", json.dumps(list(zc.connect)))
+    for key, value in zc.extra.items():
+        try:
+            cfg.insert_json5(key, json.dumps(value))
+        except zenoh.ZError as e:
+            raise ValueError(f"[zenoh.extra] {key} = {value!r}: zenoh refused it ({e})") from None
+    return cfg
+
+
+def client_config(connect: list[str] | tuple[str, ...]) -> zenoh.Config:
+    """A peer that only connects (for ``robotd watch`` / ``send``)."""
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("listen/endpoints", "[]")
+    cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return cfg
+
+
+class Bus:
+    def __init__(self, name: str, zc: ZenohConfig, map_provider: Callable[[], dict] | None = None) -> None:
+        self.name = name
+        self.prefix = f"robot/{name}"
+        self.session = zenoh.open(zenoh_config(zc))
+        self.commands: queue.Queue[tuple[Command, dict]] = queue.Queue()
+        self._map_provider = map_provider
+        self._state = self.session.declare_publisher(f"{self.prefix}/state", encoding=JSON)
+        self._events = self.session.declare_publisher(f"{self.prefix}/events", encoding=JSON)
+        self._cmd = self.session.declare_queryable(f"{self.prefix}/cmd", self._on_cmd)
+        self._map = self.session.declare_queryable(f"{self.prefix}/map", self._on_map)
+        self._token = self.session.liveliness().declare_token(self.prefix)
+        self.rejected = 0
+        self.accepted = 0
+
+    def _on_cmd(self, query) -> None:
+        with query:
+            raw = query.payload.to_bytes() if query.payload is not None else b""
+            try:
+                cmd = parse(raw)
+            except CommandError as e:
+                self.rejected += 1
+                query.reply_err(json.dumps(e.as_reply()), encoding=JSON)
+                return
+            self.accepted += 1
+            reply = {"ok": True, "accepted": {k: v for k, v in cmd.__dict__.items() if v not in (None, False)}}
+            self.commands.put((cmd, reply))
+            query.reply(query.key_expr, json.dumps(reply), encoding=JSON)
+
+    def _on_map(self, query) -> None:
+        with query:
+            try:
+                body = self._map_provider() if self._map_provider else {}
+            except Exception as e:  # the daemon must survive a bad map query
+                query.reply_err(json.dumps({"ok": False, "error": str(e)}), encoding=JSON)
+                return
+            query.reply(query.key_expr, json.dumps(body), encoding=JSON)
+
+    def publish_state(self, state: dict) -> None:
+        self._state.put(json.dumps(state))
+
+    def publish_event(self, event: dict) -> None:
+        self._events.put(json.dumps(event))
+
+    def close(self) -> None:
+        try:
+            self._token.undeclare()
+        except Exception:
+            pass
+        self.session.close()

@@ -1,0 +1,185 @@
+"""The daemon's configuration: a TOML file (``/etc/robotd/robotd.toml``) read with ``tomllib`` into dataclasses.
+
+Every key is checked: an unknown key, a wrong type or a value out of range is a
+:class:`ConfigError` naming the table and key. Command-line options override
+the file; ``robotd config check FILE`` prints the effective configuration.
+
+    [robot]
+    name = "robot"            # zenoh keys live under robot/<name>/
+    backend = "sim"           # sim | koala | labo3 | khepera
+    port = ""                 # the base's serial device or URL (hardware backends)
+    world = "one-room"        # sim backend: preset or world file
+    rate_hz = 20.0
+    state_dir = ""            # where the learned map is loaded from and saved to ("" = not kept)
+    save_every_s = 60.0
+    seed = 0
+
+    [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's)
+    [compass]                 # port ("" = none), format, mode, baudrate
+    [camera]                  # source ("" = none), vision = false (sim: abstract landmarks)
+    [zenoh]                   # listen, connect, config_file, publish_every, and [zenoh.extra] passed through
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+BACKENDS = ("sim", "koala", "labo3", "khepera")
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; the message names the table and key."""
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    name: str = "robot"
+    backend: str = "sim"
+    port: str = ""
+    world: str = "one-room"
+    rate_hz: float = 20.0
+    state_dir: str = ""
+    save_every_s: float = 60.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class BaseConfig:
+    deadman_s: float = 0.5
+    timeout_s: float = 0.1
+    retries: int = 2
+    baudrate: int = 0
+
+
+@dataclass(frozen=True)
+class CompassConfig:
+    port: str = ""
+    format: str = "hmr3000"
+    mode: str = "stream"
+    baudrate: int = 19200
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    source: str = ""
+    vision: bool = False
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+    config_file: str = ""
+    publish_every: int = 1
+    extra: dict = field(default_factory=dict)  # zenoh config keys passed through (auth, TLS, access_control)
+
+
+@dataclass(frozen=True)
+class Config:
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    base: BaseConfig = field(default_factory=BaseConfig)
+    compass: CompassConfig = field(default_factory=CompassConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    zenoh: ZenohConfig = field(default_factory=ZenohConfig)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.as_dict(), indent=2)
+
+
+def _section(origin: str, table: str, cls, data: dict):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{origin}: [{table}] must be a table")
+    known = {f.name: f for f in fields(cls)}
+    unknown = set(data) - set(known)
+    if unknown:
+        raise ConfigError(f"{origin}: [{table}] unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+    values = {}
+    for key, value in data.items():
+        default = getattr(cls(), key)
+        where = f"{origin}: [{table}] {key} = {value!r}"
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise ConfigError(f"{where}: must be true or false")
+        elif isinstance(default, int):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"{where}: must be an integer")
+        elif isinstance(default, float):
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ConfigError(f"{where}: must be a number")
+            value = float(value)
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                raise ConfigError(f"{where}: must be a string")
+        elif isinstance(default, tuple):
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise ConfigError(f"{where}: must be a list of strings")
+            value = tuple(value)
+        elif isinstance(default, dict) and not isinstance(value, dict):
+            raise ConfigError(f"{where}: must be a table")
+        values[key] = value
+    return cls(**values)
+
+
+def validate(cfg: Config, origin: str = "config") -> Config:
+    r, b, c = cfg.robot, cfg.base, cfg.compass
+    checks = [
+        (r.backend in BACKENDS, "robot", "backend", r.backend, f"one of {BACKENDS}"),
+        (bool(r.name) and "/" not in r.name and "*" not in r.name, "robot", "name", r.name,
+         "a non-empty zenoh key chunk (no '/' or '*')"),
+        (r.rate_hz > 0 and r.rate_hz <= 200, "robot", "rate_hz", r.rate_hz, "in (0, 200]"),
+        (r.save_every_s > 0, "robot", "save_every_s", r.save_every_s, "> 0"),
+        (r.backend == "sim" or bool(r.port), "robot", "port", r.port, "set for a hardware backend"),
+        (b.deadman_s >= 0, "base", "deadman_s", b.deadman_s, ">= 0 (0 disables)"),
+        (b.timeout_s > 0, "base", "timeout_s", b.timeout_s, "> 0"),
+        (b.retries >= 0, "base", "retries", b.retries, ">= 0"),
+        (b.baudrate >= 0, "base", "baudrate", b.baudrate, ">= 0 (0 = the profile's)"),
+        (c.format in ("auto", "hmr3000", "hmr3300", "tcm2"), "compass", "format", c.format,
+         "auto, hmr3000, hmr3300 or tcm2"),
+        (c.mode in ("stream", "poll"), "compass", "mode", c.mode, "stream or poll"),
+        (cfg.zenoh.publish_every >= 1, "zenoh", "publish_every", cfg.zenoh.publish_every, ">= 1"),
+    ]
+    for ok, table, key, value, want in checks:
+        if not ok:
+            raise ConfigError(f"{origin}: [{table}] {key} = {value!r}: must be {want}")
+    return cfg
+
+
+def from_dict(d: dict, origin: str = "config") -> Config:
+    tables = {"robot": RobotConfig, "base": BaseConfig, "compass": CompassConfig, "camera": CameraConfig,
+              "zenoh": ZenohConfig}
+    unknown = set(d) - set(tables)
+    if unknown:
+        raise ConfigError(f"{origin}: unknown table(s) {sorted(unknown)}; known: {sorted(tables)}")
+    parts = {k: _section(origin, k, cls, d.get(k, {})) for k, cls in tables.items()}
+    return validate(Config(**parts), origin)
+
+
+def load(path: str | Path | None) -> Config:
+    if path is None:
+        return Config()
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read ({e.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+    return from_dict(data, str(p))
+
+
+def override(cfg: Config, table: str, **values) -> Config:
+    """Command-line overrides (None means "not given"), validated like the file."""
+    values = {k: v for k, v in values.items() if v is not None}
+    if not values:
+        return cfg
+    new = replace(cfg, **{table: replace(getattr(cfg, table), **values)})
+    return validate(new, "command line")

@@ -1,0 +1,270 @@
+"""The daemon: configuration, commands, systemd notify, the loop on the simulator and on a pty, zenoh."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from robotd import config as C
+from robotd.backends import HardwareBackend, SimBackend
+from robotd.bus import Bus, client_config
+from robotd.commands import CommandError, parse
+from robotd.loop import Daemon
+from robotd.systemd import Notifier
+from sim_backend.firmware import PtyFirmware
+from tests.conftest import wait_until
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# -- configuration ---------------------------------------------------------------------------------
+
+
+def test_defaults_and_a_full_file(tmp_path):
+    cfg = C.load(None)
+    assert (cfg.robot.backend, cfg.robot.rate_hz, cfg.zenoh.listen) == ("sim", 20.0, ("tcp/127.0.0.1:7447",))
+    p = tmp_path / "robotd.toml"
+    p.write_text('[robot]\nname = "koala1"\nbackend = "koala"\nport = "/dev/ttyUSB0"\nrate_hz = 10\n'
+                 '[compass]\nport = "/dev/ttyUSB1"\nformat = "tcm2"\n[zenoh]\nlisten = ["tcp/0.0.0.0:7447"]\n'
+                 '[zenoh.extra]\n"transport/auth/usrpwd/user" = "robot"\n')
+    cfg = C.load(p)
+    assert cfg.robot.rate_hz == 10.0 and cfg.compass.format == "tcm2"
+    assert cfg.zenoh.extra == {"transport/auth/usrpwd/user": "robot"}
+
+
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[robot]\nspeed = 3\n", r"\[robot\] unknown key\(s\) \['speed'\]"),
+        ("[robots]\n", r"unknown table\(s\) \['robots'\]"),
+        ("[robot]\nrate_hz = \"fast\"\n", r"\[robot\] rate_hz = 'fast': must be a number"),
+        ("[robot]\nrate_hz = -5\n", r"\[robot\] rate_hz = -5.0: must be in \(0, 200\]"),
+        ("[robot]\nbackend = \"roomba\"\n", r"\[robot\] backend = 'roomba'"),
+        ("[robot]\nbackend = \"koala\"\n", r"\[robot\] port = '': must be set for a hardware backend"),
+        ("[compass]\nformat = \"kvh\"\n", r"\[compass\] format = 'kvh'"),
+        ("[zenoh]\nlisten = \"tcp/x\"\n", r"\[zenoh\] listen = 'tcp/x': must be a list of strings"),
+        ("[robot\n", "not valid TOML"),
+    ],
+)
+def test_bad_config_names_the_key(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(C.ConfigError, match=match):
+        C.load(p)
+
+
+def test_config_check_command(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[robot]\nname = \"r2\"\n")
+    out = subprocess.run([sys.executable, "-m", "robotd", "config", "check", str(p)], capture_output=True, text=True)
+    assert out.returncode == 0 and json.loads(out.stdout)["robot"]["name"] == "r2"
+    p.write_text("[robot]\nname = \"a/b\"\n")
+    out = subprocess.run([sys.executable, "-m", "robotd", "config", "check", str(p)], capture_output=True, text=True)
+    assert out.returncode == 2 and "[robot] name" in out.stderr
+
+
+# -- commands and sd_notify --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "payload,field",
+    [(b"{not json", "payload"), (b"[1, 2]", "payload"), (b"{}", "payload"), (b'{"mode": "fly"}', "mode"),
+     (b'{"mode": "joystick"}', "heading_deg"), (b'{"mode": "joystick", "heading_deg": "north"}', "heading_deg"),
+     (b'{"mode": "goal", "goal": "sleep"}', "goal"), (b'{"goal": "eat"}', "goal"), (b'{"speed": 1}', "speed"),
+     (b'{"save": "yes"}', "save")],
+)
+def test_malformed_commands_name_the_field(payload, field):
+    with pytest.raises(CommandError) as e:
+        parse(payload)
+    assert e.value.field == field and e.value.as_reply()["field"] == field
+
+
+def test_good_commands():
+    assert parse(b'{"mode": "joystick", "heading_deg": 450}').heading_deg == 90.0
+    assert parse('{"mode": "goal", "goal": "drink"}').goal == "drink"
+    assert parse({"save": True}).save
+
+
+def test_sd_notify_over_a_datagram_socket(tmp_path):
+    path = str(tmp_path / "notify")
+    rx = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    rx.bind(path)
+    rx.settimeout(1.0)
+    n = Notifier({"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "200000", "WATCHDOG_PID": str(os.getpid())})
+    assert n.watchdog_interval == pytest.approx(0.1)
+    n.ready("up")
+    assert rx.recv(100) == b"READY=1\nSTATUS=up"
+    assert n.watchdog(True, now=10.0) and rx.recv(100) == b"WATCHDOG=1"
+    assert not n.watchdog(True, now=10.05)  # not due yet
+    assert not n.watchdog(False, now=11.0)  # unhealthy: no ping, so systemd restarts us
+    n.stopping()
+    assert rx.recv(100) == b"STOPPING=1"
+    assert not Notifier({}).ready()  # not under systemd: a no-op
+    rx.close()
+
+
+# -- the loop ------------------------------------------------------------------------------------------
+
+
+class FakeTime:
+    """The loop's clock and sleep: simulated time runs as fast as the machine allows."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def clock(self) -> float:
+        return self.t
+
+    def sleep(self, dt: float) -> None:
+        self.t += dt
+
+
+def test_loop_on_the_simulator_explores_and_reports(tmp_path):
+    ft = FakeTime()
+    d = Daemon(SimBackend("one-room", seed=2), rate_hz=20, state_dir=str(tmp_path), clock=ft.clock, sleep=ft.sleep)
+    d.start()
+    stats = d.run(max_cycles=400)
+    st = d.last_state
+    for key in ("cycle", "t", "mode", "pose", "wheels", "encoders", "ir", "heading_deg", "place", "place_cells",
+                "transitions", "motivations", "base", "loop"):
+        assert key in st
+    assert stats.cycles == 400 and st["place_cells"] > 3 and st["base"]["ok"]
+    assert (tmp_path / "model.npz").exists()  # saved at shutdown
+    again = Daemon(SimBackend("one-room", seed=2), rate_hz=20, state_dir=str(tmp_path))
+    again.start()
+    assert again.agent.places.count[0] == d.agent.places.count[0]  # loaded at start
+    again.run(max_cycles=1)
+
+
+def test_deadline_scheduling_does_not_drift_and_skips_after_an_overrun():
+    ft = FakeTime()
+    d = Daemon(SimBackend("one-room"), rate_hz=10, clock=ft.clock, sleep=ft.sleep)
+    d.start()
+    d.run(max_cycles=50)
+    # 50 cycles at 10 Hz start at 0.0, 0.1, ... 4.9, whatever each cycle took
+    assert ft.t == pytest.approx(4.9, abs=1e-9) and d.stats.overruns == 0
+    slow = FakeTime()
+    d2 = Daemon(SimBackend("one-room"), rate_hz=10, clock=slow.clock, sleep=slow.sleep)
+    d2.start()
+    real_cycle = d2.cycle
+
+    def cycle(lateness=0.0):
+        slow.t += 0.25 if d2.stats.cycles == 3 else 0.0  # one cycle takes 2.5 periods
+        return real_cycle(lateness)
+
+    d2.cycle = cycle
+    d2.run(max_cycles=10)
+    assert d2.stats.overruns == 1 and d2.stats.max_lateness_s < 0.1  # skipped ahead, no burst of late cycles
+
+
+@pytest.fixture
+def bus_daemon():
+    port = free_port()
+    zc = C.ZenohConfig(listen=(f"tcp/127.0.0.1:{port}",))
+    d = Daemon(SimBackend("one-room"), name="t1", rate_hz=50)
+    d.bus = Bus("t1", zc, map_provider=d.map_json)
+    d.start()
+    import threading
+
+    th = threading.Thread(target=d.run, kwargs={"duration_s": 30}, daemon=True)
+    th.start()
+    session = zenoh.open(client_config([f"tcp/127.0.0.1:{port}"]))
+    yield d, session, port
+    session.close()
+    d.request_stop()
+    th.join(5)
+    d.bus.close()
+
+
+def ask(session, key, payload):
+    replies = list(session.get(key, payload=payload, timeout=3.0))
+    assert replies, f"no reply from {key}"
+    r = replies[0]
+    return (True, json.loads(r.ok.payload.to_string())) if r.ok is not None else (False, json.loads(
+        r.err.payload.to_string()))
+
+
+def test_zenoh_state_commands_map_and_liveliness(bus_daemon):
+    d, session, _ = bus_daemon
+    states = []
+    session.declare_subscriber("robot/t1/state", lambda s: states.append(json.loads(s.payload.to_string())))
+    assert wait_until(lambda: len(states) > 5)
+    assert states[-1]["name"] == "t1" and states[-1]["mode"] == "explore"
+    ok, reply = ask(session, "robot/t1/cmd", '{"mode": "nowhere"}')
+    assert not ok and reply["field"] == "mode"
+    time.sleep(0.1)
+    assert d.agent.mode == "explore"  # nothing malformed changed anything
+    ok, reply = ask(session, "robot/t1/cmd", '{"mode": "stop"}')
+    assert ok and reply["ok"]
+    assert wait_until(lambda: states[-1]["mode"] == "stop" and states[-1]["wheels"] == [0.0, 0.0])
+    ok, m = ask(session, "robot/t1/map", "")
+    assert ok and m["place_cells"] >= 1 and "links" in m
+    alive = [str(r.ok.key_expr) for r in session.liveliness().get("robot/**", timeout=2.0)]
+    assert "robot/t1" in alive
+
+
+def test_send_and_watch_commands(bus_daemon):
+    _, _, port = bus_daemon
+    ep = f"tcp/127.0.0.1:{port}"
+    good = subprocess.run([sys.executable, "-m", "robotd", "send", "--name", "t1", "--connect", ep,
+                           '{"mode": "joystick", "heading_deg": 90}'], capture_output=True, text=True, timeout=30)
+    assert good.returncode == 0 and json.loads(good.stdout)["ok"]
+    bad = subprocess.run([sys.executable, "-m", "robotd", "send", "--name", "t1", "--connect", ep, '{"mode": 3}'],
+                         capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 1 and '"field": "mode"' in bad.stderr
+    watch = subprocess.run([sys.executable, "-m", "robotd", "watch", "--name", "t1", "--connect", ep, "--once"],
+                           capture_output=True, text=True, timeout=30)
+    assert watch.returncode == 0 and "place cells" in watch.stdout and "mode joystick" in watch.stdout
+
+
+def test_hardware_backend_on_a_pty_stops_the_base_on_sigterm(tmp_path):
+    port = free_port()
+    with PtyFirmware(link_path=str(tmp_path / "ttyKoala")) as dev:
+        env = dict(os.environ, PYTHONPATH=os.getcwd())
+        proc = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--backend", "koala", "--port", dev.path,
+                                 "--rate", "20", "--zenoh-listen", f"tcp/127.0.0.1:{port}", "--no-status"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            assert "koala on" in proc.stdout.readline()
+            assert wait_until(lambda: sum(1 for c in dev.received if c == b"H") >= 20, timeout=10)
+            t0 = time.monotonic()
+            n0 = sum(1 for c in dev.received if c == b"H")
+            time.sleep(1.0)
+            rate = (sum(1 for c in dev.received if c == b"H") - n0) / (time.monotonic() - t0)
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            code = proc.wait(timeout=10)
+        assert code == 0, proc.stderr.read()
+        assert 10 < rate <= 21  # polls at the configured 20 Hz (a bound on a hang, not a benchmark)
+        assert dev.received[0] == b"B" and dev.received[-1] == b"D,0,0"
+
+
+def test_hardware_fault_is_an_event_and_the_loop_goes_on(tmp_path, clock):
+    with PtyFirmware(link_path=str(tmp_path / "tty")) as dev:
+        b = HardwareBackend("koala", dev.path, deadman_s=0)
+        d = Daemon(b, rate_hz=100)
+        d.start()
+        for _ in range(5):
+            d.cycle()
+        dev.unplug()
+        for _ in range(5):
+            d.cycle()
+        assert "base" in d.faults and any(e["event"] == "base_lost" for e in d.events)
+        assert d.last_state["base"]["ok"] is False and d.last_state["wheels"] == [0.0, 0.0]
+        dev.replug()
+        assert wait_until(lambda: (d.cycle(), "base" not in d.faults)[1], timeout=5)
+        assert any(e["event"] == "base_recovered" for e in d.events)
+        d.shutdown()
+        assert dev.received[-1] == b"D,0,0"
+    assert np.isfinite(d.stats.max_lateness_s)
