@@ -64,8 +64,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     cfg = effective_config(args)
     backend = make_backend(cfg)
+    recorder = None
+    if args.record:
+        from .recorder import Recorder
+
+        recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
-                    save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed)
+                    save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
+                    recorder=recorder)
     bus = Bus(cfg.robot.name, cfg.zenoh, map_provider=daemon.map_json)
     daemon.bus = bus
     signal.signal(signal.SIGTERM, daemon.request_stop)
@@ -151,6 +157,29 @@ def cmd_watch(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .recorder import Divergence, replay
+
+    try:
+        res = replay(args.file, progress=lambda n: print(f"  {n} cycles", file=sys.stderr, flush=True))
+    except Divergence as e:
+        print(f"robotd replay: {args.file}: diverged at {e}", file=sys.stderr)
+        return 1
+    print(f"robotd replay: {args.file}: {res['cycles']} cycles, wheel commands identical; "
+          f"{res['summary']['place_cells']} place cells, {res['summary']['transitions']} transitions")
+    return 0
+
+
+def cmd_log_recover(args: argparse.Namespace) -> int:
+    from .recorder import recover
+
+    c = recover(args.input, args.output)
+    print(f"robotd log recover: {args.output}: {c['messages']} messages on {c['channels']} channels, "
+          f"{c['metadata']} metadata, {c['attachments']} attachments"
+          + (" (the unfinished last chunk was dropped)" if c["truncated"] else ""))
+    return 0
+
+
 def cmd_config_check(args: argparse.Namespace) -> int:
     from . import config as C
 
@@ -223,6 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--zenoh-listen", action="append", default=[], metavar="ENDPOINT")
     run.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT")
     run.add_argument("--zenoh-config", default=None, help="a zenoh JSON5 config file")
+    run.add_argument("--record", default=None, metavar="FILE.mcap", help="record everything to an MCAP file")
     run.add_argument("--status", action=argparse.BooleanOptionalAction, default=None,
                      help="live status line (default: when stdout is a terminal)")
     run.set_defaults(func=cmd_run)
@@ -241,6 +271,16 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("--once", action="store_true", help="print one state and exit")
             sp.add_argument("--duration", type=float, default=None)
             sp.set_defaults(func=cmd_watch)
+
+    rp = sub.add_parser("replay", help="run the model on a recording; exit 1 at the first divergent cycle")
+    rp.add_argument("file")
+    rp.set_defaults(func=cmd_replay)
+    logp = sub.add_parser("log", help="recording tools")
+    log_sub = logp.add_subparsers(dest="log_command", required=True)
+    rec = log_sub.add_parser("recover", help="rebuild a readable file from a recording cut short")
+    rec.add_argument("input")
+    rec.add_argument("output")
+    rec.set_defaults(func=cmd_log_recover)
 
     cfgp = sub.add_parser("config", help="configuration tools")
     cfg_sub = cfgp.add_subparsers(dest="config_command", required=True)

@@ -68,7 +68,8 @@ class Daemon:
     def __init__(self, backend, *, name: str = "robot", rate_hz: float = 20.0, agent: Agent | None = None,
                  bus=None, notifier: Notifier | None = None, state_dir: str = "", save_every_s: float = 60.0,
                  publish_every: int = 1, seed: int = 0, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None) -> None:
+                 sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None,
+                 recorder=None) -> None:
         self.backend = backend
         self.name = name
         self.period = 1.0 / rate_hz
@@ -96,6 +97,8 @@ class Daemon:
         self.last_state: dict = {}
         self.last_decision = None
         self.model_path = os.path.join(state_dir, "model.npz") if state_dir else ""
+        self.recorder = recorder
+        self._applied: list[dict] = []
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def request_stop(self, *_args) -> None:
@@ -107,11 +110,17 @@ class Daemon:
         del self.events[:-200]
         if self.bus is not None:
             self.bus.publish_event(ev)
+        if self.recorder is not None:
+            self.recorder.event(ev)
 
     def start(self) -> str:
         if self.model_path and os.path.exists(self.model_path):
             self.agent.load(self.model_path)
             self.event("model_loaded", path=self.model_path, **self.agent.summary())
+            if self.recorder is not None:
+                self.recorder.attach_model(self.model_path)
+        if self.recorder is not None and hasattr(self.backend, "base") and hasattr(self.backend.base, "link"):
+            self.recorder.tap(self.backend.base.link)  # raw serial TX/RX, for the replay:// mock
         what = self.backend.connect()
         self.event("started", backend=what)
         self.notifier.ready(f"{what}: running")
@@ -132,6 +141,8 @@ class Daemon:
         finally:
             self.save()
             self.event("stopped")
+            if self.recorder is not None:
+                self.recorder.close()
 
     # -- the loop ---------------------------------------------------------------------------------------
     def run(self, duration_s: float | None = None, max_cycles: int | None = None) -> LoopStats:
@@ -179,6 +190,8 @@ class Daemon:
                 self.event("mode", mode=cmd.mode, heading_deg=cmd.heading_deg, goal=cmd.goal)
             if cmd.learning is not None:
                 self.agent.learning = cmd.learning
+            self._applied.append({"mode": cmd.mode, "heading_deg": cmd.heading_deg, "goal": cmd.goal,
+                                  "learning": cmd.learning})
             if cmd.save:
                 self.save()
 
@@ -200,6 +213,16 @@ class Daemon:
         self.last_decision = d
         for e in d.events:
             self.event("model", detail=e)
+        if self.recorder is not None:
+            lm = obs.landmark_ids
+            if obs.frame is not None and self.agent.vision is not None:
+                self.recorder.frame(st.cycles, obs.frame, for_model=True)
+            self.recorder.cycle({
+                "cycle": st.cycles, "heading_deg": r.heading_deg, "encoders": r.encoders, "ir": r.ir,
+                "landmarks": None if lm is None else [lm[0], lm[1]], "on_source": r.on_source,
+                "commands": self._applied, "decision": {"wheels": list(d.wheels), "mode": d.mode, "place": d.place},
+            })
+        self._applied = []
         times["model"] = self.clock() - t
 
         t = self.clock()
@@ -219,6 +242,8 @@ class Daemon:
         state = self.state(r, d)
         if self.bus is not None and st.cycles % self.publish_every == 0:
             self.bus.publish_state(state)
+        if self.recorder is not None:
+            self.recorder.state(state)
         times["publish"] = self.clock() - t
         st.stage_ms = {k: round(1e3 * v, 3) for k, v in times.items()}
         self.last_state = state

@@ -1,0 +1,224 @@
+"""The daemon's MCAP log, replay of a log through the model, and recovery of a log cut short.
+
+Channels (JSON schema encoding, so Foxglove opens the file):
+
+- ``/serial/<port>``: raw TX/RX of the base link (hardware backends), for the ``replay://`` mock;
+- ``/cycle``: what the model saw and did each cycle — encoders, IR, compass heading, landmarks
+  (abstract ids and azimuths), the camera frame's sequence number, the source under the robot,
+  the commands applied, and the decision (wheel speeds, mode, place). This is what ``robotd
+  replay`` feeds back into a fresh model, checking the wheel commands cycle by cycle;
+- ``/camera``: ``foxglove.CompressedImage`` (JPEG, base64 in JSON), decimated; frames the model
+  used are in full on ``/camera/model`` so vision replays exactly;
+- ``/state`` (decimated), ``/events``.
+
+The configuration and seed are MCAP metadata; a model loaded at start is an attachment. Small
+zstd chunks and a flush every second bound what a crash loses (see :mod:`drivers.recording`).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import time
+
+import cv2
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from drivers.recording import McapLog, read_messages, record_link
+
+COMPRESSED_IMAGE = {
+    "type": "object", "title": "foxglove.CompressedImage",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "frame_id": {"type": "string"},
+        "data": {"type": "string", "contentEncoding": "base64"},
+        "format": {"type": "string"},
+    },
+}
+OBJECT = {"type": "object"}
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.integer | np.floating):
+        return x.item()
+    if isinstance(x, tuple):
+        return list(x)
+    raise TypeError(type(x))
+
+
+class Recorder:
+    def __init__(self, path: str, *, config: dict, seed: int, camera_every: int = 10, state_every: int = 5) -> None:
+        self.log = McapLog(path)
+        self.path = path
+        self.camera_every, self.state_every = camera_every, state_every
+        self._cycle = self.log.channel("/cycle", "robotd.Cycle", OBJECT)
+        self._state = self.log.channel("/state", "robotd.State", OBJECT)
+        self._events = self.log.channel("/events", "robotd.Event", OBJECT)
+        self._camera = self.log.channel("/camera", "foxglove.CompressedImage", COMPRESSED_IMAGE)
+        self._camera_model = self.log.channel("/camera/model", "robotd.Frame", OBJECT)
+        self.log.add_metadata("robotd", {"config": config, "seed": seed, "format": 1,
+                                         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+    def tap(self, link) -> None:
+        record_link(link, self.log)
+
+    def attach_model(self, path: str) -> None:
+        with open(path, "rb") as f:
+            data = f.read()
+        now = time.time_ns()
+        with self.log._lock:
+            self.log._writer.add_attachment(now, now, "model.npz", "application/octet-stream", data)
+
+    def cycle(self, record: dict) -> None:
+        self.log.write(self._cycle, json.loads(json.dumps(record, default=_jsonable)))
+
+    def frame(self, cycle: int, image: np.ndarray, for_model: bool) -> None:
+        if for_model:  # lossless: vision must see exactly what it saw
+            ok, png = cv2.imencode(".png", image)
+            self.log.write(self._camera_model, {"cycle": cycle, "png": base64.b64encode(png.tobytes()).decode()})
+        if cycle % self.camera_every == 0:
+            ok, jpg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 80])
+            ns = time.time_ns()
+            self.log.write(self._camera, {"timestamp": {"sec": ns // 10**9, "nsec": ns % 10**9},
+                                          "frame_id": "camera", "format": "jpeg",
+                                          "data": base64.b64encode(jpg.tobytes()).decode()})
+
+    def state(self, state: dict) -> None:
+        if state["cycle"] % self.state_every == 0:
+            self.log.write(self._state, json.loads(json.dumps(state, default=_jsonable)))
+
+    def event(self, ev: dict) -> None:
+        self.log.write(self._events, json.loads(json.dumps(ev, default=_jsonable)))
+
+    def close(self) -> None:
+        self.log.close()
+
+
+# -- replay ------------------------------------------------------------------------------------------------
+
+
+class Divergence(Exception):
+    def __init__(self, cycle: int, expected, actual) -> None:
+        self.cycle, self.expected, self.actual = cycle, expected, actual
+        super().__init__(f"cycle {cycle}: recorded wheels {expected}, the model now gives {actual}")
+
+
+def _metadata_and_attachment(path: str) -> tuple[dict, bytes | None]:
+    meta, model = {}, None
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Metadata) and rec.name == "robotd":
+                    meta = {k: json.loads(v) if k in ("config", "seed") else v for k, v in rec.metadata.items()}
+                elif isinstance(rec, Attachment) and rec.name == "model.npz":
+                    model = rec.data
+        except (McapError, EOFError):
+            pass
+    return meta, model
+
+
+def replay(path: str, progress=None) -> dict:
+    """Run a fresh model on the recorded observations; raise Divergence at the first different wheel command."""
+    import tempfile
+
+    from firmware_protocol.profiles import get_profile
+
+    from .model.agent import Agent, BodyGeometry, Observation
+
+    meta, model = _metadata_and_attachment(path)
+    if not meta:
+        raise ValueError(f"{path}: no robotd metadata: not a robotd recording (or cut before it)")
+    cfg = meta["config"]
+    backend = cfg["robot"]["backend"]
+    prof = get_profile("koala" if backend == "sim" else backend)
+    body = BodyGeometry(prof.wheel_base_m, prof.mm_per_pulse, tuple(prof.ir_angles_deg), prof.max_speed_mps)
+    vision = None
+    if cfg["camera"]["vision"] or (backend != "sim" and cfg["camera"]["source"]):
+        from .model.vision import LandmarkVision
+
+        vision = LandmarkVision()
+    agent = Agent(body, rng=np.random.default_rng(meta["seed"]), vision=vision)
+    if model is not None:
+        with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:
+            tmp.write(model)
+            tmp.flush()
+            agent.load(tmp.name)
+    frames: dict[int, np.ndarray] = {}
+    cycles = 0
+    for m in read_messages(path, topics=["/camera/model", "/cycle"]):
+        if m.topic == "/camera/model":
+            buf = np.frombuffer(base64.b64decode(m.data["png"]), np.uint8)
+            frames[m.data["cycle"]] = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+            continue
+        r = m.data
+        for c in r.get("commands", []):
+            if c.get("mode"):
+                agent.set_mode(c["mode"], heading_deg=c.get("heading_deg"), goal=c.get("goal"))
+            if c.get("learning") is not None:
+                agent.learning = c["learning"]
+        lm = r.get("landmarks")
+        obs = Observation(
+            r["cycle"], r["heading_deg"], None if r["encoders"] is None else tuple(r["encoders"]), r["ir"],
+            landmark_ids=None if lm is None else (np.array(lm[0], np.int64), np.array(lm[1], float)),
+            on_source=r.get("on_source"), frame=frames.pop(r["cycle"], None))
+        d = agent.step(obs)
+        expected = r["decision"]["wheels"]
+        if [float(w) for w in d.wheels] != expected:
+            raise Divergence(r["cycle"], expected, list(d.wheels))
+        cycles += 1
+        if progress and cycles % 1000 == 0:
+            progress(cycles)
+    return {"cycles": cycles, "summary": agent.summary(), "backend": backend}
+
+
+# -- recovery ----------------------------------------------------------------------------------------------
+
+
+def recover(src: str, dst: str) -> dict:
+    """Rebuild a readable, indexed file from a recording cut short (kill -9, power loss): every record of
+    the completed chunks is copied into a new file, which gets a proper summary and footer."""
+    counts = {"schemas": 0, "channels": 0, "messages": 0, "metadata": 0, "attachments": 0}
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}
+    pending_channels: list[Channel] = []
+    truncated = False
+    tmp = dst + ".tmp"
+    with open(src, "rb") as f, open(tmp, "wb") as out:
+        w = Writer(out, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile="robotd", library="robotd log recover")
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Schema) and rec.id not in schema_ids:
+                    schema_ids[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                    counts["schemas"] += 1
+                elif isinstance(rec, Channel) and rec.id not in channel_ids:
+                    if rec.schema_id and rec.schema_id not in schema_ids:
+                        pending_channels.append(rec)
+                        continue
+                    channel_ids[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
+                                                             schema_ids.get(rec.schema_id, 0), dict(rec.metadata))
+                    counts["channels"] += 1
+                elif isinstance(rec, Message) and rec.channel_id in channel_ids:
+                    w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time, rec.sequence)
+                    counts["messages"] += 1
+                elif isinstance(rec, Metadata):
+                    w.add_metadata(rec.name, dict(rec.metadata))
+                    counts["metadata"] += 1
+                elif isinstance(rec, Attachment):
+                    w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
+                    counts["attachments"] += 1
+        except (McapError, EOFError, ValueError, AssertionError):
+            truncated = True  # the unfinished chunk at the end: everything before it is kept
+        w.finish()
+        out.flush()
+        os.fsync(out.fileno())
+    os.replace(tmp, dst)
+    counts["truncated"] = truncated
+    return counts

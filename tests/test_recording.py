@@ -1,0 +1,98 @@
+"""Recording the daemon to MCAP, replaying it through the model, and recovering a killed recording."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from mcap.reader import make_reader
+
+from drivers.recording import read_messages
+from robotd.backends import SimBackend
+from robotd.loop import Daemon
+from robotd.recorder import Divergence, Recorder, recover, replay
+from tests.test_daemon import FakeTime, free_port
+
+
+def record_sim(path, cycles=300, recorder_cls=Recorder, commands=()):
+    ft = FakeTime()
+    rec = recorder_cls(str(path), config=__import__("robotd.config", fromlist=["x"]).Config().as_dict(), seed=3)
+    d = Daemon(SimBackend("one-room", seed=3), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep, recorder=rec)
+    d.start()
+    for k in range(cycles):
+        for at, cmd in commands:
+            if at == k:
+                d._applied.append(cmd)
+                d.agent.set_mode(cmd["mode"], heading_deg=cmd.get("heading_deg"))
+        d.cycle()
+    d.shutdown()
+    return d
+
+
+def test_a_recording_replays_with_zero_divergence(tmp_path):
+    path = tmp_path / "run.mcap"
+    d = record_sim(path, 300, commands=[(120, {"mode": "joystick", "heading_deg": 45.0}), (200, {"mode": "explore"})])
+    res = replay(str(path))
+    assert res["cycles"] == 300 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
+    topics = {m.topic for m in read_messages(path)}
+    assert {"/cycle", "/state", "/events"} <= topics
+    with open(path, "rb") as f:  # a finished, indexed file with its metadata
+        reader = make_reader(f)
+        assert reader.get_summary().statistics.message_count > 300
+        assert [m.name for m in reader.iter_metadata()] == ["robotd"]
+
+
+def test_a_different_decision_is_named_by_its_cycle(tmp_path):
+    class Tampered(Recorder):
+        def cycle(self, record):
+            if record["cycle"] == 42:
+                record = dict(record, decision=dict(record["decision"], wheels=[0.123, 0.456]))
+            super().cycle(record)
+
+    path = tmp_path / "bad.mcap"
+    record_sim(path, 100, recorder_cls=Tampered)
+    with pytest.raises(Divergence) as e:
+        replay(str(path))
+    assert e.value.cycle == 42 and e.value.expected == [0.123, 0.456]
+    r = subprocess.run([sys.executable, "-m", "robotd", "replay", str(path)], capture_output=True, text=True)
+    assert r.returncode == 1 and "cycle 42" in r.stderr
+
+
+def test_a_killed_recording_is_recovered(tmp_path):
+    path, fixed = tmp_path / "cut.mcap", tmp_path / "fixed.mcap"
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    proc = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--rate", "50", "--record", str(path),
+                             "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", "--no-status"],
+                            stdout=subprocess.PIPE, text=True, env=env)
+    assert "simulated" in proc.stdout.readline()
+    time.sleep(3.0)  # let it record a few flushes' worth
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(5)
+    with open(path, "rb") as f, pytest.raises(Exception):  # noqa: B017 - no footer: the indexed reader fails
+        make_reader(f).get_summary().statistics.message_count  # noqa: B018
+    counts = recover(str(path), str(fixed))
+    assert counts["messages"] > 50 and counts["metadata"] == 1
+    with open(fixed, "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count == counts["messages"]
+    assert replay(str(fixed))["cycles"] > 20  # and what was saved still replays exactly
+    r = subprocess.run([sys.executable, "-m", "robotd", "log", "recover", str(path), str(tmp_path / "f2.mcap")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and "messages" in r.stdout
+
+
+def test_a_hardware_run_records_serial_traffic_and_replays(tmp_path):
+    from sim_backend.firmware import PtyFirmware
+
+    path = tmp_path / "hw.mcap"
+    with PtyFirmware(link_path=str(tmp_path / "tty")) as dev:
+        env = dict(os.environ, PYTHONPATH=os.getcwd())
+        proc = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--backend", "koala", "--port", dev.path,
+                                 "--duration", "2", "--record", str(path), "--zenoh-listen",
+                                 f"tcp/127.0.0.1:{free_port()}", "--no-status"],
+                                stdout=subprocess.PIPE, text=True, env=env)
+        assert proc.wait(30) == 0
+    serial = [m for m in read_messages(path) if m.topic.startswith("/serial/")]
+    assert serial and serial[0].data["direction"] == "tx"
+    assert replay(str(path))["cycles"] >= 30
