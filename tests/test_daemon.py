@@ -268,3 +268,19 @@ def test_hardware_fault_is_an_event_and_the_loop_goes_on(tmp_path, clock):
         d.shutdown()
         assert dev.received[-1] == b"D,0,0"
     assert np.isfinite(d.stats.max_lateness_s)
+
+
+def test_the_readmes_access_control_example_is_a_valid_config():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from robotd.bus import zenoh_config
+
+    text = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = re.search(r"```toml\n(\[zenoh\].*?)```", text, re.S).group(1)
+    cfg = C.from_dict(tomllib.loads(block), "README")
+    zc = zenoh_config(cfg.zenoh)  # zenoh itself accepts every key
+    assert json.loads(zc.get_json("access_control"))["rules"][0]["key_exprs"] == ["robot/*/state"]
+    with pytest.raises(ValueError, match=r"\[zenoh.extra\] no/such/key"):
+        zenoh_config(C.ZenohConfig(extra={"no/such/key": 1}))
