@@ -130,7 +130,7 @@ def replay(path: str, progress=None) -> dict:
 
     from firmware_protocol.profiles import get_profile
 
-    from .model.agent import Agent, BodyGeometry, Observation
+    from .model.agent import Agent, BodyGeometry
 
     meta, model = _metadata_and_attachment(path)
     if not meta:
@@ -150,7 +150,32 @@ def replay(path: str, progress=None) -> dict:
             tmp.write(model)
             tmp.flush()
             agent.load(tmp.name)
+    base = None
+    serial_topics = sorted({m.topic for m in read_messages(path) if m.topic.startswith("/serial/")})
+    if serial_topics and backend != "sim":
+        # The real driver against the recorded serial traffic (the replay:// mock): it must read back
+        # the recorded encoders and IR, and the wheel commands it is given must produce the recorded bytes.
+        from drivers import open_base
+
+        base = open_base(backend, f"replay://{os.path.abspath(path)}?topic={serial_topics[0]}", deadman_s=None,
+                         timeout=cfg["base"]["timeout_s"], retries=cfg["base"]["retries"])
+        base.connect()
     frames: dict[int, np.ndarray] = {}
+    cycles = 0
+    try:
+        cycles = _replay_cycles(path, agent, base, frames, progress)
+    finally:
+        if base is not None:
+            base.close()
+    return {"cycles": cycles, "summary": agent.summary(), "backend": backend, "driver": base is not None}
+
+
+def _replay_cycles(path, agent, base, frames, progress) -> int:
+    from drivers.errors import LinkLost, RequestFailed
+    from sim_backend.replay import ReplayDivergence
+
+    from .model.agent import Observation
+
     cycles = 0
     for m in read_messages(path, topics=["/camera/model", "/cycle"]):
         if m.topic == "/camera/model":
@@ -164,18 +189,35 @@ def replay(path: str, progress=None) -> dict:
             if c.get("learning") is not None:
                 agent.learning = c["learning"]
         lm = r.get("landmarks")
+        enc, ir = (None if r["encoders"] is None else tuple(r["encoders"])), r["ir"]
+        if base is not None:
+            try:
+                got = base.read_encoders(), base.read_ir()
+            except (LinkLost, RequestFailed):
+                got = (None, None)
+            except ReplayDivergence as e:
+                raise Divergence(r["cycle"], "the recorded serial exchange", str(e)) from None
+            if (None if got[0] is None else tuple(got[0])) != enc or got[1] != ir:
+                raise Divergence(r["cycle"], [enc, ir], list(got))
         obs = Observation(
-            r["cycle"], r["heading_deg"], None if r["encoders"] is None else tuple(r["encoders"]), r["ir"],
+            r["cycle"], r["heading_deg"], enc, ir,
             landmark_ids=None if lm is None else (np.array(lm[0], np.int64), np.array(lm[1], float)),
             on_source=r.get("on_source"), frame=frames.pop(r["cycle"], None))
         d = agent.step(obs)
         expected = r["decision"]["wheels"]
         if [float(w) for w in d.wheels] != expected:
             raise Divergence(r["cycle"], expected, list(d.wheels))
+        if base is not None and enc is not None:
+            try:
+                base.set_speed(*d.wheels)
+            except ReplayDivergence as e:
+                raise Divergence(r["cycle"], "the recorded D command", str(e)) from None
+            except (LinkLost, RequestFailed):
+                pass
         cycles += 1
         if progress and cycles % 1000 == 0:
             progress(cycles)
-    return {"cycles": cycles, "summary": agent.summary(), "backend": backend}
+    return cycles
 
 
 # -- recovery ----------------------------------------------------------------------------------------------

@@ -83,16 +83,24 @@ def test_a_killed_recording_is_recovered(tmp_path):
 
 
 def test_a_hardware_run_records_serial_traffic_and_replays(tmp_path):
-    from sim_backend.firmware import PtyFirmware
+    from sim_backend.firmware import PtyCompass, PtyFirmware
 
     path = tmp_path / "hw.mcap"
     with PtyFirmware(link_path=str(tmp_path / "tty")) as dev:
+        body = dev.firmware.body
+        compass = PtyCompass("hmr3000", heading=body.compass_heading, rate_hz=20, link_path=str(tmp_path / "cmp"))
+        conf = tmp_path / "robotd.toml"
+        conf.write_text(f'[compass]\nport = "{compass.path}"\nformat = "hmr3000"\n')
         env = dict(os.environ, PYTHONPATH=os.getcwd())
-        proc = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--backend", "koala", "--port", dev.path,
-                                 "--duration", "2", "--record", str(path), "--zenoh-listen",
-                                 f"tcp/127.0.0.1:{free_port()}", "--no-status"],
-                                stdout=subprocess.PIPE, text=True, env=env)
-        assert proc.wait(30) == 0
+        with compass:
+            proc = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--config", str(conf), "--backend",
+                                     "koala", "--port", dev.path, "--duration", "3", "--record", str(path),
+                                     "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", "--no-status"],
+                                    stdout=subprocess.PIPE, text=True, env=env)
+            assert proc.wait(30) == 0
+        moves = {c for c in dev.received if c.startswith(b"D,") and c != b"D,0,0"}
+        assert moves  # with a compass the model drives the robot
     serial = [m for m in read_messages(path) if m.topic.startswith("/serial/")]
     assert serial and serial[0].data["direction"] == "tx"
-    assert replay(str(path))["cycles"] >= 30
+    res = replay(str(path))
+    assert res["cycles"] >= 30 and res["driver"]  # the real driver ran against the recorded bytes
