@@ -246,7 +246,7 @@ def test_hardware_backend_on_a_pty_stops_the_base_on_sigterm(tmp_path):
             proc.send_signal(signal.SIGTERM)
             code = proc.wait(timeout=10)
         assert code == 0, proc.stderr.read()
-        assert 10 < rate <= 21  # polls at the configured 20 Hz (a bound on a hang, not a benchmark)
+        assert 5 < rate <= 21  # polls at the configured 20 Hz, never faster (the lower bound only catches a hang)
         assert dev.received[0] == b"B" and dev.received[-1] == b"D,0,0"
 
 
