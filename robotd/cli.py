@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -323,6 +324,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # One BLAS thread: the model's matrix products are small, and OpenBLAS's extra threads only spin
+    # against the loop, zenoh and the experiments' worker processes (measured: 15% faster, less CPU).
+    # Set before numpy is first imported; an explicit setting in the environment wins.
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
     args = build_parser().parse_args(argv)
     if getattr(args, "connect", "absent") is None:
         args.connect = ["tcp/127.0.0.1:7447"]
