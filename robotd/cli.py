@@ -332,11 +332,16 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "connect", "absent") is None:
         args.connect = ["tcp/127.0.0.1:7447"]
+    from drivers.errors import DriverError
+
     try:
         return args.func(args)
     except ValueError as e:  # a bad option or config value: name it, no traceback
         print(f"robotd {args.command}: {e}", file=sys.stderr)
         return 2
+    except DriverError as e:  # e.g. the base does not answer at start: systemd restarts us (on-failure)
+        print(f"robotd {args.command}: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

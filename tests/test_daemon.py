@@ -284,3 +284,10 @@ def test_the_readmes_access_control_example_is_a_valid_config():
     assert json.loads(zc.get_json("access_control"))["rules"][0]["key_exprs"] == ["robot/*/state"]
     with pytest.raises(ValueError, match=r"\[zenoh.extra\] no/such/key"):
         zenoh_config(C.ZenohConfig(extra={"no/such/key": 1}))
+
+
+def test_run_against_a_missing_port_fails_with_its_name(tmp_path):
+    port = str(tmp_path / "ttyNONE")
+    r = subprocess.run([sys.executable, "-m", "robotd", "run", "--backend", "koala", "--port", port, "--no-status",
+                        "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and "ttyNONE" in r.stderr and "Traceback" not in r.stderr
