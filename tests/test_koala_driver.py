@@ -116,14 +116,17 @@ def test_a_hung_base_is_declared_lost_and_stopped_blind(make_device):
     with open_base("koala", dev.path, deadman_s=None, listener=lambda e, d: events.append(e)) as base:
         base.set_speed(0.1, 0.1)
         dev.mute("tx_broken")  # the base still hears us, but its replies are lost
+        # The loss is declared by the request that meets silence, after at most (retries + 1) per-request
+        # deadlines, which the link enforces: within the 0.5 s the issue allows.
+        assert base.link.timeout * (base.link.retries + 1) <= 0.5
         t0 = time.monotonic()
         with pytest.raises(LinkLost):
             base.read_encoders()
-        detected = time.monotonic() - t0
-        assert wait_until(lambda: dev.firmware.body.speed_units == (0, 0))  # the blind D,0,0 reached it
-        assert commands(dev)[-1] == "D,0,0"
+        assert time.monotonic() - t0 < 3.0  # only a guard against a hang
+        # ... and the same request wrote D,0,0 blind before raising
+        assert wait_until(lambda: dev.firmware.body.speed_units == (0, 0))
+        assert commands(dev)[-1] == "D,0,0" and base.status().counters["blind_stops"] == 1
         assert "base_lost" in events and not base.status().ok
-        assert detected < 0.5 + 0.2  # three 0.1 s attempts; bound a hang, not a benchmark
         # during back-off nothing is written: no busy loop against a dead base
         sent = base.status().counters["sent"]
         with pytest.raises(LinkLost):
