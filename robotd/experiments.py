@@ -258,13 +258,13 @@ def _best_direction(grid, cell, x, y) -> float | None:
 
 
 def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
-          timeout: int = 3000, out=sys.stderr) -> dict:
+          timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None) -> dict:
     """Explore, then for each motivation reach its source from random starts, soft then strict competition."""
     import copy
 
     from firmware_protocol.profiles import KOALA
 
-    run = SimRun(world, seed=seed)
+    run = SimRun(world, seed=seed, params=params)
     t0 = time.perf_counter()
     for c in range(0, cycles, 5000):
         run.run(min(5000, cycles - c))
