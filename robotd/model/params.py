@@ -58,7 +58,9 @@ class MotivationParams:
 class PlanParams:
     soft_margin: float = 0.3  # chosen: candidates within this fraction of the best goal activity compete softly
     max_candidates: int = 6  # chosen
-    near_place: float = 0.8  # chosen: places at least this active count as "the current place(s)" (section 7)
+    near_place: float = 0.93  # chosen: places at least this active count as "the current place(s)"; section 7
+    # wants "places really close to the current one" (measured: at 0.8, soft competition mixes in far
+    # transitions and fails more often than strict; at 0.93 it reaches the goal by shorter paths)
     strict: bool = False  # True: strict competition (argmax only), for comparison
 
 
