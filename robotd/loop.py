@@ -115,8 +115,16 @@ class Daemon:
 
     def start(self) -> str:
         if self.model_path and os.path.exists(self.model_path):
-            self.agent.load(self.model_path)
-            self.event("model_loaded", path=self.model_path, **self.agent.summary())
+            from .model.persistence import ModelFileError
+
+            try:
+                self.agent.load(self.model_path)
+                self.event("model_loaded", path=self.model_path, **self.agent.summary())
+            except ModelFileError as e:
+                # Keep the robot running, and keep the bad file: the next save must not overwrite it.
+                aside = f"{self.model_path}.unreadable-{int(time.time())}"
+                os.replace(self.model_path, aside)
+                self.event("model_unreadable", reason=str(e), moved_to=aside)
             if self.recorder is not None:
                 self.recorder.attach_model(self.model_path)
         if self.recorder is not None and hasattr(self.backend, "base") and hasattr(self.backend.base, "link"):

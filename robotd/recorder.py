@@ -24,7 +24,7 @@ import time
 
 import cv2
 import numpy as np
-from mcap.exceptions import McapError
+from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -132,6 +132,8 @@ def replay(path: str, progress=None) -> dict:
 
     from .model.agent import Agent, BodyGeometry
 
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: no such recording")
     meta, model = _metadata_and_attachment(path)
     if not meta:
         raise ValueError(f"{path}: no robotd metadata: not a robotd recording (or cut before it)")
@@ -231,6 +233,11 @@ def recover(src: str, dst: str) -> dict:
     channel_ids: dict[int, int] = {}
     pending_channels: list[Channel] = []
     truncated = False
+    if not os.path.isfile(src):
+        raise ValueError(f"{src}: no such recording")
+    with open(src, "rb") as f:
+        if f.read(8) != b"\x89MCAP0\r\n":
+            raise ValueError(f"{src}: not an MCAP file (its first bytes are not the MCAP magic)")
     tmp = dst + ".tmp"
     with open(src, "rb") as f, open(tmp, "wb") as out:
         w = Writer(out, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
@@ -256,6 +263,8 @@ def recover(src: str, dst: str) -> dict:
                 elif isinstance(rec, Attachment):
                     w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
                     counts["attachments"] += 1
+        except InvalidMagic:
+            truncated = True  # a footer magic cut in half
         except (McapError, EOFError, ValueError, AssertionError):
             truncated = True  # the unfinished chunk at the end: everything before it is kept
         w.finish()

@@ -147,6 +147,17 @@ def test_loop_on_the_simulator_explores_and_reports(tmp_path):
     again.run(max_cycles=1)
 
 
+def test_an_unreadable_map_is_kept_aside_and_the_robot_starts(tmp_path):
+    (tmp_path / "model.npz").write_bytes(b"half a file")
+    d = Daemon(SimBackend("one-room"), rate_hz=20, state_dir=str(tmp_path))
+    d.start()
+    assert any(e["event"] == "model_unreadable" for e in d.events)
+    kept = [p for p in tmp_path.iterdir() if p.name.startswith("model.npz.unreadable-")]
+    assert len(kept) == 1 and kept[0].read_bytes() == b"half a file"
+    d.run(max_cycles=2)
+    assert (tmp_path / "model.npz").exists()  # a fresh map, saved beside the kept one
+
+
 def test_deadline_scheduling_does_not_drift_and_skips_after_an_overrun():
     ft = FakeTime()
     d = Daemon(SimBackend("one-room"), rate_hz=10, clock=ft.clock, sleep=ft.sleep)

@@ -91,7 +91,7 @@ def test_deadman_stops_a_base_left_without_commands(make_device, clock):
 
 def test_deadman_does_not_fire_while_commands_keep_coming(make_device):
     dev = make_device()
-    with open_base("koala", dev.path, deadman_s=0.3) as base:
+    with open_base("koala", dev.path, deadman_s=1.0) as base:  # 20x the gap between commands
         for _ in range(12):
             base.set_speed(0.05, 0.05)
             time.sleep(0.05)

@@ -104,3 +104,16 @@ def test_a_hardware_run_records_serial_traffic_and_replays(tmp_path):
     assert serial and serial[0].data["direction"] == "tx"
     res = replay(str(path))
     assert res["cycles"] >= 30 and res["driver"]  # the real driver ran against the recorded bytes
+
+
+def test_bad_files_are_refused_by_name(tmp_path):
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not a recording at all")
+    with pytest.raises(ValueError, match="junk.mcap: not an MCAP file"):
+        recover(str(junk), str(tmp_path / "out.mcap"))
+    assert not (tmp_path / "out.mcap").exists()
+    with pytest.raises(ValueError, match="no such recording"):
+        replay(str(tmp_path / "missing.mcap"))
+    r = subprocess.run([sys.executable, "-m", "robotd", "log", "recover", str(tmp_path / "missing.mcap"),
+                        str(tmp_path / "o.mcap")], capture_output=True, text=True)
+    assert r.returncode == 2 and "missing.mcap" in r.stderr and "Traceback" not in r.stderr
