@@ -160,7 +160,7 @@ def table1_json(res: dict) -> str:
 def body_of(profile):
     from .model.agent import BodyGeometry
 
-    return BodyGeometry(profile.wheel_base_m, profile.mm_per_pulse, tuple(profile.ir_angles_deg), profile.max_speed_mps)
+    return BodyGeometry.of(profile)
 
 
 class SimRun:

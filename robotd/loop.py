@@ -74,7 +74,7 @@ class Daemon:
         self.name = name
         self.period = 1.0 / rate_hz
         prof = backend.profile
-        body = BodyGeometry(prof.wheel_base_m, prof.mm_per_pulse, tuple(prof.ir_angles_deg), prof.max_speed_mps)
+        body = BodyGeometry.of(prof)
         vision = None
         if getattr(backend, "vision", False):
             from .model.vision import LandmarkVision

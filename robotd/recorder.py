@@ -140,7 +140,7 @@ def replay(path: str, progress=None) -> dict:
     cfg = meta["config"]
     backend = cfg["robot"]["backend"]
     prof = get_profile("koala" if backend == "sim" else backend)
-    body = BodyGeometry(prof.wheel_base_m, prof.mm_per_pulse, tuple(prof.ir_angles_deg), prof.max_speed_mps)
+    body = BodyGeometry.of(prof)
     vision = None
     if cfg["camera"]["vision"] or (backend != "sim" and cfg["camera"]["source"]):
         from .model.vision import LandmarkVision

@@ -45,6 +45,11 @@ class BodyGeometry:
     ir_angles_deg: tuple[float, ...]
     max_speed_mps: float
 
+    @classmethod
+    def of(cls, profile) -> BodyGeometry:
+        """From anything with a robot profile's fields (``firmware_protocol.profiles.Profile``)."""
+        return cls(profile.wheel_base_m, profile.mm_per_pulse, tuple(profile.ir_angles_deg), profile.max_speed_mps)
+
 
 @dataclass
 class Observation:
