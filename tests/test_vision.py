@@ -2,7 +2,6 @@
 
 import math
 
-import cv2
 import numpy as np
 import pytest
 
@@ -89,4 +88,3 @@ def test_an_agent_with_vision_learns_places_from_frames(cam, tmp_path):
     other = Agent(body_of(KOALA), vision=LandmarkVision())
     other.load(tmp_path / "v.npz")
     assert other.vision.n == agent.vision.n and np.array_equal(other.vision.prototypes, agent.vision.prototypes)
-    assert cv2.getNumThreads() >= 1
