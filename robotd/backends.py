@@ -9,22 +9,12 @@ were stopped by the driver; a lost camera or compass reads ``None``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
 from drivers.errors import DriverError, LinkLost, RequestFailed
+from firmware_protocol.profiles import PROFILES as _PROFILES
 
+from .cycle import Readings
 
-@dataclass
-class Readings:
-    encoders: tuple[int, int] | None
-    ir: list[int] | None
-    heading_deg: float | None
-    frame: np.ndarray | None = None
-    landmark_ids: tuple[np.ndarray, np.ndarray] | None = None
-    on_source: str | None = None
-    faults: dict[str, str] = field(default_factory=dict)  # what is lost, and why
+__all__ = ["BACKENDS", "HardwareBackend", "Readings", "SimBackend"]
 
 
 class SimBackend:
@@ -33,14 +23,17 @@ class SimBackend:
     kind = "sim"
 
     def __init__(self, world: str = "one-room", profile: str = "koala", seed: int = 0, vision: bool = False,
-                 deadman_s: float = 0.5) -> None:
+                 deadman_s: float = 0.5, *, sim=None, index: int = 0) -> None:
+        """One simulated robot; ``sim``/``index``: animat ``index`` of a shared (batched) simulation, whose
+        clock the caller advances once per cycle for all of them."""
         from sim_backend.backend import Simulation
 
-        self.sim = Simulation(world, profile, 1, seed=seed)
+        self.sim = sim if sim is not None else Simulation(world, profile, 1, seed=seed)
+        self.index = index
         self.profile = self.sim.profile
-        self.base = self.sim.base(deadman_s=deadman_s or None)
-        self.compass = self.sim.compass()
-        self.camera = self.sim.camera() if vision else None
+        self.base = self.sim.base(index, deadman_s=deadman_s or None)
+        self.compass = self.sim.compass(index)
+        self.camera = self.sim.camera(index) if vision else None
         self.vision = vision
 
     def connect(self) -> str:
@@ -48,13 +41,13 @@ class SimBackend:
         return f"simulated {self.profile.name} in {self.sim.world.name}"
 
     def sense(self) -> Readings:
-        sim = self.sim
+        sim, i = self.sim, self.index
         r = Readings(self.base.read_encoders(), self.base.read_ir(), self.compass.latest().reading.heading_deg,
-                     on_source=sim.world.source_at(sim.animats.pose[:, :2])[0])
-        if self.vision:
+                     on_source=sim.world.source_at(sim.animats.pose[i:i + 1, :2])[0])
+        if self.camera is not None:
             r.frame = self.camera.latest().image
         else:
-            r.landmark_ids = sim.landmarks()
+            r.landmark_ids = sim.landmarks(i)
         return r
 
     def act(self, wheels: tuple[float, float]) -> None:
@@ -71,7 +64,7 @@ class SimBackend:
 
     def status(self) -> dict:
         st = self.base.status()
-        x, y, th = self.sim.animats.pose[0]
+        x, y, th = self.sim.animats.pose[self.index]
         return {"ok": st.ok, "reason": st.reason, "firmware": st.firmware, "counters": st.counters,
                 "true_pose": [round(float(x), 3), round(float(y), 3), round(float(th), 3)]}
 
@@ -156,3 +149,7 @@ class HardwareBackend:
     def status(self) -> dict:
         st = self.base.status()
         return {"ok": st.ok, "reason": st.reason, "firmware": st.firmware, "counters": st.counters}
+
+
+# The backend registry (python-can's BACKENDS way): the config validation and the CLI read the names from here.
+BACKENDS: dict[str, type] = {"sim": SimBackend, **dict.fromkeys(_PROFILES, HardwareBackend)}

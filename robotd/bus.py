@@ -23,7 +23,7 @@ from collections.abc import Callable
 import zenoh
 
 from .commands import Command, CommandError, parse
-from .config import ZenohConfig
+from .config import ConfigError, ZenohConfig
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 
@@ -39,7 +39,7 @@ def zenoh_config(zc: ZenohConfig) -> zenoh.Config:
         try:
             cfg.insert_json5(key, json.dumps(value))
         except zenoh.ZError as e:
-            raise ValueError(f"[zenoh.extra] {key} = {value!r}: zenoh refused it ({e})") from None
+            raise ConfigError(f"[zenoh.extra] {key} = {value!r}: zenoh refused it ({e})") from None
     return cfg
 
 

@@ -11,6 +11,8 @@ import time
 from firmware_protocol.profiles import PROFILES
 
 from . import __version__
+from .config import BACKENDS
+from .errors import RobotdError, UsageError
 
 
 def effective_config(args: argparse.Namespace):
@@ -69,7 +71,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.record:
         from .recorder import Recorder
 
-        recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
+        recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed,
+                            landmarks="vision" if backend.vision else "abstract")
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder)
@@ -232,7 +235,19 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         for path in ex.figures(args.out, world=args.world, cycles=args.cycles, seed=args.seed):
             print(f"wrote {path}")
         return 0
-    raise ValueError(f"unknown experiment {args.experiment!r}")
+    raise AssertionError(f"argparse let through experiment {args.experiment!r}")
+
+
+def cmd_messages(args: argparse.Namespace) -> int:
+    from . import messages as M
+
+    if args.schema:
+        if args.schema not in M.MESSAGES:
+            raise UsageError(f"no message {args.schema!r}; known: {sorted(M.MESSAGES)}")
+        print(json.dumps(M.json_schema(M.MESSAGES[args.schema], args.schema), indent=2))
+    else:
+        print(M.markdown())
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -242,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run the daemon (simulator backend by default)")
     run.add_argument("--config", default=None, help="TOML file (e.g. /etc/robotd/robotd.toml)")
-    run.add_argument("--backend", default=None, choices=["sim", "koala", "labo3", "khepera"])
+    run.add_argument("--backend", default=None, choices=list(BACKENDS))
     run.add_argument("--port", default=None, help="the base's serial device or URL")
     run.add_argument("--world", default=None, help="sim backend: preset or world file")
     run.add_argument("--rate", type=float, default=None, help="loop rate in Hz (default 20)")
@@ -297,6 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
     sb.add_argument("--retries", type=int, default=2)
     sb.set_defaults(func=cmd_stop_base)
 
+    msg = sub.add_parser("messages", help="the messages robotd publishes and records, and their JSON Schemas")
+    msg.add_argument("--schema", default=None, metavar="NAME", help="print one message's JSON Schema")
+    msg.set_defaults(func=cmd_messages)
+
     exp = sub.add_parser("experiment", help="the paper's experiments on the simulator")
     exp_sub = exp.add_subparsers(dest="experiment", required=True)
     t1 = exp_sub.add_parser("table1", help="Table 1: place and transition cells in 1/2/4 rooms, beside the paper's")
@@ -333,10 +352,16 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "connect", "absent") is None:
         args.connect = ["tcp/127.0.0.1:7447"]
     from drivers.errors import DriverError
+    from sim_backend.world import WorldError
 
+    # The error family (robotd.errors) and the lower layers' own errors are reported in one line;
+    # anything else is a bug and keeps its traceback.
     try:
         return args.func(args)
-    except ValueError as e:  # a bad option or config value: name it, no traceback
+    except RobotdError as e:
+        print(f"robotd {args.command}: {e}", file=sys.stderr)
+        return e.exit_code
+    except WorldError as e:  # a bad world preset or file: a usage error
         print(f"robotd {args.command}: {e}", file=sys.stderr)
         return 2
     except DriverError as e:  # e.g. the base does not answer at start: systemd restarts us (on-failure)

@@ -13,29 +13,26 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 
-MODES = ("explore", "goal", "joystick", "stop")
-GOALS = ("eat", "drink", "rest")
+from .errors import UsageError
+from .messages import Command
+from .model.agent import MODES as _MODES
+from .model.params import ModelParams
+
+__all__ = ["GOALS", "KEYS", "MODES", "Command", "CommandError", "parse"]
+
+MODES = _MODES  # the agent's registry (robotd.model.agent)
+GOALS = ModelParams().motivation.kinds  # section 5's motivations
 KEYS = {"mode", "heading_deg", "goal", "save", "learning"}
 
 
-class CommandError(ValueError):
+class CommandError(UsageError):
     def __init__(self, field: str, message: str) -> None:
         self.field = field
         super().__init__(f"{field}: {message}")
 
     def as_reply(self) -> dict:
         return {"ok": False, "field": self.field, "error": str(self)}
-
-
-@dataclass(frozen=True)
-class Command:
-    mode: str | None = None
-    heading_deg: float | None = None
-    goal: str | None = None
-    save: bool = False
-    learning: bool | None = None
 
 
 def parse(payload: bytes | str | dict) -> Command:

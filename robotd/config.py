@@ -28,10 +28,15 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
-BACKENDS = ("sim", "koala", "labo3", "khepera")
+from firmware_protocol.compass import FORMATS as COMPASS_FORMATS
+
+from .backends import BACKENDS as _BACKENDS
+from .errors import UsageError
+
+BACKENDS = tuple(_BACKENDS)  # the registry in robotd.backends
 
 
-class ConfigError(ValueError):
+class ConfigError(UsageError):
     """A bad configuration value; the message names the table and key."""
 
 
@@ -140,8 +145,7 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (b.timeout_s > 0, "base", "timeout_s", b.timeout_s, "> 0"),
         (b.retries >= 0, "base", "retries", b.retries, ">= 0"),
         (b.baudrate >= 0, "base", "baudrate", b.baudrate, ">= 0 (0 = the profile's)"),
-        (c.format in ("auto", "hmr3000", "hmr3300", "tcm2"), "compass", "format", c.format,
-         "auto, hmr3000, hmr3300 or tcm2"),
+        (c.format in COMPASS_FORMATS, "compass", "format", c.format, f"one of {COMPASS_FORMATS}"),
         (c.mode in ("stream", "poll"), "compass", "mode", c.mode, "stream or poll"),
         (cfg.zenoh.publish_every >= 1, "zenoh", "publish_every", cfg.zenoh.publish_every, ">= 1"),
     ]

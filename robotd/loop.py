@@ -18,8 +18,8 @@ the model, and returns.
 
 from __future__ import annotations
 
-import math
 import os
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -27,8 +27,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .model.agent import Agent, BodyGeometry, Observation
+from . import messages as M
+from .cycle import Cycle, Odometry, Readings
+from .messages import Command
+from .model.agent import Agent, BodyGeometry
 from .systemd import Notifier
+
+__all__ = ["Daemon", "LoopStats", "Odometry", "STAGES"]
 
 STAGES = ("sense", "model", "act", "publish")
 
@@ -43,27 +48,6 @@ class LoopStats:
     lateness_hist: list[float] = field(default_factory=list)  # the last 1,000 cycles
 
 
-class Odometry:
-    """Dead reckoning from the encoders along the compass heading (the state's ``pose``)."""
-
-    def __init__(self, mm_per_pulse: float) -> None:
-        self.k = mm_per_pulse / 1000.0
-        self.x = self.y = 0.0
-        self.theta = 0.0  # radians, counter-clockwise from east
-        self._last: tuple[int, int] | None = None
-
-    def update(self, enc: tuple[int, int] | None, heading_deg: float | None) -> None:
-        if heading_deg is not None:
-            self.theta = math.pi / 2 - math.radians(heading_deg)
-        if enc is None:
-            return
-        if self._last is not None:
-            d = ((enc[0] - self._last[0]) + (enc[1] - self._last[1])) / 2.0 * self.k
-            self.x += d * math.cos(self.theta)
-            self.y += d * math.sin(self.theta)
-        self._last = enc
-
-
 class Daemon:
     def __init__(self, backend, *, name: str = "robot", rate_hz: float = 20.0, agent: Agent | None = None,
                  bus=None, notifier: Notifier | None = None, state_dir: str = "", save_every_s: float = 60.0,
@@ -75,12 +59,11 @@ class Daemon:
         self.period = 1.0 / rate_hz
         prof = backend.profile
         body = BodyGeometry.of(prof)
-        vision = None
-        if getattr(backend, "vision", False):
-            from .model.vision import LandmarkVision
-
-            vision = LandmarkVision()
-        self.agent = agent or Agent(body, rng=np.random.default_rng(seed), vision=vision)
+        if agent is not None:
+            self.kernel = Cycle(agent, prof.mm_per_pulse)
+        else:
+            self.kernel = Cycle.create(body, seed=seed, vision=bool(getattr(backend, "vision", False)))
+        self.agent = self.kernel.agent
         self.bus = bus
         self.notifier = notifier or Notifier()
         self.state_dir = state_dir
@@ -91,21 +74,21 @@ class Daemon:
         self._sleep = sleep or self._stop.wait
         self.on_cycle = on_cycle
         self.stats = LoopStats()
-        self.odometry = Odometry(prof.mm_per_pulse)
+        self.odometry = self.kernel.odometry
         self.faults: dict[str, str] = {}
         self.events: list[dict] = []
         self.last_state: dict = {}
         self.last_decision = None
         self.model_path = os.path.join(state_dir, "model.npz") if state_dir else ""
         self.recorder = recorder
-        self._applied: list[dict] = []
+        self._pending: list[Command] = []
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def request_stop(self, *_args) -> None:
         self._stop.set()
 
     def event(self, kind: str, **detail) -> None:
-        ev = {"t": round(self.clock(), 3), "cycle": self.stats.cycles, "event": kind, **detail}
+        ev = M.to_json(M.Event(round(self.clock(), 3), self.stats.cycles, kind, detail))
         self.events.append(ev)
         del self.events[:-200]
         if self.bus is not None:
@@ -185,57 +168,47 @@ class Daemon:
             self.shutdown()
         return self.stats
 
-    def _apply_commands(self) -> None:
+    def submit(self, cmd: Command) -> None:
+        """A validated command for the next cycle, from this process (the bus's queryable feeds the same)."""
+        self._pending.append(cmd)
+
+    def _commands(self) -> list[Command]:
+        out, self._pending = self._pending, []
         if self.bus is None:
-            return
+            return out
         while True:
             try:
                 cmd, _ = self.bus.commands.get_nowait()
-            except Exception:
-                return
-            if cmd.mode is not None:
-                self.agent.set_mode(cmd.mode, heading_deg=cmd.heading_deg, goal=cmd.goal)
-                self.event("mode", mode=cmd.mode, heading_deg=cmd.heading_deg, goal=cmd.goal)
-            if cmd.learning is not None:
-                self.agent.learning = cmd.learning
-            self._applied.append({"mode": cmd.mode, "heading_deg": cmd.heading_deg, "goal": cmd.goal,
-                                  "learning": cmd.learning})
-            if cmd.save:
-                self.save()
+            except queue.Empty:
+                return out
+            out.append(cmd)
 
     def cycle(self, lateness: float = 0.0) -> dict:
+        """One cycle: sense, the kernel, act, sinks. Everything the model does is in :mod:`robotd.cycle`."""
         st = self.stats
         times = {}
         t = self.clock()
-        self._apply_commands()
+        commands = self._commands()
         r = self.backend.sense()
         self._faults(r.faults)
-        self.odometry.update(r.encoders, r.heading_deg)
         times["sense"] = self.clock() - t
 
         t = self.clock()
-        obs = Observation(st.cycles, r.heading_deg, r.encoders, r.ir,
-                          landmark_ids=r.landmark_ids if "camera" not in r.faults else None,
-                          on_source=r.on_source, frame=r.frame)
-        d = self.agent.step(obs)
-        self.last_decision = d
-        for e in d.events:
-            self.event("model", detail=e)
+        out = self.kernel.step(st.cycles, r, commands)
+        d = self.last_decision = out.decision
+        for kind, detail in out.events:
+            self.event(kind, **detail)
+        if out.save:
+            self.save()
         if self.recorder is not None:
-            lm = obs.landmark_ids
-            if obs.frame is not None and self.agent.vision is not None:
-                self.recorder.frame(st.cycles, obs.frame, for_model=True)
-            self.recorder.cycle({
-                "cycle": st.cycles, "heading_deg": r.heading_deg, "encoders": r.encoders, "ir": r.ir,
-                "landmarks": None if lm is None else [lm[0], lm[1]], "on_source": r.on_source,
-                "commands": self._applied, "decision": {"wheels": list(d.wheels), "mode": d.mode, "place": d.place},
-            })
-        self._applied = []
+            if out.used_frame:
+                self.recorder.frame(st.cycles, r.frame, for_model=True)
+            self.recorder.cycle(out.record(st.cycles))
         times["model"] = self.clock() - t
 
         t = self.clock()
-        if r.encoders is not None:
-            self.backend.act(d.wheels)
+        if out.wheels is not None:
+            self.backend.act(out.wheels)
         self.backend.advance(self.period)
         times["act"] = self.clock() - t
 
@@ -247,7 +220,7 @@ class Daemon:
         st.max_lateness_s = max(st.max_lateness_s, lateness)
         st.lateness_hist.append(lateness)
         del st.lateness_hist[:-1000]
-        state = self.state(r, d)
+        state = M.to_json(self.state_message(r, d))
         if self.bus is not None and st.cycles % self.publish_every == 0:
             self.bus.publish_state(state)
         if self.recorder is not None:
@@ -268,34 +241,37 @@ class Daemon:
                 self.event(f"{what}_recovered")
         self.faults = dict(now)
 
-    def state(self, r, d) -> dict:
+    def state_message(self, r: Readings, d) -> M.State:
         a = self.agent
         st = self.stats
         od = self.odometry
-        return {
-            "name": self.name, "cycle": st.cycles, "t": round(self.clock(), 3), "mode": a.mode,
-            "pose": {"x": round(od.x, 4), "y": round(od.y, 4), "theta": round(od.theta, 4)},
-            "wheels": [round(w, 4) for w in d.wheels],
-            "encoders": list(r.encoders) if r.encoders is not None else None,
-            "ir": list(map(int, r.ir)) if r.ir is not None else None,
-            "heading_deg": None if r.heading_deg is None else round(r.heading_deg, 2),
-            "place": {"id": d.place, "activity": round(d.place_activity, 4)},
-            "place_cells": int(a.places.count[0]), "transitions": int(a.transitions.count[0]),
-            "links": a.map.n_links, "goal": a.motivation.active,
-            "motivations": dict(zip(a.motivation.kinds, np.round(a.motivation.level, 3).tolist(), strict=True)),
-            "target_deg": None if d.target_deg is None else round(d.target_deg, 1),
-            "base": self.backend.status(), "faults": dict(self.faults),
-            "loop": {"period": self.period, "lateness": round(st.lateness_s, 5),
-                     "max_lateness": round(st.max_lateness_s, 5), "overruns": st.overruns, "stage_ms": st.stage_ms},
-        }
+        return M.State(
+            name=self.name, cycle=st.cycles, t=round(self.clock(), 3), mode=a.mode,
+            landmarks="vision" if self.kernel.landmarks == "vision" else "abstract",
+            pose=M.Pose(round(od.x, 4), round(od.y, 4), round(od.theta, 4)),
+            wheels=[round(w, 4) for w in d.wheels],
+            encoders=list(r.encoders) if r.encoders is not None else None,
+            ir=list(map(int, r.ir)) if r.ir is not None else None,
+            heading_deg=None if r.heading_deg is None else round(r.heading_deg, 2),
+            place=M.PlaceView(d.place, round(d.place_activity, 4)),
+            place_cells=int(a.places.count[0]), transitions=int(a.transitions.count[0]),
+            links=a.map.n_links, goal=a.motivation.active,
+            motivations=dict(zip(a.motivation.kinds, np.round(a.motivation.level, 3).tolist(), strict=True)),
+            target_deg=None if d.target_deg is None else round(d.target_deg, 1),
+            base=M.BaseHealth(**self.backend.status()), faults=dict(self.faults),
+            loop=M.LoopHealth(self.period, round(st.lateness_s, 5), round(st.max_lateness_s, 5), st.overruns,
+                              dict(st.stage_ms)))
+
+    def state(self, r: Readings, d) -> dict:
+        return M.to_json(self.state_message(r, d))
 
     def map_json(self) -> dict:
         a = self.agent
         t = self.stats.cycles
         w = a.map.weights(t) if a.map.n_links else np.zeros(0)
-        return {"nodes": a.map.n_nodes, "place_cells": int(a.places.count[0]),
-                "transitions": [[int(s), int(g)] for s, g in zip(a.transitions.state()["source"],
-                                                                 a.transitions.state()["target"], strict=True)],
-                "links": [[int(s), int(g), round(float(x), 4)] for s, g, x in zip(a.map.src, a.map.dst, w,
-                                                                                   strict=True)],
-                "goals": {k: sorted(v) for k, v in a.motivation.goal_nodes.items()}}
+        ts = a.transitions.state()
+        return M.to_json(M.MapMessage(
+            nodes=a.map.n_nodes, place_cells=int(a.places.count[0]),
+            transitions=[[int(s), int(g)] for s, g in zip(ts["source"], ts["target"], strict=True)],
+            links=[[int(s), int(g), round(float(x), 4)] for s, g, x in zip(a.map.src, a.map.dst, w, strict=True)],
+            goals={k: sorted(int(n) for n in v) for k, v in a.motivation.goal_nodes.items()}))

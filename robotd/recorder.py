@@ -31,6 +31,11 @@ from mcap.writer import CompressionType, Writer
 
 from drivers.recording import McapLog, read_messages, record_link
 
+from . import messages as M
+from .cycle import Cycle, Readings
+from .errors import RecordingError
+from .messages import Command
+
 COMPRESSED_IMAGE = {
     "type": "object", "title": "foxglove.CompressedImage",
     "properties": {
@@ -40,31 +45,31 @@ COMPRESSED_IMAGE = {
         "format": {"type": "string"},
     },
 }
-OBJECT = {"type": "object"}
-
-
-def _jsonable(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.integer | np.floating):
-        return x.item()
-    if isinstance(x, tuple):
-        return list(x)
-    raise TypeError(type(x))
+MODEL_FRAME = {
+    "type": "object", "title": "robotd.Frame",
+    "description": "A camera frame the vision stage used, lossless (PNG, base64), for an exact replay.",
+    "properties": {"cycle": {"type": "integer"}, "png": {"type": "string", "contentEncoding": "base64"}},
+    "required": ["cycle", "png"],
+}
 
 
 class Recorder:
-    def __init__(self, path: str, *, config: dict, seed: int, camera_every: int = 10, state_every: int = 5) -> None:
+    def __init__(self, path: str, *, config: dict, seed: int, camera_every: int = 10, state_every: int = 5,
+                 landmarks: str | None = None) -> None:
         self.log = McapLog(path)
         self.path = path
         self.camera_every, self.state_every = camera_every, state_every
-        self._cycle = self.log.channel("/cycle", "robotd.Cycle", OBJECT)
-        self._state = self.log.channel("/state", "robotd.State", OBJECT)
-        self._events = self.log.channel("/events", "robotd.Event", OBJECT)
+        # Every channel carries its message's real JSON Schema (robotd.messages), so Foxglove shows fields.
+        self._cycle = self.log.channel("/cycle", "robotd.Cycle", M.json_schema(M.CycleRecord))
+        self._state = self.log.channel("/state", "robotd.State", M.json_schema(M.State))
+        self._events = self.log.channel("/events", "robotd.Event", M.json_schema(M.Event))
         self._camera = self.log.channel("/camera", "foxglove.CompressedImage", COMPRESSED_IMAGE)
-        self._camera_model = self.log.channel("/camera/model", "robotd.Frame", OBJECT)
-        self.log.add_metadata("robotd", {"config": config, "seed": seed, "format": 1,
-                                         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        self._camera_model = self.log.channel("/camera/model", "robotd.Frame", MODEL_FRAME)
+        meta = {"config": config, "seed": seed, "format": 2, "schema_version": M.SCHEMA_VERSION,
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        if landmarks is not None:
+            meta["landmarks"] = landmarks
+        self.log.add_metadata("robotd", meta)
 
     def tap(self, link) -> None:
         record_link(link, self.log)
@@ -76,8 +81,8 @@ class Recorder:
         with self.log._lock:
             self.log._writer.add_attachment(now, now, "model.npz", "application/octet-stream", data)
 
-    def cycle(self, record: dict) -> None:
-        self.log.write(self._cycle, json.loads(json.dumps(record, default=_jsonable)))
+    def cycle(self, record: M.CycleRecord) -> None:
+        self.log.write(self._cycle, M.to_json(record))
 
     def frame(self, cycle: int, image: np.ndarray, for_model: bool) -> None:
         if for_model:  # lossless: vision must see exactly what it saw
@@ -92,10 +97,10 @@ class Recorder:
 
     def state(self, state: dict) -> None:
         if state["cycle"] % self.state_every == 0:
-            self.log.write(self._state, json.loads(json.dumps(state, default=_jsonable)))
+            self.log.write(self._state, M.to_json(state))
 
     def event(self, ev: dict) -> None:
-        self.log.write(self._events, json.loads(json.dumps(ev, default=_jsonable)))
+        self.log.write(self._events, M.to_json(ev))
 
     def close(self) -> None:
         self.log.close()
@@ -104,7 +109,7 @@ class Recorder:
 # -- replay ------------------------------------------------------------------------------------------------
 
 
-class Divergence(Exception):
+class Divergence(RecordingError):
     def __init__(self, cycle: int, expected, actual) -> None:
         self.cycle, self.expected, self.actual = cycle, expected, actual
         super().__init__(f"cycle {cycle}: recorded wheels {expected}, the model now gives {actual}")
@@ -116,7 +121,8 @@ def _metadata_and_attachment(path: str) -> tuple[dict, bytes | None]:
         try:
             for rec in StreamReader(f).records:
                 if isinstance(rec, Metadata) and rec.name == "robotd":
-                    meta = {k: json.loads(v) if k in ("config", "seed") else v for k, v in rec.metadata.items()}
+                    meta = {k: json.loads(v) if k in ("config", "seed", "format", "schema_version") else v
+                            for k, v in rec.metadata.items()}
                 elif isinstance(rec, Attachment) and rec.name == "model.npz":
                     model = rec.data
         except (McapError, EOFError):
@@ -124,34 +130,42 @@ def _metadata_and_attachment(path: str) -> tuple[dict, bytes | None]:
     return meta, model
 
 
+def recorded_vision(meta: dict) -> bool:
+    """Whether the recorded robot ran the vision stage. Format 2 says so; a format-1 recording (robotd 0.1)
+    is read by the rule that version applied (sim: ``[camera] vision``; hardware: a camera configured)."""
+    if "landmarks" in meta:
+        return meta["landmarks"] == "vision"
+    cfg = meta["config"]
+    backend = cfg["robot"]["backend"]
+    return bool(cfg["camera"]["vision"] or (backend != "sim" and cfg["camera"]["source"]))
+
+
 def replay(path: str, progress=None) -> dict:
-    """Run a fresh model on the recorded observations; raise Divergence at the first different wheel command."""
+    """Run a fresh kernel (:mod:`robotd.cycle`) on the recorded inputs; raise Divergence at the first
+    different wheel command."""
     import tempfile
 
     from firmware_protocol.profiles import get_profile
 
-    from .model.agent import Agent, BodyGeometry
+    from .model.agent import BodyGeometry
 
     if not os.path.isfile(path):
-        raise ValueError(f"{path}: no such recording")
+        raise RecordingError(f"{path}: no such recording")
     meta, model = _metadata_and_attachment(path)
     if not meta:
-        raise ValueError(f"{path}: no robotd metadata: not a robotd recording (or cut before it)")
+        raise RecordingError(f"{path}: no robotd metadata: not a robotd recording (or cut before it)")
+    fmt = int(meta.get("format", 1))
+    if fmt > 2:
+        raise RecordingError(f"{path}: recorded by a newer robotd (format {fmt}); this one reads formats 1-2")
     cfg = meta["config"]
     backend = cfg["robot"]["backend"]
     prof = get_profile("koala" if backend == "sim" else backend)
-    body = BodyGeometry.of(prof)
-    vision = None
-    if cfg["camera"]["vision"] or (backend != "sim" and cfg["camera"]["source"]):
-        from .model.vision import LandmarkVision
-
-        vision = LandmarkVision()
-    agent = Agent(body, rng=np.random.default_rng(meta["seed"]), vision=vision)
+    kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta))
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:
             tmp.write(model)
             tmp.flush()
-            agent.load(tmp.name)
+            kernel.agent.load(tmp.name)
     base = None
     serial_topics = sorted({m.topic for m in read_messages(path) if m.topic.startswith("/serial/")})
     if serial_topics and backend != "sim":
@@ -162,22 +176,26 @@ def replay(path: str, progress=None) -> dict:
         base = open_base(backend, f"replay://{os.path.abspath(path)}?topic={serial_topics[0]}", deadman_s=None,
                          timeout=cfg["base"]["timeout_s"], retries=cfg["base"]["retries"])
         base.connect()
-    frames: dict[int, np.ndarray] = {}
     cycles = 0
     try:
-        cycles = _replay_cycles(path, agent, base, frames, progress)
+        cycles = _replay_cycles(path, kernel, base, progress)
     finally:
         if base is not None:
             base.close()
-    return {"cycles": cycles, "summary": agent.summary(), "backend": backend, "driver": base is not None}
+    return {"cycles": cycles, "summary": kernel.agent.summary(), "backend": backend, "driver": base is not None,
+            "format": fmt}
 
 
-def _replay_cycles(path, agent, base, frames, progress) -> int:
+def _recorded_commands(r: dict) -> list[Command]:
+    fields = ("mode", "heading_deg", "goal", "save", "learning")
+    return [Command(**{k: c[k] for k in fields if k in c and c[k] is not None}) for c in r.get("commands", [])]
+
+
+def _replay_cycles(path, kernel: Cycle, base, progress) -> int:
     from drivers.errors import LinkLost, RequestFailed
     from sim_backend.replay import ReplayDivergence
 
-    from .model.agent import Observation
-
+    frames: dict[int, np.ndarray] = {}
     cycles = 0
     for m in read_messages(path, topics=["/camera/model", "/cycle"]):
         if m.topic == "/camera/model":
@@ -185,13 +203,7 @@ def _replay_cycles(path, agent, base, frames, progress) -> int:
             frames[m.data["cycle"]] = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
             continue
         r = m.data
-        for c in r.get("commands", []):
-            if c.get("mode"):
-                agent.set_mode(c["mode"], heading_deg=c.get("heading_deg"), goal=c.get("goal"))
-            if c.get("learning") is not None:
-                agent.learning = c["learning"]
-        lm = r.get("landmarks")
-        enc, ir = (None if r["encoders"] is None else tuple(r["encoders"])), r["ir"]
+        readings = Readings.from_record(r, frames.pop(r["cycle"], None))
         if base is not None:
             try:
                 got = base.read_encoders(), base.read_ir()
@@ -199,19 +211,15 @@ def _replay_cycles(path, agent, base, frames, progress) -> int:
                 got = (None, None)
             except ReplayDivergence as e:
                 raise Divergence(r["cycle"], "the recorded serial exchange", str(e)) from None
-            if (None if got[0] is None else tuple(got[0])) != enc or got[1] != ir:
-                raise Divergence(r["cycle"], [enc, ir], list(got))
-        obs = Observation(
-            r["cycle"], r["heading_deg"], enc, ir,
-            landmark_ids=None if lm is None else (np.array(lm[0], np.int64), np.array(lm[1], float)),
-            on_source=r.get("on_source"), frame=frames.pop(r["cycle"], None))
-        d = agent.step(obs)
+            if (None if got[0] is None else tuple(got[0])) != readings.encoders or got[1] != readings.ir:
+                raise Divergence(r["cycle"], [readings.encoders, readings.ir], list(got))
+        out = kernel.step(r["cycle"], readings, _recorded_commands(r))
         expected = r["decision"]["wheels"]
-        if [float(w) for w in d.wheels] != expected:
-            raise Divergence(r["cycle"], expected, list(d.wheels))
-        if base is not None and enc is not None:
+        if [float(w) for w in out.decision.wheels] != expected:
+            raise Divergence(r["cycle"], expected, list(out.decision.wheels))
+        if base is not None and out.wheels is not None:
             try:
-                base.set_speed(*d.wheels)
+                base.set_speed(*out.wheels)
             except ReplayDivergence as e:
                 raise Divergence(r["cycle"], "the recorded D command", str(e)) from None
             except (LinkLost, RequestFailed):
@@ -234,10 +242,10 @@ def recover(src: str, dst: str) -> dict:
     pending_channels: list[Channel] = []
     truncated = False
     if not os.path.isfile(src):
-        raise ValueError(f"{src}: no such recording")
+        raise RecordingError(f"{src}: no such recording")
     with open(src, "rb") as f:
         if f.read(8) != b"\x89MCAP0\r\n":
-            raise ValueError(f"{src}: not an MCAP file (its first bytes are not the MCAP magic)")
+            raise RecordingError(f"{src}: not an MCAP file (its first bytes are not the MCAP magic)")
     tmp = dst + ".tmp"
     with open(src, "rb") as f, open(tmp, "wb") as out:
         w = Writer(out, chunk_size=64 * 1024, compression=CompressionType.ZSTD)

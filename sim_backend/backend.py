@@ -43,6 +43,24 @@ class Simulation:
         self._geometry = geometry
         self._camera_model: PanoramicCamera | None = None
         self._bases: dict[int, SimBase] = {}
+        self._sensed: dict[str, object] = {}
+        self._sensed_at: bytes = b""
+
+    def _once(self, what: str, read):
+        """One reading per sensor per instant for all animats: with n animats each read through its own
+        base/compass must not cast n times the rays, nor draw the sensor noise n times."""
+        key = self.animats.pose.tobytes() + np.float64(self.animats.t).tobytes()
+        if key != self._sensed_at:
+            self._sensed, self._sensed_at = {}, key
+        if what not in self._sensed:
+            self._sensed[what] = read()
+        return self._sensed[what]
+
+    def proximity(self) -> np.ndarray:
+        return self._once("ir", self.animats.proximity)
+
+    def compass_heading(self) -> np.ndarray:
+        return self._once("compass", self.animats.compass_heading)
 
     @property
     def t(self) -> float:
@@ -71,7 +89,7 @@ class Simulation:
 
     def landmarks(self, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Abstract-landmark mode: (ids, azimuths in degrees from north) recognised by animat ``i``."""
-        seen, az = self.animats.landmark_sightings()
+        seen, az = self._once("landmarks", self.animats.landmark_sightings)
         return self.world.landmark_ids[seen[i]], az[i, seen[i]]
 
 
@@ -118,7 +136,7 @@ class SimBase(Base):
         return int(c[0]), int(c[1])
 
     def read_ir(self) -> list[int]:
-        return self.sim.animats.proximity()[self.index].tolist()
+        return self.sim.proximity()[self.index].tolist()
 
     def close(self) -> None:
         self._apply(0, 0)
@@ -136,7 +154,7 @@ class SimCompass:
         self.sim, self.index = sim, index
 
     def latest(self) -> CompassSample:
-        h = float(self.sim.animats.compass_heading()[self.index])
+        h = float(self.sim.compass_heading()[self.index])
         return CompassSample(CompassReading(round(h, 1) % 360.0, sentence="SIM"), self.sim.t)
 
     def read(self, timeout: float = 0.0) -> CompassSample:

@@ -1,5 +1,6 @@
 """Recording the daemon to MCAP, replaying it through the model, and recovering a killed recording."""
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -12,6 +13,7 @@ from mcap.reader import make_reader
 from drivers.recording import read_messages
 from robotd.backends import SimBackend
 from robotd.loop import Daemon
+from robotd.messages import Command, DecisionView
 from robotd.recorder import Divergence, Recorder, recover, replay
 from tests.test_daemon import FakeTime, free_port
 
@@ -24,8 +26,7 @@ def record_sim(path, cycles=300, recorder_cls=Recorder, commands=()):
     for k in range(cycles):
         for at, cmd in commands:
             if at == k:
-                d._applied.append(cmd)
-                d.agent.set_mode(cmd["mode"], heading_deg=cmd.get("heading_deg"))
+                d.submit(Command(**cmd))
         d.cycle()
     d.shutdown()
     return d
@@ -47,8 +48,9 @@ def test_a_recording_replays_with_zero_divergence(tmp_path):
 def test_a_different_decision_is_named_by_its_cycle(tmp_path):
     class Tampered(Recorder):
         def cycle(self, record):
-            if record["cycle"] == 42:
-                record = dict(record, decision=dict(record["decision"], wheels=[0.123, 0.456]))
+            if record.cycle == 42:
+                record = dataclasses.replace(record, decision=DecisionView([0.123, 0.456], record.decision.mode,
+                                                                           record.decision.place))
             super().cycle(record)
 
     path = tmp_path / "bad.mcap"

@@ -20,11 +20,13 @@ import zipfile
 
 import numpy as np
 
+from ..errors import RobotdError
+
 FORMAT = "robotd-model"
 VERSION = 1
 
 
-class ModelFileError(ValueError):
+class ModelFileError(RobotdError, ValueError):
     """A model file that cannot be loaded; the message says why."""
 
 
