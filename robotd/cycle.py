@@ -87,7 +87,11 @@ class CycleOutput:
     save: bool  # a command asked for the model to be saved
     readings: Readings
     commands: list[Command]
-    used_frame: bool
+    observation: Observation  # what the agent was given (the rule of :meth:`Cycle.observation` applied)
+
+    @property
+    def used_frame(self) -> bool:
+        return self.observation.frame is not None
 
     def record(self, cycle: int) -> CycleRecord:
         r, d = self.readings, self.decision
@@ -147,5 +151,4 @@ class Cycle:
         obs = self.observation(n, r)
         d = self.agent.step(obs)
         events += [("model", {"detail": e}) for e in d.events]
-        return CycleOutput(d, d.wheels if r.encoders is not None else None, events, save, r, list(commands),
-                           obs.frame is not None)
+        return CycleOutput(d, d.wheels if r.encoders is not None else None, events, save, r, list(commands), obs)

@@ -32,47 +32,79 @@ PAPER_TABLE1 = {  # Table 1: nbp (std), nbt (std), ratio (std)
 
 @dataclass(frozen=True)
 class ExplorationRun:
-    """Choices of the exploration run (the paper: "random exploration", 10 animats, 50,000 cycles)."""
+    """Choices of the exploration run (the paper: "random exploration", 10 animats, 50,000 cycles).
 
-    speed_mps: float = 0.5  # chosen: 5 cm a cycle; slower leaves doorways under-explored in 50,000 cycles
+    The animats are the daemon's own: the cycle kernel, the agent's exploration drive at its own speed
+    (``FieldParams.speed``), the field and the obstacle reflex. Their needs are switched off (Table 1 is
+    about latent learning during exploration, section 4; a triggered need would send them to a source)."""
+
     dt_s: float = 0.1
     azimuth_noise_deg: float = 0.0
 
 
-def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams, seed: int,
-                  run: ExplorationRun = ExplorationRun(), progress=None) -> dict:
-    """Place and transition cells recruited by ``animats`` exploring ``world_name`` for ``cycles``."""
-    from firmware_protocol.profiles import KOALA
-    from sim_backend.body import Animats, BodyNoise
-    from sim_backend.policies import RandomWalkAvoid
-    from sim_backend.world import World
+def exploring(params: ModelParams) -> ModelParams:
+    """Pure exploration: no motivation ever triggers (satisfaction does not fall)."""
+    return replace(params, motivation=replace(params.motivation, fall=0.0))
 
-    from .model.places import PlaceCells
-    from .model.transitions import TransitionCells
+
+class SimRig:
+    """``n`` simulated robots in one world, each a :class:`robotd.backends.SimBackend` read and commanded
+    through its own cycle kernel (:mod:`robotd.cycle`) exactly as the daemon does; the simulation (ray casts,
+    rendering) is shared and advanced once per cycle for all of them."""
+
+    def __init__(self, world="one-room", n: int = 1, seed: int = 1, params: ModelParams | None = None,
+                 poses=None, vision: bool = False, kernels=None, noise=None, dt_s: float | None = None) -> None:
+        from firmware_protocol.profiles import KOALA
+        from sim_backend.backend import Simulation
+
+        from .backends import SimBackend
+        from .cycle import Cycle
+        from .model.agent import BodyGeometry
+
+        self.sim = Simulation(world, KOALA, n, poses=None if poses is None else np.asarray(poses, float),
+                              noise=noise, seed=seed)
+        self.backends = [SimBackend(sim=self.sim, index=i, vision=vision, deadman_s=0) for i in range(n)]
+        for b in self.backends:
+            b.connect()
+        body = BodyGeometry.of(KOALA)
+        self.kernels = kernels or [Cycle.create(body, seed=seed + i, vision=vision, params=params) for i in range(n)]
+        self.dt_s = dt_s if dt_s is not None else self.kernels[0].agent.params.dt_s
+        self.cycle = 0
+
+    def step(self, commands=()) -> list:
+        """One cycle of every robot: sense, the kernel, act (as :meth:`robotd.loop.Daemon.cycle`), then time."""
+        outs = []
+        for backend, kernel in zip(self.backends, self.kernels, strict=True):
+            out = kernel.step(self.cycle, backend.sense(), commands)
+            if out.wheels is not None:
+                backend.act(out.wheels)
+            outs.append(out)
+        self.sim.step(self.dt_s)
+        self.cycle += 1
+        return outs
+
+
+def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams, seed: int,
+                  run: ExplorationRun = ExplorationRun(), progress=None, params: ModelParams | None = None) -> dict:
+    """Place and transition cells recruited by ``animats`` exploring ``world_name`` for ``cycles``."""
+    from sim_backend.body import BodyNoise
+    from sim_backend.world import World
 
     world = World.load(world_name)
     rng = np.random.default_rng(seed)
     free = world.free_cells(0.2)
     starts = free[rng.choice(len(free), animats)]
     poses = np.column_stack([starts, rng.uniform(-np.pi, np.pi, animats)])
-    sim = Animats(world, KOALA, animats, poses, BodyNoise(azimuth_noise_deg=run.azimuth_noise_deg), seed=seed)
-    policy = RandomWalkAvoid(KOALA, animats, seed=seed, speed=run.speed_mps)
-    places = PlaceCells(len(world.landmarks), place, batch=animats, capacity=256)
-    trans = TransitionCells(animats)
-    prev = np.full(animats, -1)
+    mp = exploring(replace(params or ModelParams(), place=place))
+    rig = SimRig(world, animats, seed=seed, params=mp, poses=poses, dt_s=run.dt_s,
+                 noise=BodyNoise(azimuth_noise_deg=run.azimuth_noise_deg))
     t0 = time.perf_counter()
     for c in range(cycles):
-        sim.set_wheels(policy(sim.proximity(), run.dt_s))
-        sim.step(run.dt_s)
-        seen, az = sim.landmark_sightings_rad()
-        win, _, _ = places.recognise(seen, az, clean=True)
-        changed = np.nonzero((win >= 0) & (prev >= 0) & (win != prev))[0]
-        for b in changed.tolist():  # a few animats a cycle at most
-            trans.observe(int(prev[b]), int(win[b]), b)
-        prev = np.where(win >= 0, win, prev)
+        rig.step()
         if progress is not None and (c + 1) % 5000 == 0:
             progress(world_name, c + 1)
-    nbp, nbt = places.count.astype(float), trans.count.astype(float)
+    nbp = np.array([k.agent.places.count[0] for k in rig.kernels], float)
+    nbt = np.array([k.agent.transitions.count[0] for k in rig.kernels], float)
     return {"world": world_name, "nbp": nbp.tolist(), "nbt": nbt.tolist(), "ratio": (nbt / nbp).tolist(),
             "seconds": time.perf_counter() - t0}
 
@@ -163,41 +195,31 @@ def body_of(profile):
     return BodyGeometry.of(profile)
 
 
-class SimRun:
-    """An Agent driving a simulated robot with abstract landmarks (the experiments' and tests' rig)."""
+class SimRun(SimRig):
+    """One robot of :class:`SimRig` (the goal and figure experiments' and the tests' rig)."""
 
     def __init__(self, world="one-room", seed: int = 1, params: ModelParams | None = None, pose=None,
-                 agent=None) -> None:
+                 agent=None, vision: bool = False) -> None:
         from firmware_protocol.profiles import KOALA
-        from sim_backend.backend import Simulation
 
-        from .model.agent import Agent
+        from .cycle import Cycle
 
-        poses = None if pose is None else np.asarray([pose], float)
-        self.sim = Simulation(world, KOALA, 1, poses=poses, seed=seed)
-        self.base = self.sim.base(deadman_s=None)
-        self.base.connect()
-        self.agent = agent or Agent(body_of(KOALA), params, np.random.default_rng(seed))
-        self.cycle = 0
+        kernels = None if agent is None else [Cycle(agent, KOALA.mm_per_pulse)]
+        super().__init__(world, 1, seed=seed, params=params, poses=None if pose is None else [pose],
+                         vision=vision, kernels=kernels)
+        self.agent = self.kernels[0].agent
+        self.base = self.backends[0].base
         self.trajectory: list[tuple[float, float, float]] = []
 
     def observation(self):
-        from .model.agent import Observation
+        """What the kernel would give the agent now (no step taken)."""
+        k = self.kernels[0]
+        return k.observation(self.cycle, self.backends[0].sense())
 
-        sim = self.sim
-        ids, az = sim.landmarks()
-        src = sim.world.source_at(sim.animats.pose[:, :2])[0]
-        return Observation(self.cycle, float(sim.animats.compass_heading()[0]), self.base.read_encoders(),
-                           sim.animats.proximity()[0], landmark_ids=(ids, az), on_source=src)
-
-    def step(self):
-        obs = self.observation()
-        d = self.agent.step(obs)
-        self.base.set_speed(*d.wheels)
-        self.sim.step(self.agent.params.dt_s)
-        self.cycle += 1
+    def step(self, commands=()):
+        out = super().step(commands)[0]
         self.trajectory.append(tuple(self.sim.animats.pose[0]))
-        return obs, d
+        return out.observation, out.decision
 
     def run(self, cycles: int, until=None):
         for _ in range(cycles):
