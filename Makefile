@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test lint run bench clean
+.PHONY: venv test test-fast lint run bench clean
 
 venv: $(STAMP)
 
@@ -17,9 +17,14 @@ $(STAMP): pyproject.toml
 
 lint: venv
 	$(BIN)/ruff check .
+	$(BIN)/mypy
+	$(BIN)/lint-imports
 
 test: lint
 	$(BIN)/python -m pytest -q
+
+test-fast: lint  ## skips the long explorations (marked slow); CI runs them all
+	$(BIN)/python -m pytest -q -m "not slow"
 
 run: venv
 	$(BIN)/robotd run --status

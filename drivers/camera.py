@@ -160,7 +160,8 @@ class Camera:
             if frozen and self._state != "frozen":
                 self.counters["frozen"] += 1
             self._state = "frozen" if frozen else "ok"
-            self._reason = f"identical frames for {now - self._same_since:.1f} s" if frozen else ""
+            since = self._same_since
+            self._reason = f"identical frames for {now - since:.1f} s" if frozen and since is not None else ""
 
     def latest(self) -> Frame | None:
         return self._latest

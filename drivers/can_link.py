@@ -20,29 +20,23 @@ back with ``can.LogReader``.
 from __future__ import annotations
 
 import time
+from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 import can
 
+from firmware_protocol.can_framing import MAX_STD_ID, check_id, is_extended, slices
+
 from .link import Link, TransportError
 
-MAX_STD_ID = 0x7FF
-
+__all__ = ["MAX_STD_ID", "CanLink", "frames"]
 
 def frames(arbitration_id: int, data: bytes, extended: bool | None = None) -> list[can.Message]:
-    """``data`` cut into classic CAN frames on ``arbitration_id``."""
-    ext = arbitration_id > MAX_STD_ID if extended is None else extended
+    """``data`` cut into classic CAN frames on ``arbitration_id`` (the layout: :mod:`firmware_protocol.can_framing`)."""
+    ext = is_extended(arbitration_id, extended)
     now = time.time()
-    return [
-        can.Message(arbitration_id=arbitration_id, data=data[i : i + 8], is_extended_id=ext, timestamp=now)
-        for i in range(0, len(data), 8)
-    ]
-
-
-def _check_id(name: str, value: int) -> int:
-    if not 0 <= value <= 0x1FFFFFFF:
-        raise ValueError(f"CAN {name}=0x{value:X} outside 0..0x1FFFFFFF")
-    return value
+    return [can.Message(arbitration_id=arbitration_id, data=chunk, is_extended_id=ext, timestamp=now)
+            for chunk in slices(data)]
 
 
 class CanLink(Link):
@@ -64,7 +58,7 @@ class CanLink(Link):
 
             codec = KTeamCodec()
         self.interface, self.channel = interface, channel
-        self.tx_id, self.rx_id = _check_id("tx_id", tx_id), _check_id("rx_id", rx_id)
+        self.tx_id, self.rx_id = check_id("tx_id", tx_id), check_id("rx_id", rx_id)
         self.extended = extended
         self.bitrate = bitrate
         self.log_path = log_path
@@ -102,7 +96,7 @@ class CanLink(Link):
         return f"can://{self.interface}/{self.channel}?tx=0x{self.tx_id:X}&rx=0x{self.rx_id:X}"
 
     def _open_transport(self) -> None:
-        kw = {"bitrate": self.bitrate} if self.bitrate else {}
+        kw: dict[str, Any] = {"bitrate": self.bitrate} if self.bitrate else {}
         try:
             bus = can.Bus(interface=self.interface, channel=self.channel, **kw)
         except (can.CanError, OSError) as e:

@@ -239,6 +239,6 @@ class Compass:
         latest = self._latest
         if self.mode == "stream":
             age = time.monotonic() - latest.t if latest else None
-            if latest is None or age > self.stale_s:
+            if latest is None or age is None or age > self.stale_s:
                 return CompassStatus(False, f"no valid sentence for more than {self.stale_s} s", counters)
         return CompassStatus(True, "", counters)

@@ -47,8 +47,11 @@ class KTeamBase(Base):
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.profile = profile or self.PROFILE
-        if link.codec.ir_count != self.profile.ir_count:
-            link.codec.ir_count = self.profile.ir_count
+        codec = link.codec
+        if not isinstance(codec, kp.KTeamCodec):
+            raise TypeError(f"a K-Team base needs a KTeamCodec on its link, not {type(codec).__name__}")
+        if codec.ir_count != self.profile.ir_count:
+            codec.ir_count = self.profile.ir_count
         self.link = link
         self.deadman_s = deadman_s
         self.listener = listener

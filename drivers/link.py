@@ -22,6 +22,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
+from firmware_protocol.codec import Codec
 from firmware_protocol.errors import FirmwareError, ProtocolError, UnexpectedReply
 
 from .errors import LinkLost, RequestFailed
@@ -57,7 +58,7 @@ Listener = Callable[[str, str], None]
 class Link(ABC):
     def __init__(
         self,
-        codec,
+        codec: Codec,
         *,
         timeout: float = 0.1,
         retries: int = 2,

@@ -3,8 +3,8 @@
 Ports are opened with ``serial.serial_for_url``, so a device path and any
 pyserial URL work the same: ``/dev/ttyUSB0``, ``spy:///dev/ttyUSB0?file=x.txt``,
 ``socket://host:port``, ``rfc2217://host:port``, and our ``replay://log.mcap``
-(served by :mod:`sim_backend.protocol_replay`, registered below by package name
-only; nothing of ``sim_backend`` is imported here).
+(served by :mod:`sim_backend.protocol_replay`, which registers itself with
+pyserial when ``sim_backend`` is imported; nothing here knows of it).
 
 Framing is ours: pyserial's ``inter_byte_timeout`` is ignored on POSIX
 (pyserial issue #88), so reads take what has arrived (``in_waiting``, at
@@ -18,9 +18,6 @@ import serial
 from firmware_protocol.profiles import SerialSettings
 
 from .link import Link, TransportError
-
-if "sim_backend" not in serial.protocol_handler_packages:
-    serial.protocol_handler_packages.append("sim_backend")
 
 _STOPBITS = {1: serial.STOPBITS_ONE, 1.5: serial.STOPBITS_ONE_POINT_FIVE, 2: serial.STOPBITS_TWO}
 _READ_SLICE = 0.02  # seconds a read blocks at most before the deadline is checked again

@@ -273,6 +273,7 @@ def decode_reply(spec: CommandSpec, line: bytes, ir_count: int = 16, ir_max: int
             if not _VERSION.match(b):
                 raise FieldValueError(f"reply {letter!r}: version field {b!r} is not a version", line)
         return Version(raw[0].strip().decode(), raw[1].strip().decode())
+    assert not isinstance(shape, str)  # "version" is the only named shape, handled above
     values = _ints(letter, raw, shape, line)
     if spec.reply is Ack:
         return Ack(letter)

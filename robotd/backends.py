@@ -78,6 +78,8 @@ class HardwareBackend:
                  retries: int = 2, baudrate: int = 0, compass=None, camera=None, listener=None) -> None:
         from drivers import open_base
 
+        if port.lower().startswith("replay://"):
+            import sim_backend  # noqa: F401  (registers the replay:// handler with pyserial)
         options = {"timeout": timeout_s, "retries": retries, "deadman_s": deadman_s or None, "listener": listener}
         if baudrate:
             options["baudrate"] = baudrate

@@ -120,7 +120,7 @@ def cmd_send(args: argparse.Namespace) -> int:
     if r.ok is not None:
         print(r.ok.payload.to_string())
         return 0
-    print(r.err.payload.to_string(), file=sys.stderr)
+    print(r.err.payload.to_string() if r.err is not None else "robotd send: an empty reply", file=sys.stderr)
     return 1
 
 

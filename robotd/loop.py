@@ -30,7 +30,8 @@ import numpy as np
 from . import messages as M
 from .cycle import Cycle, Odometry, Readings
 from .messages import Command
-from .model.agent import Agent, BodyGeometry
+from .model.agent import Agent, BodyGeometry, Decision
+from .seams import Backend, Bus, Recorder
 from .systemd import Notifier
 
 __all__ = ["Daemon", "LoopStats", "Odometry", "STAGES"]
@@ -49,11 +50,12 @@ class LoopStats:
 
 
 class Daemon:
-    def __init__(self, backend, *, name: str = "robot", rate_hz: float = 20.0, agent: Agent | None = None,
-                 bus=None, notifier: Notifier | None = None, state_dir: str = "", save_every_s: float = 60.0,
-                 publish_every: int = 1, seed: int = 0, clock: Callable[[], float] = time.monotonic,
+    def __init__(self, backend: Backend, *, name: str = "robot", rate_hz: float = 20.0, agent: Agent | None = None,
+                 bus: Bus | None = None, notifier: Notifier | None = None, state_dir: str = "",
+                 save_every_s: float = 60.0, publish_every: int = 1, seed: int = 0,
+                 clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None,
-                 recorder=None) -> None:
+                 recorder: Recorder | None = None) -> None:
         self.backend = backend
         self.name = name
         self.period = 1.0 / rate_hz
@@ -78,7 +80,7 @@ class Daemon:
         self.faults: dict[str, str] = {}
         self.events: list[dict] = []
         self.last_state: dict = {}
-        self.last_decision = None
+        self.last_decision: Decision | None = None
         self.model_path = os.path.join(state_dir, "model.npz") if state_dir else ""
         self.recorder = recorder
         self._pending: list[Command] = []
@@ -201,8 +203,8 @@ class Daemon:
         if out.save:
             self.save()
         if self.recorder is not None:
-            if out.used_frame:
-                self.recorder.frame(st.cycles, r.frame, for_model=True)
+            if out.observation.frame is not None:
+                self.recorder.frame(st.cycles, out.observation.frame, for_model=True)
             self.recorder.cycle(out.record(st.cycles))
         times["model"] = self.clock() - t
 

@@ -202,7 +202,7 @@ def _schema_of(tp: Any) -> dict:
         return {"type": "array", "items": _schema_of(item)}
     if origin is dict:
         return {"type": "object", "additionalProperties": _schema_of(args[1] if args else Any)}
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return _object_schema(tp)
     raise TypeError(f"no JSON Schema for type {tp!r}")
 

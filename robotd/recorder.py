@@ -171,6 +171,7 @@ def replay(path: str, progress=None) -> dict:
     if serial_topics and backend != "sim":
         # The real driver against the recorded serial traffic (the replay:// mock): it must read back
         # the recorded encoders and IR, and the wheel commands it is given must produce the recorded bytes.
+        import sim_backend  # noqa: F401  (registers the replay:// handler with pyserial)
         from drivers import open_base
 
         base = open_base(backend, f"replay://{os.path.abspath(path)}?topic={serial_topics[0]}", deadman_s=None,
@@ -200,7 +201,7 @@ def _replay_cycles(path, kernel: Cycle, base, progress) -> int:
     for m in read_messages(path, topics=["/camera/model", "/cycle"]):
         if m.topic == "/camera/model":
             buf = np.frombuffer(base64.b64decode(m.data["png"]), np.uint8)
-            frames[m.data["cycle"]] = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+            frames[m.data["cycle"]] = np.asarray(cv2.imdecode(buf, cv2.IMREAD_UNCHANGED))
             continue
         r = m.data
         readings = Readings.from_record(r, frames.pop(r["cycle"], None))

@@ -56,9 +56,9 @@ class KTeamFirmware:
         self._offset = np.zeros(2)  # G sets counters: reported = pulses - offset
         self.leds = [0] * 8
         self.outputs = [0] * 16
-        self.speed_pid = (1000, 800, 100)
-        self.position_pid = (400, 4, 400)
-        self.profile_j = (20, 64, 20, 64)
+        self.speed_pid: tuple[int, ...] = (1000, 800, 100)
+        self.position_pid: tuple[int, ...] = (400, 4, 400)
+        self.profile_j: tuple[int, ...] = (20, 64, 20, 64)
         self.lock = threading.Lock()
         self.received: list[bytes] = []  # every command line, in order
         self.errors = 0
@@ -486,6 +486,12 @@ class CanFirmware:
                         self.bus.send(m)
 
 
+def _advanced(firmware: KTeamFirmware, body) -> float:
+    """The compass reads the body after the firmware has moved it to now."""
+    firmware.advance()
+    return body.compass_heading()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Serve a simulated robot on pseudo-terminals, for scripts and robotd without hardware::
 
@@ -518,7 +524,7 @@ def main(argv: list[str] | None = None) -> int:
     devices: list[PtyDevice] = [dev.start()]
     print(f"{profile.name} in {world.name}: {dev.path}", flush=True)
     if a.compass:
-        comp = PtyCompass(a.compass, heading=lambda: (dev.firmware.advance(), body.compass_heading())[1],
+        comp = PtyCompass(a.compass, heading=lambda: _advanced(dev.firmware, body),
                           link_path=a.compass_link)
         devices.append(comp.start())
         print(f"{a.compass} compass: {comp.path}", flush=True)

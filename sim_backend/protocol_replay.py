@@ -1,7 +1,7 @@
 """pyserial handler for ``replay://PATH.mcap[?topic=/serial/NAME]`` (see :mod:`sim_backend.replay`).
 
 pyserial imports ``<package>.protocol_<scheme>`` for every package in
-``serial.protocol_handler_packages``; ``drivers.serial_link`` appends ours.
+``serial.protocol_handler_packages``; importing :mod:`sim_backend` appends ours.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ class Serial(SerialBase):
     def open(self) -> None:
         if self._port is None:
             raise serial.SerialException("Port must be configured before it can be used.")
-        if self.is_open:
+        if self.is_open:  # type: ignore[has-type]  # set by SerialBase.__init__
             raise serial.SerialException("Port is already open.")
         path, topic = parse_url(self._port)
         if not os.path.exists(path):

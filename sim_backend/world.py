@@ -74,6 +74,8 @@ class World:
     obstacles: list[tuple[float, float, float, float]] = field(default_factory=list)
     wall_height: float = 0.6
     description: str = ""
+    _enclosed: bool = field(default=True, repr=False, compare=False)  # set by the loader
+    _n_walls: int = field(default=0, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         seg = np.asarray(self.segments, dtype=float).reshape(-1, 4)
@@ -373,7 +375,8 @@ def _build(d: dict, origin: str, clearance: float) -> World:
         if r <= 0:
             raise WorldError(f"{origin}: sources[{i}].radius must be positive")
         sources.append(Source(s["kind"], x, y, r))
-    world = World(name, (w, h), tuple(start), np.array(segs, float).reshape(-1, 4), np.array(tex, int),
+    start3 = (float(start[0]), float(start[1]), float(start[2]))
+    world = World(name, (w, h), start3, np.array(segs, float).reshape(-1, 4), np.array(tex, int),
                   landmarks, sources, obstacles, wall_height, str(d.get("description", "")))
     world._enclosed = enclosed
     world._n_walls = len(walls)
@@ -395,20 +398,20 @@ def _validate_placement(world: World, origin: str, clearance: float) -> None:
     w, h = world.size
     if not (0 < x < w and 0 < y < h):
         raise WorldError(f"{origin}: start {list(world.start)} is outside the world {w}x{h}")
-    if world.inside_obstacle([[x, y]])[0]:
+    if world.inside_obstacle(np.array([[x, y]]))[0]:
         raise WorldError(f"{origin}: start {list(world.start)} is inside an obstacle")
     if len(world.segments) and clearance > 0:
-        d = world.distance_to_segments([[x, y]])[0]
+        d = world.distance_to_segments(np.array([[x, y]]))[0]
         j = int(np.argmin(d))
         if d[j] < clearance:
             raise WorldError(f"{origin}: start {list(world.start)} is inside {_wall_name(world, j)} "
                              f"(clearance {d[j]:.3f} m < robot radius {clearance} m)")
     for i, s in enumerate(world.sources):
         if len(world.segments):
-            d = world.distance_to_segments([[s.x, s.y]])[0]
+            d = world.distance_to_segments(np.array([[s.x, s.y]]))[0]
             j = int(np.argmin(d))
             if d[j] < s.radius:
                 raise WorldError(f"{origin}: sources[{i}] ({s.kind} at {s.x}, {s.y}, radius {s.radius}) "
                                  f"overlaps {_wall_name(world, j)}")
-        if world.inside_obstacle([[s.x, s.y]])[0]:
+        if world.inside_obstacle(np.array([[s.x, s.y]]))[0]:
             raise WorldError(f"{origin}: sources[{i}] ({s.kind}) is inside an obstacle")

@@ -31,6 +31,7 @@ def min_distance(segments, pts):
     return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1).min(axis=1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", PRESETS)
 def test_random_walk_explores_without_passing_through_walls(name):
     run = explore(name, steps=50_000, seed=1)

@@ -157,7 +157,7 @@ class Agent:
         if self._last_enc is not None:
             dl, dr = enc[0] - self._last_enc[0], enc[1] - self._last_enc[1]
             self.motor.integrate((dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0, heading)
-        self._last_enc = tuple(enc)
+        self._last_enc = (int(enc[0]), int(enc[1]))
 
     def _view(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
         if obs.frame is not None and self.vision is not None:
@@ -205,7 +205,7 @@ class Agent:
             cands = self._plan(view, obs.cycle, dec.goal)
             dec.candidates = cands
             if cands:
-                az = self.motor.direction([c.node for c in cands])
+                az = self.motor.direction(np.array([c.node for c in cands], dtype=np.int64))
                 return f.target_input(az, [c.weight for c in cands])
         # exploration: a random direction, held for a while, then a new one near the current heading
         if obs.cycle >= self._explore_until:

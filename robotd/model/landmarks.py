@@ -39,7 +39,7 @@ class AbstractLandmarks:
         return L, theta
 
     def state(self) -> dict[str, np.ndarray]:
-        ids = sorted(self.index, key=self.index.get)
+        ids = sorted(self.index, key=lambda i: self.index[i])
         return {"ids": np.array(ids, dtype=np.int64)}
 
     def load_state(self, st: dict[str, np.ndarray]) -> None:

@@ -45,6 +45,11 @@ def angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class PlaceCells:
+    omega: np.ndarray  # (batch, capacity, n_landmarks) w_ik
+    theta: np.ndarray  # learned azimuths theta^L_ik
+    length: np.ndarray  # l_k
+    _cos: np.ndarray
+    _sin: np.ndarray
     def __init__(self, n_landmarks: int, params: PlaceParams | None = None, batch: int = 1,
                  capacity: int = 64) -> None:
         self.p = params or PlaceParams()

@@ -86,7 +86,7 @@ class Planner:
         order = np.argsort(-score, kind="stable")
         best = score[order[0]]
         if strict:
-            keep = order[:1]
+            keep = order[:1].tolist()
         else:
             keep = [i for i in order if score[i] >= (1.0 - self.p.soft_margin) * best][: self.p.max_candidates]
         return [Candidate(int(nodes[i]), float(goal[i]), float(origin[i]), float(score[i] / best)) for i in keep]

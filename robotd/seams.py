@@ -1,0 +1,56 @@
+"""The daemon's seams, declared: what the loop needs of a backend, a bus and a recorder.
+
+The loop (:class:`robotd.loop.Daemon`) is written against these, and mypy checks that the shipped
+implementations fit: :class:`robotd.backends.SimBackend` / :class:`~robotd.backends.HardwareBackend`,
+:class:`robotd.bus.Bus`, :class:`robotd.recorder.Recorder`. A test double is anything of the same shape
+(python-can's ``BusABC`` idea, without inheritance).
+"""
+
+from __future__ import annotations
+
+import queue
+from typing import Any, Protocol
+
+import numpy as np
+
+from .cycle import Readings
+from .messages import Command, CycleRecord
+
+
+class Backend(Protocol):
+    """What the loop drives: ``sense`` each cycle (faults are readings), ``act``, then ``advance``."""
+
+    vision: bool
+
+    @property
+    def profile(self) -> Any: ...  # a firmware_protocol.profiles.Profile
+
+    def connect(self) -> str: ...
+    def sense(self) -> Readings: ...
+    def act(self, wheels: tuple[float, float]) -> None: ...
+    def advance(self, dt: float) -> None: ...
+    def stop(self) -> None: ...
+    def close(self) -> None: ...
+    def status(self) -> dict: ...
+
+
+class Bus(Protocol):
+    """Where state and events go, and validated commands come from (zenoh in :mod:`robotd.bus`)."""
+
+    commands: queue.Queue[tuple[Command, dict]]
+
+    def publish_state(self, state: dict) -> None: ...
+    def publish_event(self, event: dict) -> None: ...
+    def close(self) -> None: ...
+
+
+class Recorder(Protocol):
+    """Where a run is recorded (MCAP in :mod:`robotd.recorder`)."""
+
+    def tap(self, link: Any) -> None: ...
+    def attach_model(self, path: str) -> None: ...
+    def cycle(self, record: CycleRecord) -> None: ...
+    def frame(self, cycle: int, image: np.ndarray, for_model: bool) -> None: ...
+    def state(self, state: dict) -> None: ...
+    def event(self, ev: dict) -> None: ...
+    def close(self) -> None: ...
