@@ -1,5 +1,6 @@
 """The whole model on the simulator: determinism, modes, faults, persistence."""
 
+import copy
 import math
 
 import numpy as np
@@ -23,10 +24,16 @@ def decisions(agent, observations):
 
 
 @pytest.fixture(scope="module")
-def explored():
+def _explored_once():
     run = SimRun("one-room", seed=3)
     run.run(4000)
     return run
+
+
+@pytest.fixture
+def explored(_explored_once):
+    """A fresh copy for each test: tests change modes and step the agent; none sees another's changes."""
+    return copy.deepcopy(_explored_once)
 
 
 def test_exploration_learns_places_and_transitions_without_collisions(explored):

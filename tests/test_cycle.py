@@ -131,3 +131,12 @@ def test_readme_documents_the_messages_from_the_same_source():
     assert start in readme and end in readme
     section = readme.split(start)[1].split(end)[0].strip()
     assert section == M.markdown().strip()
+
+
+def test_a_recording_of_robotd_0_1_still_replays():
+    """tests/data/format1_sim.mcap was recorded by the code before the kernel (format 1: untyped JSON,
+    commands applied by hand, no faults field): the kernel must give the same wheel commands."""
+    from robotd.recorder import replay
+
+    res = replay(str(ROOT / "tests" / "data" / "format1_sim.mcap"))
+    assert res["format"] == 1 and res["cycles"] == 200 and res["summary"]["mode"] == "joystick"

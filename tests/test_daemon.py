@@ -214,7 +214,8 @@ def test_zenoh_state_commands_map_and_liveliness(bus_daemon):
     assert states[-1]["name"] == "t1" and states[-1]["mode"] == "explore"
     ok, reply = ask(session, "robot/t1/cmd", '{"mode": "nowhere"}')
     assert not ok and reply["field"] == "mode"
-    time.sleep(0.1)
+    seen = d.stats.cycles
+    assert wait_until(lambda: d.stats.cycles >= seen + 3)  # cycles that would have applied it have run
     assert d.agent.mode == "explore"  # nothing malformed changed anything
     ok, reply = ask(session, "robot/t1/cmd", '{"mode": "stop"}')
     assert ok and reply["ok"]
@@ -251,7 +252,7 @@ def test_hardware_backend_on_a_pty_stops_the_base_on_sigterm(tmp_path):
             assert wait_until(lambda: sum(1 for c in dev.received if c == b"H") >= 20, timeout=10)
             t0 = time.monotonic()
             n0 = sum(1 for c in dev.received if c == b"H")
-            time.sleep(1.0)
+            assert wait_until(lambda: sum(1 for c in dev.received if c == b"H") >= n0 + 20, timeout=10)
             rate = (sum(1 for c in dev.received if c == b"H") - n0) / (time.monotonic() - t0)
         finally:
             proc.send_signal(signal.SIGTERM)

@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from mcap.reader import make_reader
@@ -15,6 +14,7 @@ from robotd.backends import SimBackend
 from robotd.loop import Daemon
 from robotd.messages import Command, DecisionView
 from robotd.recorder import Divergence, Recorder, recover, replay
+from tests.conftest import wait_until
 from tests.test_daemon import FakeTime, free_port
 
 
@@ -69,7 +69,8 @@ def test_a_killed_recording_is_recovered(tmp_path):
                              "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", "--no-status"],
                             stdout=subprocess.PIPE, text=True, env=env)
     assert "simulated" in proc.stdout.readline()
-    time.sleep(3.0)  # let it record a few flushes' worth
+    # a few flushes' worth: the recorder flushes every second, so the file grows in steps
+    assert wait_until(lambda: path.exists() and path.stat().st_size > 30_000, timeout=30)
     proc.send_signal(signal.SIGKILL)
     proc.wait(5)
     with open(path, "rb") as f, pytest.raises(Exception):  # noqa: B017 - no footer: the indexed reader fails
