@@ -11,10 +11,19 @@ wall at once), then wrap it into the circular image with ``cv2.remap``:
 - in the circular image the robot's front is up, bearings run clockwise, and
   the outer radius is the top row of the panorama.
 
-Walls carry vertical stripes whose period and grey level depend on their
-texture id; landmark posts are thin cylinders, taller than the walls, banded
-by their texture id. Sensor noise comes from noise frames drawn once from the
-seed, so a (pose, frame number) renders the same image every time.
+Two styles. ``photo`` (the default, what the robot's vision is run on): walls,
+landmark posts and the floor carry real photographs (:mod:`sim_backend.textures`,
+chosen by texture id, mip-mapped by distance), lit by a light from a fixed
+world direction with a shade per wall, seen through a slightly blurred lens
+(``blur_sigma``) with an exposure gain (``gain``, plus a small per-frame
+flicker) and sensor noise (``noise_sd``) on the camera's own pixels. ``flat``:
+walls with vertical stripes and posts with grey bands on a plain ceiling and
+floor, for the geometry tests (a pixel is a wall, a post or the background).
+Noise comes from frames drawn once from the seed, so a (pose, frame number)
+renders the same image every time.
+
+Landmark posts are thin cylinders, taller than the walls. An ``occluder`` (an
+object close to the robot, e.g. a person) can hide part of the view.
 """
 
 from __future__ import annotations
@@ -25,7 +34,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import textures
 from .world import World
+
+TEXELS_PER_M = 400.0  # texture resolution on walls, posts and floor (a 256-texel photo covers 0.64 m)
+LIGHT_FROM = 0.7  # radians (counter-clockwise from east): the direction the room's main light comes from
 
 
 @dataclass(frozen=True)
@@ -76,7 +89,14 @@ class PanoramicCamera:
         noise_sd: float = 2.0,
         seed: int = 0,
         noise_frames: int = 8,
+        style: str = "photo",
+        gain: float = 1.0,
+        blur_sigma: float = 0.7,
+        flicker: float = 0.03,
     ) -> None:
+        if style not in ("photo", "flat"):
+            raise ValueError(f"camera style {style!r} is not 'photo' or 'flat'")
+        self.style, self.gain, self.blur_sigma, self.flicker = style, gain, blur_sigma, flicker
         self.world = world
         self.geom = g = geometry or MirrorGeometry()
         self.hc, self.post_radius, self.post_height = camera_height, post_radius, post_height
@@ -96,15 +116,99 @@ class PanoramicCamera:
         patterns = np.random.default_rng(20060101).integers(0, 256, size=(256, n_bands))
         self._post_pattern = patterns.astype(np.uint8)
         rng = np.random.default_rng(seed)
+        shape = (g.pano_height, g.pano_width) if style == "flat" else (g.height, g.width)
         self._noise = (
-            rng.normal(0.0, noise_sd, size=(noise_frames, g.pano_height, g.pano_width)).astype(np.int16)
-            if noise_sd > 0 else None
+            rng.normal(0.0, noise_sd, size=(noise_frames, *shape)).astype(np.int16) if noise_sd > 0 else None
         )
+        self._flicker = 1.0 + flicker * rng.uniform(-1.0, 1.0, max(1, noise_frames))
         mx, my = g.wrap_maps()
         self._wrap = (mx, my)
+        n_photos = len(textures.PHOTOS)
+        # photo style: which photograph each wall and post shows, and where in it; a shade per wall
+        self._wall_photo = (tex % n_photos).astype(np.intp)
+        self._wall_u0 = (97.0 * np.arange(len(tex))).astype(np.float32)
+        self._wall_shade = (0.8 + 0.35 * np.mod(np.arange(len(tex)) * 0.618034, 1.0)).astype(np.float32)
+        self._post_photo = (np.asarray(world.landmark_texture, np.intp) * 5 + 3) % n_photos
+        self._floor_photo = 1  # gravel
+        self._pixel_angle = 2 * math.pi / g.pano_width  # radians a pixel spans (columns; rows are similar)
 
-    def panorama(self, x: float, y: float, theta: float, frame: int = 0) -> np.ndarray:
-        """The (pano_height, pano_width) grey panorama seen from pose (x, y, theta)."""
+    def panorama(self, x: float, y: float, theta: float, frame: int = 0, occluder=None) -> np.ndarray:
+        """The (pano_height, pano_width) grey panorama seen from pose (x, y, theta), with the sensor's
+        noise (photo style: the scene as the lens sees it, exposure and noise applied, no blur)."""
+        if self.style == "flat":
+            return self._flat_panorama(x, y, theta, frame)
+        scene = self.scene(x, y, theta, occluder)
+        return self._expose(scene, frame, self._pano_noise(frame))
+
+    def _pano_noise(self, frame: int) -> np.ndarray | None:
+        if self._noise is None:
+            return None
+        g = self.geom
+        n = self._noise[frame % len(self._noise)]
+        return np.resize(n, (g.pano_height, g.pano_width))
+
+    def _expose(self, img: np.ndarray, frame: int, noise: np.ndarray | None) -> np.ndarray:
+        k = self.gain * float(self._flicker[frame % len(self._flicker)])
+        out = img.astype(np.float32) * k
+        if noise is not None:
+            out += noise
+        return np.clip(out, 0, 255).astype(np.uint8)
+
+    def scene(self, x: float, y: float, theta: float, occluder=None) -> np.ndarray:
+        """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255)."""
+        w, g = self.world, self.geom
+        angles = theta - self._bearings  # world direction of each column (counter-clockwise from east)
+        dist, seg, u = w.ray_cast(np.array([[x, y]]), angles[None, :])
+        dist, seg, u = dist[0], seg[0], u[0]
+        hit = seg >= 0
+        sg = np.where(hit, seg, 0)
+        d = np.where(np.isfinite(dist), dist, 1e3).astype(np.float32)
+        light = (1.0 + 0.15 * np.cos(angles - LIGHT_FROM)).astype(np.float32)
+        rows = self._rows[:, None]
+        top = self._row_of(np.arctan2(w.wall_height - self.hc, d))
+        bottom = self._row_of(np.arctan2(-self.hc, d))
+        # ceiling: bright, brighter towards the light
+        pano = np.broadcast_to((205.0 * (0.92 + 0.08 * light))[None, :], (g.pano_height, g.pano_width)).copy()
+        # floor (below the horizon and below the wall's foot): the photo laid on the ground plane
+        fr = np.nonzero(self._tan_e < 0)[0]
+        r_row = (-self.hc / self._tan_e[fr]).astype(np.float32)  # ground distance seen by each floor row
+        fi, fj = np.nonzero(rows[fr] > bottom[None, :])
+        r = r_row[fi]
+        cos_a, sin_a = np.cos(angles).astype(np.float32), np.sin(angles).astype(np.float32)
+        lev = textures.level_for(r * self._pixel_angle * TEXELS_PER_M * (1.0 + r / self.hc))
+        floor = textures.sample(self._floor_photo, lev, (x + r * cos_a[fj]) * TEXELS_PER_M,
+                                (y + r * sin_a[fj]) * TEXELS_PER_M)
+        pano[fr[fi], fj] = 0.55 * floor
+        # walls: only their pixels are textured
+        wi, wj = np.nonzero((rows >= top[None, :]) & (rows <= bottom[None, :]) & hit[None, :])
+        sj = sg[wj]
+        z = self.hc + d[wj] * self._tan_e[wi]  # height on the wall seen by each pixel
+        along = u[wj] * w.segment_length[sj]
+        lev_w = textures.level_for(d[wj] * self._pixel_angle * TEXELS_PER_M)
+        tex = textures.sample(self._wall_photo[sj], lev_w, along * TEXELS_PER_M + self._wall_u0[sj],
+                              (w.wall_height - z) * TEXELS_PER_M)
+        pano[wi, wj] = tex * (light[wj] * self._wall_shade[sj])
+        self._draw_posts(pano, x, y, theta, d, light)
+        if occluder is not None:
+            self._occlude(pano, theta, *occluder)
+        return pano
+
+    def _occlude(self, pano: np.ndarray, theta: float, azimuth: float, half_width: float) -> None:
+        """An object 0.4 m from the robot, in world direction ``azimuth`` (counter-clockwise from east),
+        ``half_width`` radians either side, from the floor to 1.7 m (a person beside the robot)."""
+        g = self.geom
+        centre = math.fmod(theta - azimuth, 2 * math.pi) % (2 * math.pi) / (2 * math.pi) * g.pano_width
+        cols = np.arange(g.pano_width)
+        off = np.abs(np.mod(cols - centre + g.pano_width / 2, g.pano_width) - g.pano_width / 2)
+        c = np.nonzero(off <= half_width / (2 * math.pi) * g.pano_width)[0]
+        z = self.hc + 0.4 * self._tan_e  # heights seen at 0.4 m
+        r = np.nonzero((z >= 0) & (z <= 1.7))[0]
+        lev = textures.level_for(np.array(0.4 * self._pixel_angle * TEXELS_PER_M))
+        person = textures.sample(9, lev, (c * 0.4 * self._pixel_angle * TEXELS_PER_M)[None, :],
+                                 ((1.7 - z[r]) * TEXELS_PER_M)[:, None])
+        pano[np.ix_(r, c)] = 0.8 * person
+
+    def _flat_panorama(self, x: float, y: float, theta: float, frame: int = 0) -> np.ndarray:
         w = self.world
         angles = theta - self._bearings  # column j looks clockwise from the front
         dist, seg, u = w.ray_cast(np.array([[x, y]]), angles[None, :])
@@ -118,13 +222,14 @@ class PanoramicCamera:
         rows = self._rows[:, None]
         wall = (rows >= top[None, :]) & (rows <= bottom[None, :]) & (seg >= 0)[None, :]
         pano = np.where(wall, value[None, :], self._background[:, None])
-        self._draw_posts(pano, x, y, theta, d)
+        self._draw_posts(pano, x, y, theta, d, None)
         if self._noise is not None:
             noisy = pano.astype(np.int16) + self._noise[frame % len(self._noise)]
             pano = np.clip(noisy, 0, 255).astype(np.uint8)
         return pano
 
-    def _draw_posts(self, pano: np.ndarray, x: float, y: float, theta: float, wall_d: np.ndarray) -> None:
+    def _draw_posts(self, pano: np.ndarray, x: float, y: float, theta: float, wall_d: np.ndarray,
+                    light: np.ndarray | None) -> None:
         w, gw = self.world, self.geom.pano_width
         if not len(w.landmarks):
             return
@@ -147,9 +252,19 @@ class PanoramicCamera:
         pd = post_d[shown].astype(np.float32)
         z = self.hc + pd[None, :] * self._tan_e[:, None]  # height seen by each row, (H, n)
         inside = (z >= 0) & (z <= self.post_height)
-        band = np.clip((z / self._band_h).astype(np.int32), 0, self._post_pattern.shape[1] - 1)
-        tex = w.landmark_texture[idx][nearest[shown]] % len(self._post_pattern)
-        values = self._post_pattern[tex[None, :], band]
+        lm = idx[nearest[shown]]
+        if light is None:  # flat style: grey bands
+            band = np.clip((z / self._band_h).astype(np.int32), 0, self._post_pattern.shape[1] - 1)
+            tex = w.landmark_texture[lm] % len(self._post_pattern)
+            values = self._post_pattern[tex[None, :], band]
+        else:  # photo style: a photograph wrapped round the post
+            k = nearest[shown]
+            signed = np.mod(cols[shown] - centre[k] + gw / 2, gw) - gw / 2
+            across = np.clip(signed / np.maximum(half[k], 0.5), -1.0, 1.0)
+            uu = (np.arcsin(across) + math.pi / 2) * self.post_radius * TEXELS_PER_M + 61.0 * lm
+            lev = textures.level_for(pd * self._pixel_angle * TEXELS_PER_M)[None, :]
+            values = textures.sample(self._post_photo[lm][None, :], lev, uu[None, :],
+                                     (self.post_height - z) * TEXELS_PER_M) * light[shown][None, :]
         pano[:, shown] = np.where(inside, values, pano[:, shown])
 
     def wrap(self, pano: np.ndarray) -> np.ndarray:
@@ -158,9 +273,15 @@ class PanoramicCamera:
         return cv2.remap(padded, self._wrap[0], self._wrap[1], cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
-    def render(self, x: float, y: float, theta: float, frame: int = 0) -> np.ndarray:
+    def render(self, x: float, y: float, theta: float, frame: int = 0, occluder=None) -> np.ndarray:
         """The circular 640x480 BGR image the camera delivers."""
-        return cv2.cvtColor(self.wrap(self.panorama(x, y, theta, frame)), cv2.COLOR_GRAY2BGR)
+        if self.style == "flat":
+            return cv2.cvtColor(self.wrap(self.panorama(x, y, theta, frame)), cv2.COLOR_GRAY2BGR)
+        img = self.wrap(np.clip(self.scene(x, y, theta, occluder), 0, 255).astype(np.uint8))
+        if self.blur_sigma > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
+        noise = None if self._noise is None else self._noise[frame % len(self._noise)]
+        return cv2.cvtColor(self._expose(img, frame, noise), cv2.COLOR_GRAY2BGR)
 
 
 def unwrap(image: np.ndarray, geometry: MirrorGeometry | None = None) -> np.ndarray:

@@ -36,7 +36,7 @@ def runs(mask):
                                        ("four-rooms", (2.0, 2.0, 2.0))])
 def test_landmarks_appear_at_the_azimuth_geometry_predicts(name, pose):
     w = posts_only(name)
-    cam = PanoramicCamera(w, noise_sd=0)
+    cam = PanoramicCamera(w, noise_sd=0, style="flat")  # flat: any pixel that is not ceiling is a post
     pano = cam.panorama(*pose)
     row = int(np.argmin(np.abs(G.elevations() - math.radians(4.0))))  # just above the horizon
     found = runs(pano[row] != pano[0, 0])  # anything but ceiling is a post
@@ -56,12 +56,14 @@ def test_landmarks_appear_at_the_azimuth_geometry_predicts(name, pose):
             assert pano[row, col] == pano[0, 0]
 
 
-def test_panoramas_change_smoothly_with_pose():
-    cam = PanoramicCamera(World.load("two-rooms"), noise_sd=0)
+@pytest.mark.parametrize("style,ratio", [("flat", 0.2), ("photo", 0.5)])
+def test_panoramas_change_smoothly_with_pose(style, ratio):
+    # photo: the textured floor right under the camera changes fast even for millimetres (as a real one)
+    cam = PanoramicCamera(World.load("two-rooms"), noise_sd=0, style=style)
     x, y, th = 2.0, 2.0, 0.3
     base = cam.panorama(x, y, th).astype(float)
     diff = [np.abs(cam.panorama(x + d, y, th).astype(float) - base).mean() for d in (0.005, 0.02, 0.1, 0.4)]
-    assert diff == sorted(diff) and diff[0] < 0.2 * diff[-1]
+    assert diff == sorted(diff) and diff[0] < ratio * diff[-1]
 
 
 def test_rotation_shifts_the_panorama_by_whole_columns():
@@ -81,6 +83,20 @@ def test_circular_image_and_unwrap_agree():
     smooth = (128 + 60 * np.sin(cols * 2 * np.pi / G.pano_width * 3) + 0.3 * rows).astype(np.uint8)
     back = unwrap(cam.wrap(smooth))
     assert np.abs(back[2:-2, 2:-2].astype(int) - smooth[2:-2, 2:-2]).mean() < 1.5
+
+
+def test_photo_style_shows_real_textures_lit_and_exposed():
+    w = World.load("one-room")
+    plain = PanoramicCamera(w, noise_sd=0, style="flat").panorama(2.0, 2.0, 0.0)
+    cam = PanoramicCamera(w, noise_sd=0, flicker=0.0)
+    photo = cam.panorama(2.0, 2.0, 0.0)
+    # textured: many more distinct grey levels along a row through the walls than stripes give
+    row = int(np.argmin(np.abs(G.elevations())))
+    assert len(np.unique(photo[row])) > 5 * len(np.unique(plain[row]))
+    darker = PanoramicCamera(w, noise_sd=0, flicker=0.0, gain=0.7).panorama(2.0, 2.0, 0.0)
+    assert darker.mean() == pytest.approx(0.7 * photo.mean(), rel=0.02)
+    hidden = cam.panorama(2.0, 2.0, 0.0, occluder=(0.0, 0.3))  # a person due east of the robot
+    assert (hidden != photo).mean() > 0.05
 
 
 def test_rendering_is_deterministic_for_a_seed():

@@ -24,9 +24,12 @@ def test_f_s_and_g_d_as_written():
         [1.0, 0.5, 0.0, 0.0])
 
 
+EQ1 = {"quorum": 1.0, "window_deg": 180.0}  # the place-cell rule reduces to Eq. 1 exactly
+
+
 def test_eq1_hand_computed():
     # cell learned landmarks 0, 1, 2 at azimuths 0, pi/2, pi (l = 3); landmark 3 never used
-    pc = PlaceCells(4, PlaceParams(rt=0.5, s=0.5, d=0.5))
+    pc = PlaceCells(4, PlaceParams(rt=0.5, s=0.5, d=0.5, **EQ1))
     k = pc.learn_cell(np.array([1.0, 1.0, 1.0, 0.0]), np.array([0.0, math.pi / 2, math.pi, 0.0]))
     # now: L = (1, 0.75, 0.25, 1), azimuth errors (0, pi/8, 0, anything)
     L = np.array([1.0, 0.75, 0.25, 1.0])
@@ -37,7 +40,7 @@ def test_eq1_hand_computed():
 
 
 def test_azimuth_error_wraps_around_north():
-    pc = PlaceCells(3, PlaceParams(d=0.5))
+    pc = PlaceCells(3, PlaceParams(d=0.5, **EQ1))
     pc.learn_cell(np.ones(3), np.radians([359.0, 10.0, 180.0]))
     a = pc.activity(np.ones(3), np.radians([1.0, 10.0, 180.0]))[0]  # 2 degrees off across north
     assert a == pytest.approx((g_d(math.radians(2.0), 0.5) + 2) / 3)
@@ -46,14 +49,44 @@ def test_azimuth_error_wraps_around_north():
 def test_recruitment_exactly_at_rt():
     view = np.array([1.0, 1.0, 1.0, 1.0]), np.array([0.1, 1.0, 2.0, 3.0])
     partial = np.array([1.0, 1.0, 1.0, 0.0]), view[1]  # 3 of the 4 learned landmarks: P = 0.75 exactly
-    at = PlaceCells(4, PlaceParams(rt=0.75, d=1.0, min_landmarks=1))
+    at = PlaceCells(4, PlaceParams(rt=0.75, d=1.0, min_landmarks=1, **EQ1))
     at.recognise(view[0][None], view[1][None])
     win, act, rec = at.recognise(partial[0][None], partial[1][None])
     assert (win[0], act[0], rec[0]) == (0, 0.75, False) and at.count[0] == 1
-    above = PlaceCells(4, PlaceParams(rt=0.7500001, d=1.0, min_landmarks=1))
+    above = PlaceCells(4, PlaceParams(rt=0.7500001, d=1.0, min_landmarks=1, **EQ1))
     above.recognise(view[0][None], view[1][None])
     win, act, rec = above.recognise(partial[0][None], partial[1][None])
     assert rec[0] and win[0] == 1 and above.count[0] == 2
+
+
+def test_missed_landmarks_count_only_below_the_quorum():
+    # a cell of 4 landmarks; quorum 0.5: up to 2 may be missed without loss, then P falls as 1/l_k would
+    pc = PlaceCells(4, PlaceParams(quorum=0.5, window_deg=30.0, d=1.0, min_landmarks=1))
+    az = np.array([0.1, 1.0, 2.0, 3.0])
+    pc.learn_cell(np.ones(4), az)
+    assert pc.activity(np.array([1.0, 1.0, 1.0, 0.0]), az)[0] == pytest.approx(1.0)
+    assert pc.activity(np.array([1.0, 1.0, 0.0, 0.0]), az)[0] == pytest.approx(1.0)
+    assert pc.activity(np.array([1.0, 0.0, 0.0, 0.0]), az)[0] == pytest.approx(1.0 / 2.0)
+    # a found landmark off by 10 degrees counts g_d; one off by 40 (outside the window) is not this landmark
+    off = az + np.radians([10.0, 0.0, 0.0, 40.0])
+    g10 = 1.0 - 10.0 / 180.0
+    assert pc.activity(np.ones(4), off)[0] == pytest.approx((g10 + 1.0 + 1.0) / 3.0)
+    # Eq. 1 literally would give (g10 + 1 + 1 + g40) / 4
+    literal = PlaceCells(4, PlaceParams(d=1.0, min_landmarks=1, **EQ1))
+    literal.learn_cell(np.ones(4), az)
+    assert literal.activity(np.ones(4), off)[0] == pytest.approx((g10 + 2.0 + 1.0 - 40.0 / 180.0) / 4.0)
+
+
+def test_ten_percent_missed_landmarks_do_not_recruit():
+    rng = np.random.default_rng(5)
+    az = rng.uniform(0, 2 * np.pi, 30)
+    pc = PlaceCells(30, PlaceParams())
+    pc.recognise(np.ones((1, 30)), az[None])
+    for _ in range(200):
+        seen = (rng.random(30) >= 0.1).astype(float)
+        win, act, rec = pc.recognise(seen[None], np.mod(az + rng.normal(0, 0.01, 30), 2 * np.pi)[None])
+        assert win[0] == 0 and not rec[0]
+    assert pc.count[0] == 1
 
 
 def test_winner_take_all_among_cells_above_rt():

@@ -20,7 +20,13 @@ class VisionParams:
     n_focal: int = 32  # section 2: 32 (landmark, azimuth) pairs per panorama
     snapshot: int = 32  # 32 x 32 local views, log-polar
     dog_sigma: tuple[float, float] = (2.0, 4.0)  # chosen: curvature points of the low-resolution gradient image
+    # (full-resolution pixels; at half resolution focal points sat on a 2-pixel grid, so a real turn, always
+    # a fraction of a column, moved every snapshot centre: measured, its own cell fell from 0.93 to 0.17)
     min_separation_px: int = 12  # chosen: focal points closer than this are one point
+    snapshot_r0_px: float = 2.0  # chosen: the innermost log-polar radius; at 1 px it samples one noisy pixel
+    snapshot_blur_px: float = 1.5  # chosen: the gradient is smoothed before sampling the snapshots (measured on
+    # textured frames: the same point, a new noise frame and a sub-pixel turn, matches its first view at
+    # 0.94 median instead of 0.92, 0.88 instead of 0.84 at the 10th percentile)
     vigilance: float = 0.80  # chosen: a snapshot whose best landmark neuron matches less recruits a new neuron
     soft_margin: float = 0.05  # chosen: neurons within this of the best also respond (several interpretations)
     learning_rate: float = 0.1  # chosen: the winning prototype moves this far towards the snapshot
@@ -33,7 +39,15 @@ class PlaceParams:
     s: float = 0.0  # f_s threshold; 0: landmark activities used as they are (abstract landmarks are 0 or 1)
     d: float = 1.0  # chosen: g_d falls to 0 at d*pi = 180 degrees, so RT = 0.97 tolerates a mean azimuth
     # error of about 5 degrees: 150-200 cells tile the one-room world, as the paper's 134 (Table 1)
-    min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded)
+    min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded); section 2:
+    # "if all landmarks were fully recognized, only three of them will be needed"
+    quorum: float = 0.5  # chosen: a place stays recognised while at least half of its landmarks are found
+    # (places.py). Measured on textured frames at the learning spot: a new noise frame finds 91% of a cell's
+    # landmarks, a turn in place 82%; with Eq. 1's literal 1/l_k (quorum 1) the cell's own P was 0.85 at the
+    # same spot and 0.74 after a turn, never RT. In abstract mode, 10% missed landmarks recruited x60 cells.
+    window_deg: float = 30.0  # chosen: a landmark found more than this from its learned azimuth is a look-alike,
+    # not this landmark (a landmark 0.6 m away moves less than 30 degrees when the robot moves 0.3 m); measured:
+    # without it (180) a turn in place gave P 0.95 median / 0.88 at the 10th percentile, with it 0.98 / 0.96
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Place cells (paper section 3, Eq. 1), vectorised over cells and over independent agents.
+"""Place cells (paper section 3, Eq. 1), vectorised over cells.
 
     P_k = (1 / l_k) * sum_i  w_ik * f_s(L_i) * g_d(theta^L_ik - theta_i)
 
@@ -8,19 +8,26 @@ cell is recruited when every cell is below the recognition threshold RT; it
 learns the landmarks seen now and their azimuths. Among cells at or above RT
 the most active wins.
 
-Speed: only cells that can reach RT can win or prevent a recruitment, so Eq. 1
-is evaluated in full only for cells whose upper bound reaches RT — usually a
-handful of thousands. Two bounds, each a matrix-vector product:
+"The distance is computed only on the recruited neurons" (section 3). We take
+it literally: the sum runs over the cell's landmarks that are recognised now
+(``L_i > 0``) *at* their learned azimuth (within ``window_deg``; a landmark
+neuron seen far from where the cell learned it is another occurrence of a
+look-alike, not this landmark displaced), and is divided by how many those are,
+but never by fewer than ``quorum * l_k``:
 
-- ``f_s <= 1``, ``g_d <= 1``: ``P_k <= B_k = (1/l_k) sum_i w_ik f_i``;
-- for ``d >= 1`` (so that ``g_d(x) = 1 - |x|/(d pi)`` on the whole circle) and
-  ``|x| >= 1 - cos x``:  ``P_k <= B_k - (B_k l_k - C_k . (f cos theta) - S_k . (f sin theta)) / (d pi l_k)``
-  with ``C = w cos theta^L`` and ``S = w sin theta^L`` stored with the cells.
+    S_k = {i : w_ik = 1, L_i > 0, |theta^L_ik - theta_i| <= window}
+    P_k = sum_{i in S_k} f_s(L_i) g_d(theta^L_ik - theta_i) / max(|S_k|, quorum * l_k)
 
-:meth:`PlaceCells.activity` evaluates Eq. 1 for every cell.
+so a place stays recognised when some of its landmarks are missed (occlusion,
+lighting, a detector that ranks other points first this frame: the paper's
+reason for taking "a greater number" of landmarks, section 2), down to
+``quorum`` of them; below that P falls in proportion. With ``quorum = 1`` and
+``window_deg = 180`` this is Eq. 1 exactly (tests check both).
 
-The ``batch`` axis holds independent agents (each its own cells), so an
-experiment with ten animats is one set of array operations per cycle.
+Cost: only the landmark neurons active now enter (a few dozen columns of the
+cell x landmark matrices), so one evaluation is O(cells x active landmarks).
+
+The ``batch`` axis holds independent agents (each its own cells).
 """
 
 from __future__ import annotations
@@ -48,8 +55,7 @@ class PlaceCells:
     omega: np.ndarray  # (batch, capacity, n_landmarks) w_ik
     theta: np.ndarray  # learned azimuths theta^L_ik
     length: np.ndarray  # l_k
-    _cos: np.ndarray
-    _sin: np.ndarray
+
     def __init__(self, n_landmarks: int, params: PlaceParams | None = None, batch: int = 1,
                  capacity: int = 64) -> None:
         self.p = params or PlaceParams()
@@ -57,6 +63,10 @@ class PlaceCells:
             raise ValueError(f"place.s={self.p.s} must be in [0, 1)")
         if not 0.0 < self.p.d <= 4.0:
             raise ValueError(f"place.d={self.p.d} must be in (0, 4]")
+        if not 0.0 < self.p.quorum <= 1.0:
+            raise ValueError(f"place.quorum={self.p.quorum} must be in (0, 1]")
+        if not 0.0 < self.p.window_deg <= 180.0:
+            raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
@@ -64,16 +74,13 @@ class PlaceCells:
 
     def _alloc(self, cap: int, nl: int) -> None:
         old = getattr(self, "omega", None)
-        omega = np.zeros((self.batch, cap, nl), np.float32)
-        theta = np.zeros((self.batch, cap, nl))  # float64: Eq. 1 itself is evaluated exactly
-        cos_t = np.zeros((self.batch, cap, nl), np.float32)
-        sin_t = np.zeros((self.batch, cap, nl), np.float32)
+        omega = np.zeros((self.batch, cap, nl), bool)
+        theta = np.zeros((self.batch, cap, nl), np.float32)  # radians; float32 halves the memory of vision maps
         length = np.full((self.batch, cap), np.inf, np.float32)  # unused rows: bounds of 0, never candidates
         if old is not None:
             c, n = old.shape[1], old.shape[2]
             omega[:, :c, :n], theta[:, :c, :n], length[:, :c] = self.omega, self.theta, self.length
-            cos_t[:, :c, :n], sin_t[:, :c, :n] = self._cos, self._sin
-        self.omega, self.theta, self.length, self._cos, self._sin = omega, theta, length, cos_t, sin_t
+        self.omega, self.theta, self.length = omega, theta, length
         self.capacity, self.n_landmarks = cap, nl
 
     def grow_landmarks(self, n: int) -> None:
@@ -82,68 +89,65 @@ class PlaceCells:
             self._alloc(self.capacity, max(n, 2 * self.n_landmarks))
 
     # -- Eq. 1 ------------------------------------------------------------------------------
-    def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> np.ndarray:
-        """Eq. 1 for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,)."""
-        k = int(self.count[b])
-        fl = f_s(np.nan_to_num(L[: self.n_landmarks]), self.p.s)
-        th = np.nan_to_num(theta[: self.n_landmarks])
-        w = self.omega[b, :k].astype(float)
-        g = g_d(angle_diff(self.theta[b, :k].astype(float), th[None, :]), self.p.d)
-        return (w * fl[None, :] * g).sum(axis=1) / self.length[b, :k]
+    def _view(self, L: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n_landmarks
+        L = np.nan_to_num(np.asarray(L, dtype=float).reshape(-1))[:n]
+        th = np.mod(np.nan_to_num(np.asarray(theta, dtype=float).reshape(-1))[:n], 2 * math.pi)
+        if len(L) < n:
+            L, th = np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
+        return f_s(L, self.p.s), th
 
-    def _exact(self, bs: np.ndarray, ks: np.ndarray, fl: np.ndarray, th: np.ndarray) -> np.ndarray:
-        # azimuths are in [0, 2 pi): the wrapped |difference| is min(|a - b|, 2 pi - |a - b|)
-        x = np.abs(self.theta[bs, ks] - th[bs])
-        x = np.minimum(x, 2 * math.pi - x)
+    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray) -> np.ndarray:
+        """P_k of every cell of agent ``b`` for the view (f_s(L), theta): (count,)."""
+        k = int(self.count[b])
+        act = np.nonzero(fl > 0)[0]
+        if k == 0:
+            return np.zeros(0)
+        if len(act) == 0:
+            return np.zeros(k)
+        w = self.omega[b, :k][:, act] > 0  # (k, active)
+        # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off
+        x = np.abs(self.theta[b, :k][:, act] - th[act].astype(np.float32)[None, :]).astype(float)
+        x = np.minimum(x, 2 * math.pi - x)  # azimuths are in [0, 2 pi): the wrapped |difference|
+        found = w & (x <= math.radians(self.p.window_deg))
         g = np.maximum(1.0 - x / (self.p.d * math.pi), 0.0)
-        return (self.omega[bs, ks] * fl[bs] * g).sum(axis=1) / self.length[bs, ks]
+        num = (np.where(found, g, 0.0) * fl[act][None, :]).sum(axis=1)
+        den = np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, :k])
+        return num / den
+
+    def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> np.ndarray:
+        """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter."""
+        fl, th = self._view(L, theta)
+        return self._scores(b, fl, th)
 
     def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
 
         Returns ``winner`` (batch,) cell index (-1: too few landmarks to be a place),
-        ``activity`` (batch,) the winner's P, and ``recruited`` (batch,) bool. ``clean=True`` promises
-        arrays of the right shape with azimuths already in [0, 2 pi) (the experiments' fast path).
-        """
-        n = self.n_landmarks
-        if clean:
-            th = theta
-        else:
-            L = np.asarray(L).reshape(self.batch, -1)[:, :n]
-            th = np.asarray(theta, dtype=float).reshape(self.batch, -1)[:, :n]
-            if np.isnan(th).any():
-                th = np.nan_to_num(th)
-            th = np.mod(th, 2 * math.pi)
-        fl = f_s(L, self.p.s) if (self.p.s > 0 or L.dtype != bool) else L.astype(float)
-        seen = fl > 0
-        enough = np.count_nonzero(seen, axis=1) >= self.p.min_landmarks
-        kmax = int(self.count.max())
-        f32 = fl.astype(np.float32)
-        length = self.length[:, :kmax]
-        wf = np.matmul(self.omega[:, :kmax], f32[:, :, None])[..., 0]  # sum_i w_ik f_i
-        if self.p.d >= 1.0:
-            fc = (fl * np.cos(th)).astype(np.float32)[:, :, None]
-            fsn = (fl * np.sin(th)).astype(np.float32)[:, :, None]
-            dot = np.matmul(self._cos[:, :kmax], fc)[..., 0] + np.matmul(self._sin[:, :kmax], fsn)[..., 0]
-            bound = (wf - (wf - dot) / (self.p.d * math.pi)) / length
-        else:
-            bound = wf / length
-        used = enough[:, None]
-        cand_b, cand_k = np.nonzero((bound >= self.p.rt - 1e-4) & used)
+        ``activity`` (batch,) the winner's P, and ``recruited`` (batch,) bool. (``clean`` is accepted
+        for callers of the earlier API; every view is normalised here.)"""
+        L = np.asarray(L).reshape(self.batch, -1)
+        theta = np.asarray(theta).reshape(self.batch, -1)
         winner = np.full(self.batch, -1, dtype=np.int64)
         best = np.zeros(self.batch)
-        if len(cand_b):
-            p = self._exact(cand_b, cand_k, fl, th)
-            ok = p >= self.p.rt
-            if ok.any():
-                cb, ck, cp = cand_b[ok], cand_k[ok], p[ok]
-                order = np.lexsort((-cp, cb))  # per agent, the most active first
-                sb = cb[order]
-                first = order[np.concatenate(([True], sb[1:] != sb[:-1]))]
-                winner[cb[first]], best[cb[first]] = ck[first], cp[first]
-        recruit = enough & (winner < 0) & learn
+        recruit = np.zeros(self.batch, dtype=bool)
+        views = []
+        for b in range(self.batch):
+            fl, th = self._view(L[b], theta[b])
+            views.append((fl, th))
+            if np.count_nonzero(fl > 0) < self.p.min_landmarks:
+                continue
+            p = self._scores(b, fl, th)
+            if len(p) and p.max() >= self.p.rt:
+                winner[b] = int(np.argmax(p))  # the most active cell at or above RT (first on a tie)
+                best[b] = float(p[winner[b]])
+            elif learn:
+                recruit[b] = True
         if recruit.any():
-            self._recruit(np.nonzero(recruit)[0], seen, th)
+            bs = np.nonzero(recruit)[0]
+            fl = np.stack([views[b][0] for b in range(self.batch)])
+            th = np.stack([views[b][1] for b in range(self.batch)])
+            self._recruit(bs, fl > 0, th)
             winner[recruit] = self.count[recruit] - 1
             best[recruit] = 1.0
         return winner, best, recruit
@@ -154,17 +158,16 @@ class PlaceCells:
         ks = self.count[bs]
         self.omega[bs, ks] = seen[bs]
         self.theta[bs, ks] = np.where(seen[bs], th[bs], 0.0)
-        self._cos[bs, ks] = np.where(seen[bs], np.cos(th[bs]), 0.0)
-        self._sin[bs, ks] = np.where(seen[bs], np.sin(th[bs]), 0.0)
         self.length[bs, ks] = seen[bs].sum(axis=1)
         self.count[bs] += 1
 
     def learn_cell(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> int:
         """Recruit a cell for this view unconditionally (tests, and map editing)."""
-        fl = f_s(np.nan_to_num(np.asarray(L, float)), self.p.s)
-        seen = (fl > 0)[None, : self.n_landmarks]
-        self._recruit(np.array([b]), np.repeat(seen, self.batch, axis=0),
-                      np.repeat(np.nan_to_num(np.asarray(theta, float))[None, : self.n_landmarks], self.batch, 0))
+        if len(np.asarray(L).reshape(-1)) > self.n_landmarks:
+            self.grow_landmarks(len(np.asarray(L).reshape(-1)))
+        fl, th = self._view(L, theta)
+        self._recruit(np.array([b]), np.repeat((fl > 0)[None], self.batch, axis=0),
+                      np.repeat(th[None], self.batch, axis=0))
         return int(self.count[b] - 1)
 
     # -- persistence ------------------------------------------------------------------------------
@@ -178,6 +181,4 @@ class PlaceCells:
         cap = max(self.capacity, 1 << max(k, 1).bit_length())
         self._alloc(cap, max(nl, self.n_landmarks))
         self.omega[b, :k, :nl], self.theta[b, :k, :nl], self.length[b, :k] = st["omega"], st["theta"], st["length"]
-        self._cos[b, :k, :nl] = st["omega"] * np.cos(st["theta"])
-        self._sin[b, :k, :nl] = st["omega"] * np.sin(st["theta"])
         self.count[b] = k

@@ -95,88 +95,118 @@ class LandmarkVision:
         return cv2.add(gx, gy)
 
     def focal_points(self, grad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(columns in the unpadded panorama, rows, DoG responses) of the strongest curvature points."""
+        """(columns in the unpadded panorama, rows, DoG responses) of the strongest curvature points,
+        at sub-pixel positions.
+
+        The DoG runs at full resolution and each peak is refined by a parabola through its neighbours:
+        a robot that turns by a fraction of a column sees the same points moved by that fraction, so
+        the snapshots around them stay the same views (at half resolution on a 2-pixel grid, any real
+        turn moved every snapshot centre by up to a pixel and changed every landmark's identity)."""
         p = self.p
         s1, s2 = p.dog_sigma
-        # The DoG at half resolution: focal points are a low-resolution notion (section 2), and the
-        # blurs cost a quarter as much.
-        small = cv2.resize(grad, (grad.shape[1] // 2, grad.shape[0] // 2),
-                           interpolation=cv2.INTER_AREA).astype(np.float32)
-        dog = cv2.GaussianBlur(small, (0, 0), s1 / 2) - cv2.GaussianBlur(small, (0, 0), s2 / 2)
-        k = 2 * ((p.min_separation_px + 1) // 2) + 1  # +-min_separation/2 at half resolution
+        g = grad.astype(np.float32)
+        dog = cv2.GaussianBlur(g, (0, 0), s1) - cv2.GaussianBlur(g, (0, 0), s2)
+        k = 2 * (p.min_separation_px // 2) + 1
         peaks = (dog >= cv2.dilate(dog, np.ones((k, k), np.uint8))) & (dog > 0)
-        half = p.snapshot // 4
+        half = p.snapshot // 2
         peaks[:half], peaks[-half:] = False, False  # a snapshot needs room above and below
-        peaks[:, : self._pad // 2], peaks[:, -(self._pad // 2):] = False, False  # padding: the other end
+        w = grad.shape[1] - 2 * self._pad
+        peaks[:, : self._pad], peaks[:, self._pad + w:] = False, False  # the padding repeats the other end
         rows, cols = np.nonzero(peaks)
         resp = dog[rows, cols]
-        rows, cols = 2 * rows + 1, 2 * cols + 1
         if len(resp) > p.n_focal:
             top = np.argpartition(-resp, p.n_focal)[: p.n_focal]
             rows, cols, resp = rows[top], cols[top], resp[top]
-        return cols - self._pad, rows, resp
+        # sub-pixel: the vertex of the parabola through the peak and its two neighbours, per axis
+        m = dog[rows, cols]
+        dx = _vertex(dog[rows, cols - 1], m, dog[rows, cols + 1])
+        dy = _vertex(dog[rows - 1, cols], m, dog[rows + 1, cols])
+        return cols - self._pad + dx, rows + dy, resp
 
     def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """(n, snapshot^2) binarised log-polar views around each focal point, unit-normalised.
 
-        One ``cv2.remap`` samples every view at once: rows are angles, columns log-radii
-        (the layout of ``cv2.warpPolar(..., WARP_POLAR_LOG)``), out to half the snapshot size."""
-        s = self.p.snapshot
+        One ``cv2.remap`` samples every view at once (bilinear, at the sub-pixel centres): rows are
+        angles, columns log-radii from ``snapshot_r0_px`` out to half the snapshot size. The gradient
+        is smoothed first (``snapshot_blur_px``): the innermost radii would otherwise sample single,
+        noisy pixels, whose binarised values flip from one frame to the next."""
+        p = self.p
+        s = p.snapshot
         if not hasattr(self, "_lp"):
-            half = s / 2
-            rho = np.exp(np.arange(s) * math.log(half) / s)  # 1 .. half pixels, log-spaced
+            rho = np.exp(np.linspace(math.log(p.snapshot_r0_px), math.log(s / 2), s))
             phi = 2 * math.pi * np.arange(s) / s
             self._lp = ((np.cos(phi)[:, None] * rho[None, :]).astype(np.float32),
                         (np.sin(phi)[:, None] * rho[None, :]).astype(np.float32))
         n = len(cols)
         if n == 0:
             return np.zeros((0, s * s), np.float32)
+        g = grad.astype(np.float32)
+        if p.snapshot_blur_px > 0:
+            g = np.asarray(cv2.GaussianBlur(g, (0, 0), p.snapshot_blur_px), np.float32)
         mx = (self._lp[0][None] + (cols + self._pad).astype(np.float32)[:, None, None]).reshape(n * s, s)
         my = (self._lp[1][None] + rows.astype(np.float32)[:, None, None]).reshape(n * s, s)
-        lp = cv2.remap(grad, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(n, s * s)
+        lp = cv2.remap(g, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(n, s * s)
         out = (lp > np.median(lp, axis=1, keepdims=True)).astype(np.float32) * 2.0 - 1.0
         return out / math.sqrt(s * s)
 
     # -- landmark neurons ---------------------------------------------------------------------------
     def recognise(self, views: np.ndarray, learn: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """For each snapshot: neuron indices responding and their activities (a soft competition).
+        """For each snapshot: the landmark neurons responding and their activities (a soft competition).
 
-        Returns (view index, neuron index, activity) triples as two arrays ``pairs`` (m, 2) and ``act`` (m,).
-        """
+        Every neuron within ``soft_margin`` of the best match responds (several interpretations of one
+        snapshot, section 2), with its match relative to the best: the best is 1. The normalisation
+        makes a landmark's activity a statement about *which* neuron it is, not about the contrast or
+        the noise of this frame (they lower every match alike); below ``vigilance`` the snapshot is
+        no known landmark, and a new neuron learns it.
+
+        Returns (view index, neuron index) pairs ``(m, 2)`` and their activities ``(m,)``."""
         p = self.p
-        pairs, acts = [], []
-        sims = views @ self.prototypes.T if self.n else np.zeros((len(views), 0), np.float32)
-        for v in range(len(views)):
-            best = float(sims[v].max()) if sims.shape[1] else -1.0
-            if best < p.vigilance:
-                if not learn or self.n >= p.max_landmarks:
-                    continue
-                pairs.append((v, self._add(views[v])))
-                acts.append(1.0)
-                continue
-            near = np.nonzero(sims[v] >= best - p.soft_margin)[0]
-            pairs.extend((v, int(j)) for j in near)
-            acts.extend(float(sims[v, j]) for j in near)
-            if learn:
-                w = int(np.argmax(sims[v]))
-                proto = (1 - p.learning_rate) * self._protos[w] + p.learning_rate * views[v]
-                self._protos[w] = proto / max(1e-9, float(np.linalg.norm(proto)))
-                self._uses[w] += 1
-        return np.array(pairs, dtype=np.int64).reshape(-1, 2), np.array(acts)
+        nv = len(views)
+        if nv == 0:
+            return np.zeros((0, 2), np.int64), np.zeros(0)
+        sims = views @ self.prototypes.T if self.n else np.zeros((nv, 0), np.float32)
+        best = sims.max(axis=1) if sims.shape[1] else np.full(nv, -1.0, np.float32)
+        known = best >= p.vigilance
+        v_idx, j_idx = np.nonzero(known[:, None] & (sims >= best[:, None] - p.soft_margin))
+        acts = (sims[v_idx, j_idx] / best[v_idx]).astype(float)
+        pairs = [np.column_stack([v_idx, j_idx])]
+        act_list = [acts]
+        if learn:
+            if known.any():  # the winners move towards what they saw (then renormalised)
+                kv = np.nonzero(known)[0]
+                w = sims[kv].argmax(axis=1)
+                proto = self._protos[w] * (1 - p.learning_rate) + p.learning_rate * views[kv]
+                self._protos[w] = proto / np.maximum(1e-9, np.linalg.norm(proto, axis=1, keepdims=True))
+                np.add.at(self._uses, w, 1)
+            for v in np.nonzero(~known)[0].tolist():  # new landmarks (few, once the world is known)
+                if self.n >= p.max_landmarks:
+                    break
+                if self.n:  # an earlier snapshot of this frame may have just taught this very view
+                    prev = self._protos[self._n - 1]
+                    if float(views[v] @ prev) >= p.vigilance:
+                        pairs.append(np.array([[v, self._n - 1]]))
+                        act_list.append(np.array([1.0]))
+                        continue
+                pairs.append(np.array([[v, self._add(views[v])]]))
+                act_list.append(np.array([1.0]))
+        return np.concatenate(pairs).astype(np.int64).reshape(-1, 2), np.concatenate(act_list)
 
     def process(self, frame: np.ndarray, heading_deg: float, learn: bool = True,
                 is_panorama: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """A camera frame (or a panorama) and the compass heading -> (L, theta) per landmark neuron."""
         pano = frame if is_panorama else self.unwrap(frame)
+        if pano.ndim == 3:
+            pano = cv2.cvtColor(pano, cv2.COLOR_BGR2GRAY)
         grad = self.gradient(pano)
         cols, rows, _ = self.focal_points(grad)
         views = self.snapshots(grad, cols, rows)
         pairs, acts = self.recognise(views, learn)
         L, theta = np.zeros(self.n), np.zeros(self.n)
         if len(pairs):
-            bearing = 2 * math.pi * cols[pairs[:, 0]] / self.p.pano_width
+            width = pano.shape[1]
+            bearing = 2 * math.pi * cols[pairs[:, 0]] / width
             az = np.mod(math.radians(heading_deg) + bearing, 2 * math.pi)
-            order = np.argsort(acts)  # where a neuron answers several snapshots, the best match wins
+            order = np.argsort(acts, kind="stable")  # where a neuron answers several snapshots, the best wins
             L[pairs[order, 1]] = np.clip(acts[order], 0.0, 1.0)
             theta[pairs[order, 1]] = az[order]
         return L, theta
@@ -191,3 +221,10 @@ class LandmarkVision:
         self._protos = np.vstack([protos, np.zeros((max(64, len(protos)), protos.shape[1]), np.float32)])
         self._uses = np.concatenate([st["uses"].astype(np.int64), np.zeros(max(64, len(protos)), np.int64)])
         self._n = len(protos)
+
+
+def _vertex(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Offset (-0.5 .. 0.5) of the vertex of the parabola through (-1, left), (0, mid), (1, right)."""
+    den = left - 2.0 * mid + right
+    safe = np.where(den < 0, den, -1.0)
+    return np.where(den < 0, np.clip(0.5 * (left - right) / safe, -0.5, 0.5), 0.0)
