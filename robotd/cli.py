@@ -21,6 +21,7 @@ def effective_config(args: argparse.Namespace):
     cfg = C.load(args.config)
     cfg = C.override(cfg, "robot", backend=args.backend, port=args.port, world=args.world, rate_hz=args.rate,
                      state_dir=args.state_dir, name=args.name, seed=args.seed)
+    cfg = C.override(cfg, "camera", landmarks=args.landmarks)
     if args.zenoh_listen or args.zenoh_connect or args.zenoh_config:
         cfg = C.override(cfg, "zenoh", listen=tuple(args.zenoh_listen) if args.zenoh_listen else None,
                          connect=tuple(args.zenoh_connect) if args.zenoh_connect else None,
@@ -33,7 +34,12 @@ def make_backend(cfg):
 
     r, b = cfg.robot, cfg.base
     if r.backend == "sim":
-        return SimBackend(r.world, "koala", seed=r.seed, vision=cfg.camera.vision, deadman_s=b.deadman_s)
+        from sim_backend.body import BodyNoise
+
+        noise = BodyNoise(detect_probability=1.0 - cfg.camera.abstract_miss,
+                          azimuth_noise_deg=cfg.camera.abstract_azimuth_noise_deg)
+        return SimBackend(r.world, "koala", seed=r.seed, vision=cfg.camera.vision, deadman_s=b.deadman_s,
+                          noise=noise)
     compass = camera = None
     if cfg.compass.port:
         from drivers.compass import Compass
@@ -71,8 +77,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.record:
         from .recorder import Recorder
 
-        recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed,
-                            landmarks="vision" if backend.vision else "abstract")
+        recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder)
@@ -93,7 +98,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         daemon.on_cycle = show
     try:
         what = daemon.start()
-        print(f"robotd {cfg.robot.name}: {what}; zenoh {', '.join(cfg.zenoh.listen)}; "
+        print(f"robotd {cfg.robot.name}: {what} ({daemon.kernel.landmarks} landmarks); "
+              f"zenoh {', '.join(cfg.zenoh.listen)}; "
               f"keys robot/{cfg.robot.name}/{{state,cmd,map,events}}", flush=True)
         stats = daemon.run(duration_s=args.duration)
     finally:
@@ -224,16 +230,28 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     if args.experiment == "table1":
         res = ex.table1(animats=args.animats, cycles=args.cycles, rt=args.rt, seed=args.seed,
-                        workers=args.workers)
+                        workers=args.workers, run=ex.ExplorationRun(landmarks=args.landmarks))
         print(ex.table1_json(res) if args.json else ex.format_table1(res))
         return 0
     if args.experiment == "goals":
-        res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world)
+        res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
+                       landmarks=args.landmarks)
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "figures":
-        for path in ex.figures(args.out, world=args.world, cycles=args.cycles, seed=args.seed):
+        for path in ex.figures(args.out, world=args.world, cycles=args.cycles, seed=args.seed,
+                               landmarks=args.landmarks):
             print(f"wrote {path}")
+        return 0
+    if args.experiment == "recognition":
+        from . import recognition as R
+
+        noise = R.Perturbation.parse(args.noise)
+        res = R.recognition(world=args.world, landmarks=args.landmarks, cycles=args.cycles, seed=args.seed,
+                            noise=noise, poses=args.poses,
+                            progress=lambda c, n: print(f"  {c}/{args.cycles} cycles: {n} place cells",
+                                                        file=sys.stderr, flush=True))
+        print(json.dumps(res, default=float) if args.json else R.format_recognition(res))
         return 0
     raise AssertionError(f"argparse let through experiment {args.experiment!r}")
 
@@ -260,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", default=None, choices=list(BACKENDS))
     run.add_argument("--port", default=None, help="the base's serial device or URL")
     run.add_argument("--world", default=None, help="sim backend: preset or world file")
+    run.add_argument("--landmarks", default=None, choices=["vision", "abstract"],
+                     help="vision (default: camera images, the paper's system) or abstract (simulator only: "
+                          "exact landmark ids, a fast experimental mode)")
     run.add_argument("--rate", type=float, default=None, help="loop rate in Hz (default 20)")
     run.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     run.add_argument("--state-dir", default=None, help="where the learned map is loaded and saved")
@@ -339,6 +360,21 @@ def build_parser() -> argparse.ArgumentParser:
     fg.add_argument("--cycles", type=int, default=20_000)
     fg.add_argument("--seed", type=int, default=1)
     fg.set_defaults(func=cmd_experiment)
+    rc = exp_sub.add_parser("recognition", help="place recognition after exploration: rotation, place fields, "
+                                                "new poses, saturation (and robustness with --noise)")
+    rc.add_argument("--world", default="one-room")
+    rc.add_argument("--cycles", type=int, default=50_000, help="exploration cycles")
+    rc.add_argument("--seed", type=int, default=1)
+    rc.add_argument("--poses", type=int, default=200, help="new poses asked after the exploration")
+    rc.add_argument("--noise", default=None, metavar="K=V,...",
+                    help="degraded sensing: miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2 (any subset); "
+                         "the clean run is made too and compared")
+    rc.add_argument("--json", action="store_true")
+    rc.set_defaults(func=cmd_experiment)
+    for sp in (t1, go, fg, rc):
+        sp.add_argument("--landmarks", default="vision", choices=["vision", "abstract"],
+                        help="vision (default: rendered camera frames through the vision stage) or abstract "
+                             "(the simulator's exact landmark ids: fast, experimental)")
     return p
 
 

@@ -16,7 +16,10 @@ the file; ``robotd config check FILE`` prints the effective configuration.
 
     [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's)
     [compass]                 # port ("" = none), format, mode, baudrate
-    [camera]                  # source ("" = none), vision = false (sim: abstract landmarks)
+    [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or
+                              # "abstract" (simulator only: exact landmark ids, with abstract_miss and
+                              # abstract_azimuth_noise_deg as realistic noise); the old vision = true/false
+                              # is still read
     [zenoh]                   # listen, connect, config_file, publish_every, and [zenoh.extra] passed through
 """
 
@@ -68,10 +71,19 @@ class CompassConfig:
     baudrate: int = 19200
 
 
+LANDMARK_MODES = ("vision", "abstract")
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     source: str = ""
-    vision: bool = False
+    landmarks: str = "vision"
+    abstract_miss: float = 0.0  # abstract mode: chance a visible landmark is not recognised in a cycle
+    abstract_azimuth_noise_deg: float = 0.0  # abstract mode: noise on each landmark's azimuth
+
+    @property
+    def vision(self) -> bool:
+        return self.landmarks == "vision"
 
 
 @dataclass(frozen=True)
@@ -147,6 +159,13 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (b.baudrate >= 0, "base", "baudrate", b.baudrate, ">= 0 (0 = the profile's)"),
         (c.format in COMPASS_FORMATS, "compass", "format", c.format, f"one of {COMPASS_FORMATS}"),
         (c.mode in ("stream", "poll"), "compass", "mode", c.mode, "stream or poll"),
+        (cfg.camera.landmarks in LANDMARK_MODES, "camera", "landmarks", cfg.camera.landmarks,
+         f"one of {LANDMARK_MODES}"),
+        (r.backend == "sim" or cfg.camera.landmarks == "vision", "camera", "landmarks", cfg.camera.landmarks,
+         '"vision" on a robot (abstract landmarks exist only in the simulator)'),
+        (0.0 <= cfg.camera.abstract_miss < 1.0, "camera", "abstract_miss", cfg.camera.abstract_miss, "in [0, 1)"),
+        (cfg.camera.abstract_azimuth_noise_deg >= 0, "camera", "abstract_azimuth_noise_deg",
+         cfg.camera.abstract_azimuth_noise_deg, ">= 0"),
         (cfg.zenoh.publish_every >= 1, "zenoh", "publish_every", cfg.zenoh.publish_every, ">= 1"),
     ]
     for ok, table, key, value, want in checks:
@@ -161,6 +180,14 @@ def from_dict(d: dict, origin: str = "config") -> Config:
     unknown = set(d) - set(tables)
     if unknown:
         raise ConfigError(f"{origin}: unknown table(s) {sorted(unknown)}; known: {sorted(tables)}")
+    cam = d.get("camera")
+    if isinstance(cam, dict) and "vision" in cam:  # robotd 0.1's key
+        cam = dict(cam)
+        v = cam.pop("vision")
+        if not isinstance(v, bool):
+            raise ConfigError(f"{origin}: [camera] vision = {v!r}: must be true or false (or use landmarks = ...)")
+        cam.setdefault("landmarks", "vision" if v else "abstract")
+        d = dict(d, camera=cam)
     parts = {k: _section(origin, k, cls, d.get(k, {})) for k, cls in tables.items()}
     return validate(Config(**parts), origin)
 

@@ -40,6 +40,7 @@ class ExplorationRun:
 
     dt_s: float = 0.1
     azimuth_noise_deg: float = 0.0
+    landmarks: str = "vision"  # "vision": rendered camera frames through the vision stage; "abstract": exact ids
 
 
 def exploring(params: ModelParams) -> ModelParams:
@@ -53,7 +54,8 @@ class SimRig:
     rendering) is shared and advanced once per cycle for all of them."""
 
     def __init__(self, world="one-room", n: int = 1, seed: int = 1, params: ModelParams | None = None,
-                 poses=None, vision: bool = False, kernels=None, noise=None, dt_s: float | None = None) -> None:
+                 poses=None, vision: bool = False, kernels=None, noise=None, dt_s: float | None = None,
+                 camera: dict | None = None) -> None:
         from firmware_protocol.profiles import KOALA
         from sim_backend.backend import Simulation
 
@@ -62,7 +64,7 @@ class SimRig:
         from .model.agent import BodyGeometry
 
         self.sim = Simulation(world, KOALA, n, poses=None if poses is None else np.asarray(poses, float),
-                              noise=noise, seed=seed)
+                              noise=noise, seed=seed, camera=camera)
         self.backends = [SimBackend(sim=self.sim, index=i, vision=vision, deadman_s=0) for i in range(n)]
         for b in self.backends:
             b.connect()
@@ -96,7 +98,7 @@ def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams
     starts = free[rng.choice(len(free), animats)]
     poses = np.column_stack([starts, rng.uniform(-np.pi, np.pi, animats)])
     mp = exploring(replace(params or ModelParams(), place=place))
-    rig = SimRig(world, animats, seed=seed, params=mp, poses=poses, dt_s=run.dt_s,
+    rig = SimRig(world, animats, seed=seed, params=mp, poses=poses, dt_s=run.dt_s, vision=run.landmarks == "vision",
                  noise=BodyNoise(azimuth_noise_deg=run.azimuth_noise_deg))
     t0 = time.perf_counter()
     for c in range(cycles):
@@ -167,7 +169,8 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
 
 
 def format_table1(res: dict) -> str:
-    lines = [f"Table 1 — {res['animats']} animats x {res['cycles']} cycles, RT = {res['rt']}, "
+    lines = [f"Table 1 ({res['run']['landmarks']} landmarks) — {res['animats']} animats x {res['cycles']} cycles, "
+             f"RT = {res['rt']}, "
              f"{res['seconds']:.1f} s on {res['workers']} process(es)",
              f"{'world':<11} {'nbp (std)':>16} {'paper':>8} {'nbt (std)':>18} {'paper':>8} "
              f"{'ratio (std)':>14} {'paper':>6} {'vs paper':>9}"]
@@ -280,13 +283,14 @@ def _best_direction(grid, cell, x, y) -> float | None:
 
 
 def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
-          timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None) -> dict:
+          timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None, landmarks: str = "vision") -> dict:
     """Explore, then for each motivation reach its source from random starts, soft then strict competition."""
     import copy
 
     from firmware_protocol.profiles import KOALA
 
-    run = SimRun(world, seed=seed, params=params)
+    vision = landmarks == "vision"
+    run = SimRun(world, seed=seed, params=params, vision=vision)
     t0 = time.perf_counter()
     for c in range(0, cycles, 5000):
         run.run(min(5000, cycles - c))
@@ -296,7 +300,8 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     w = run.sim.world
     rng = np.random.default_rng(seed + 1)
     free = w.free_cells(0.2)
-    results: dict = {"world": world, "exploration_cycles": cycles, "trials": trials, "motivations": {}}
+    results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
+                     "motivations": {}}
     for kind in learned.motivation.kinds:
         src = next(s for s in w.sources if s.kind == kind)
         grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
@@ -311,7 +316,8 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
                 agent.learning = False
                 agent.motivation.level[:] = 1.0
                 agent.motivation.level[agent.motivation.index(kind)] = 0.05
-                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, rng.uniform(-np.pi, np.pi)), agent=agent)
+                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, rng.uniform(-np.pi, np.pi)), agent=agent,
+                               vision=vision)
                 length, prev = 0.0, (x, y)
                 best = _lookup(grid, cell, x, y)
                 reached = False
@@ -342,7 +348,8 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
 
 
 def format_goals(res: dict) -> str:
-    lines = [f"goal reaching in {res['world']} after {res['exploration_cycles']} exploration cycles "
+    lines = [f"goal reaching in {res['world']} ({res.get('landmarks', 'abstract')} landmarks) after "
+             f"{res['exploration_cycles']} exploration cycles "
              f"({res['place_cells']} place cells), {res['trials']} random starts per motivation, "
              f"{res['seconds']:.0f} s",
              f"{'motivation':<10} {'competition':<8} {'success':>8} {'path/geodesic':>14} {'heading err (median)':>22}"]
@@ -358,26 +365,26 @@ def format_goals(res: dict) -> str:
 # -- figures ---------------------------------------------------------------------------------------------
 
 
-def _place_regions(agent, world, cell: float = 0.04):
-    """Winner of Eq. 1 at every grid point (-1 outside the free space): Fig. 3's tiling."""
+def _place_regions(run, cell: float):
+    """Winner of Eq. 1 at every grid point (-1 outside the free space), learning off: Fig. 3's tiling."""
+    from .recognition import Probe
+
+    probe = Probe(run)
+    world = probe.world
     nx, ny = int(world.size[0] / cell), int(world.size[1] / cell)
     gx, gy = np.meshgrid((np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell, indexing="ij")
     pts = np.column_stack([gx.ravel(), gy.ravel()])
     free = (world.clearance(pts) >= 0.05) & ~world.inside_obstacle(pts)
-    visible, bearing, _ = world.landmark_view(pts)
-    az = np.degrees(np.mod(np.pi / 2 - bearing, 2 * np.pi))
     win = np.full(len(pts), -1)
     for i in np.nonzero(free)[0]:
-        L, th = agent.abstract.encode(world.landmark_ids[visible[i]], az[i, visible[i]])
-        L = np.pad(L, (0, agent.places.n_landmarks - len(L)))
-        th = np.pad(th, (0, agent.places.n_landmarks - len(th)))
-        act = agent.places.activity(L, th)
+        act = probe.activity(pts[i, 0], pts[i, 1], 0.0)
         if len(act):
             win[i] = int(np.argmax(act))
     return win.reshape(nx, ny), cell
 
 
-def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: int = 1) -> list[str]:
+def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: int = 1,
+            landmarks: str = "vision") -> list[str]:
     import cv2
 
     from sim_backend.render import Canvas
@@ -386,7 +393,7 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
     from .model.planner import goal_activity
 
     os.makedirs(out_dir, exist_ok=True)
-    run = SimRun(world, seed=seed)
+    run = SimRun(world, seed=seed, vision=landmarks == "vision")
     node_xy: dict[int, list] = {}
     for _ in range(cycles):
         _, d = run.step()
@@ -396,7 +403,7 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
     written = []
 
     # Fig. 3: the place cells' winning regions tile the world
-    regions, cell = _place_regions(agent, w)
+    regions, cell = _place_regions(run, 0.04 if landmarks == "abstract" else 0.1)
     canvas = Canvas(w)
     colours = np.random.default_rng(0).integers(60, 255, (max(1, int(agent.places.count[0])), 3))
     for (i, j), k in np.ndenumerate(regions):

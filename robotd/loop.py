@@ -115,7 +115,9 @@ class Daemon:
         if self.recorder is not None and hasattr(self.backend, "base") and hasattr(self.backend.base, "link"):
             self.recorder.tap(self.backend.base.link)  # raw serial TX/RX, for the replay:// mock
         what = self.backend.connect()
-        self.event("started", backend=what)
+        if self.recorder is not None:
+            self.recorder.run_started(self.kernel.landmarks)
+        self.event("started", backend=what, landmarks=self.kernel.landmarks)
         self.notifier.ready(f"{what}: running")
         return what
 

@@ -54,8 +54,7 @@ MODEL_FRAME = {
 
 
 class Recorder:
-    def __init__(self, path: str, *, config: dict, seed: int, camera_every: int = 10, state_every: int = 5,
-                 landmarks: str | None = None) -> None:
+    def __init__(self, path: str, *, config: dict, seed: int, camera_every: int = 10, state_every: int = 5) -> None:
         self.log = McapLog(path)
         self.path = path
         self.camera_every, self.state_every = camera_every, state_every
@@ -65,11 +64,13 @@ class Recorder:
         self._events = self.log.channel("/events", "robotd.Event", M.json_schema(M.Event))
         self._camera = self.log.channel("/camera", "foxglove.CompressedImage", COMPRESSED_IMAGE)
         self._camera_model = self.log.channel("/camera/model", "robotd.Frame", MODEL_FRAME)
-        meta = {"config": config, "seed": seed, "format": 2, "schema_version": M.SCHEMA_VERSION,
-                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        if landmarks is not None:
-            meta["landmarks"] = landmarks
-        self.log.add_metadata("robotd", meta)
+        self.log.add_metadata("robotd", {"config": config, "seed": seed, "format": 2,
+                                         "schema_version": M.SCHEMA_VERSION,
+                                         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+    def run_started(self, landmarks: str) -> None:
+        """What the daemon runs (written at its start): replay builds the same model from it."""
+        self.log.add_metadata("robotd.run", {"landmarks": landmarks})
 
     def tap(self, link) -> None:
         record_link(link, self.log)
@@ -85,8 +86,9 @@ class Recorder:
         self.log.write(self._cycle, M.to_json(record))
 
     def frame(self, cycle: int, image: np.ndarray, for_model: bool) -> None:
-        if for_model:  # lossless: vision must see exactly what it saw
-            ok, png = cv2.imencode(".png", image)
+        if for_model:  # lossless: vision must see exactly what it saw (in grey: all it looks at, a third the size)
+            grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            ok, png = cv2.imencode(".png", grey)
             self.log.write(self._camera_model, {"cycle": cycle, "png": base64.b64encode(png.tobytes()).decode()})
         if cycle % self.camera_every == 0:
             ok, jpg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 80])
@@ -121,8 +123,10 @@ def _metadata_and_attachment(path: str) -> tuple[dict, bytes | None]:
         try:
             for rec in StreamReader(f).records:
                 if isinstance(rec, Metadata) and rec.name == "robotd":
-                    meta = {k: json.loads(v) if k in ("config", "seed", "format", "schema_version") else v
-                            for k, v in rec.metadata.items()}
+                    meta.update({k: json.loads(v) if k in ("config", "seed", "format", "schema_version") else v
+                                 for k, v in rec.metadata.items()})
+                elif isinstance(rec, Metadata) and rec.name == "robotd.run":
+                    meta.update(rec.metadata)
                 elif isinstance(rec, Attachment) and rec.name == "model.npz":
                     model = rec.data
         except (McapError, EOFError):
@@ -136,6 +140,7 @@ def recorded_vision(meta: dict) -> bool:
     if "landmarks" in meta:
         return meta["landmarks"] == "vision"
     cfg = meta["config"]
+
     backend = cfg["robot"]["backend"]
     return bool(cfg["camera"]["vision"] or (backend != "sim" and cfg["camera"]["source"]))
 
@@ -152,7 +157,7 @@ def replay(path: str, progress=None) -> dict:
     if not os.path.isfile(path):
         raise RecordingError(f"{path}: no such recording")
     meta, model = _metadata_and_attachment(path)
-    if not meta:
+    if "config" not in meta:
         raise RecordingError(f"{path}: no robotd metadata: not a robotd recording (or cut before it)")
     fmt = int(meta.get("format", 1))
     if fmt > 2:

@@ -35,12 +35,15 @@ class Simulation:
         noise: BodyNoise | None = None,
         seed: int = 0,
         geometry: MirrorGeometry | None = None,
+        camera: dict | None = None,
     ) -> None:
+        """``camera``: options of the :class:`PanoramicCamera` (style, noise_sd, gain, gain_jitter, ...)."""
         self.world = world if isinstance(world, World) else World.load(world)
         self.profile = profile if isinstance(profile, Profile) else get_profile(profile)
         self.animats = Animats(self.world, self.profile, n, poses, noise, seed)
         self.seed = seed
         self._geometry = geometry
+        self._camera_options = dict(camera or {})
         self._camera_model: PanoramicCamera | None = None
         self._bases: dict[int, SimBase] = {}
         self._sensed: dict[str, object] = {}
@@ -73,7 +76,7 @@ class Simulation:
 
     def camera_model(self) -> PanoramicCamera:
         if self._camera_model is None:
-            self._camera_model = PanoramicCamera(self.world, self._geometry, seed=self.seed)
+            self._camera_model = PanoramicCamera(self.world, self._geometry, seed=self.seed, **self._camera_options)
         return self._camera_model
 
     def base(self, i: int = 0, deadman_s: float | None = 0.5) -> SimBase:
@@ -174,12 +177,13 @@ class SimCamera:
         self.sim, self.index = sim, index
         self._cache: Frame | None = None
         self._seq = 0
+        self.occluder: tuple[float, float] | None = None  # (world azimuth, half width) of an object in view
 
     def latest(self) -> Frame:
         if self._cache is None or self._cache.t != self.sim.t:
             x, y, th = self.sim.animats.pose[self.index]
             self._seq += 1
-            img = self.sim.camera_model().render(x, y, th, frame=self._seq)
+            img = self.sim.camera_model().render(x, y, th, frame=self._seq, occluder=self.occluder)
             self._cache = Frame(img, self.sim.t, self._seq, time.time())
         return self._cache
 

@@ -93,7 +93,11 @@ class PanoramicCamera:
         gain: float = 1.0,
         blur_sigma: float = 0.7,
         flicker: float = 0.03,
+        gain_jitter: float = 0.0,
+        post_miss: float = 0.0,
     ) -> None:
+        """``gain_jitter``: the exposure of each frame varies by up to this fraction (robustness tests);
+        ``post_miss``: each landmark post is missing from a frame with this probability."""
         if style not in ("photo", "flat"):
             raise ValueError(f"camera style {style!r} is not 'photo' or 'flat'")
         self.style, self.gain, self.blur_sigma, self.flicker = style, gain, blur_sigma, flicker
@@ -121,6 +125,8 @@ class PanoramicCamera:
             rng.normal(0.0, noise_sd, size=(noise_frames, *shape)).astype(np.int16) if noise_sd > 0 else None
         )
         self._flicker = 1.0 + flicker * rng.uniform(-1.0, 1.0, max(1, noise_frames))
+        self._jitter = 1.0 + gain_jitter * rng.uniform(-1.0, 1.0, 101)  # 101 frames before it repeats
+        self.post_miss, self.seed = post_miss, seed
         mx, my = g.wrap_maps()
         self._wrap = (mx, my)
         n_photos = len(textures.PHOTOS)
@@ -137,7 +143,7 @@ class PanoramicCamera:
         noise (photo style: the scene as the lens sees it, exposure and noise applied, no blur)."""
         if self.style == "flat":
             return self._flat_panorama(x, y, theta, frame)
-        scene = self.scene(x, y, theta, occluder)
+        scene = self.scene(x, y, theta, occluder, frame)
         return self._expose(scene, frame, self._pano_noise(frame))
 
     def _pano_noise(self, frame: int) -> np.ndarray | None:
@@ -148,13 +154,13 @@ class PanoramicCamera:
         return np.resize(n, (g.pano_height, g.pano_width))
 
     def _expose(self, img: np.ndarray, frame: int, noise: np.ndarray | None) -> np.ndarray:
-        k = self.gain * float(self._flicker[frame % len(self._flicker)])
+        k = self.gain * float(self._flicker[frame % len(self._flicker)] * self._jitter[frame % len(self._jitter)])
         out = img.astype(np.float32) * k
         if noise is not None:
             out += noise
         return np.clip(out, 0, 255).astype(np.uint8)
 
-    def scene(self, x: float, y: float, theta: float, occluder=None) -> np.ndarray:
+    def scene(self, x: float, y: float, theta: float, occluder=None, frame: int = 0) -> np.ndarray:
         """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255)."""
         w, g = self.world, self.geom
         angles = theta - self._bearings  # world direction of each column (counter-clockwise from east)
@@ -178,7 +184,7 @@ class PanoramicCamera:
         lev = textures.level_for(r * self._pixel_angle * TEXELS_PER_M * (1.0 + r / self.hc))
         floor = textures.sample(self._floor_photo, lev, (x + r * cos_a[fj]) * TEXELS_PER_M,
                                 (y + r * sin_a[fj]) * TEXELS_PER_M)
-        pano[fr[fi], fj] = 0.55 * floor
+        pano[fr[fi], fj] = 75.0 + 0.3 * (floor - 128.0)  # a dark, low-contrast floor (lino, not gravel)
         # walls: only their pixels are textured
         wi, wj = np.nonzero((rows >= top[None, :]) & (rows <= bottom[None, :]) & hit[None, :])
         sj = sg[wj]
@@ -188,7 +194,7 @@ class PanoramicCamera:
         tex = textures.sample(self._wall_photo[sj], lev_w, along * TEXELS_PER_M + self._wall_u0[sj],
                               (w.wall_height - z) * TEXELS_PER_M)
         pano[wi, wj] = tex * (light[wj] * self._wall_shade[sj])
-        self._draw_posts(pano, x, y, theta, d, light)
+        self._draw_posts(pano, x, y, theta, d, light, frame)
         if occluder is not None:
             self._occlude(pano, theta, *occluder)
         return pano
@@ -222,20 +228,23 @@ class PanoramicCamera:
         rows = self._rows[:, None]
         wall = (rows >= top[None, :]) & (rows <= bottom[None, :]) & (seg >= 0)[None, :]
         pano = np.where(wall, value[None, :], self._background[:, None])
-        self._draw_posts(pano, x, y, theta, d, None)
+        self._draw_posts(pano, x, y, theta, d, None, frame)
         if self._noise is not None:
             noisy = pano.astype(np.int16) + self._noise[frame % len(self._noise)]
             pano = np.clip(noisy, 0, 255).astype(np.uint8)
         return pano
 
     def _draw_posts(self, pano: np.ndarray, x: float, y: float, theta: float, wall_d: np.ndarray,
-                    light: np.ndarray | None) -> None:
+                    light: np.ndarray | None, frame: int = 0) -> None:
         w, gw = self.world, self.geom.pano_width
         if not len(w.landmarks):
             return
         visible, bearing, dist = w.landmark_view(np.array([[x, y]]))
         visible, bearing, dist = visible[0], bearing[0], dist[0]
-        idx = np.nonzero(visible & (dist > self.post_radius))[0]
+        shown_posts = visible & (dist > self.post_radius)
+        if self.post_miss > 0:
+            shown_posts &= np.random.default_rng((self.seed, frame)).random(len(shown_posts)) >= self.post_miss
+        idx = np.nonzero(shown_posts)[0]
         if not len(idx):
             return
         centre = np.mod(theta - bearing[idx], 2 * np.pi) / (2 * np.pi) * gw  # (L,)
@@ -277,7 +286,7 @@ class PanoramicCamera:
         """The circular 640x480 BGR image the camera delivers."""
         if self.style == "flat":
             return cv2.cvtColor(self.wrap(self.panorama(x, y, theta, frame)), cv2.COLOR_GRAY2BGR)
-        img = self.wrap(np.clip(self.scene(x, y, theta, occluder), 0, 255).astype(np.uint8))
+        img = self.wrap(np.clip(self.scene(x, y, theta, occluder, frame), 0, 255).astype(np.uint8))
         if self.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
         noise = None if self._noise is None else self._noise[frame % len(self._noise)]

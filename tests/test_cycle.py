@@ -11,7 +11,7 @@ from robotd import messages as M
 from robotd.backends import SimBackend
 from robotd.config import Config
 from robotd.cycle import Cycle, Readings
-from robotd.experiments import SimRig, explore_world
+from robotd.experiments import ExplorationRun, SimRig, explore_world
 from robotd.loop import Daemon
 from robotd.messages import Command
 from robotd.model.params import ModelParams
@@ -40,7 +40,7 @@ def test_daemon_and_experiment_give_identical_decisions_for_a_seed():
 
 
 def test_table1_runs_the_kernel_of_each_animat():
-    res = explore_world("one-room", 2, 300, ModelParams().place, seed=3)
+    res = explore_world("one-room", 2, 300, ModelParams().place, seed=3, run=ExplorationRun(landmarks="abstract"))
     rig = SimRig("one-room", 2, seed=3)
     assert len(res["nbp"]) == 2 and all(n > 3 for n in res["nbp"])
     assert rig.kernels[0].agent is not rig.kernels[1].agent
@@ -85,7 +85,7 @@ def test_vision_rule_in_one_place():
 def test_every_recorded_channel_declares_a_schema_with_properties(tmp_path):
     path = tmp_path / "run.mcap"
     ft = FakeTime()
-    rec = Recorder(str(path), config=Config().as_dict(), seed=1, landmarks="abstract")
+    rec = Recorder(str(path), config=Config().as_dict(), seed=1)
     d = Daemon(SimBackend("one-room", seed=1), rate_hz=20, seed=1, clock=ft.clock, sleep=ft.sleep, recorder=rec)
     d.start()
     for _ in range(20):

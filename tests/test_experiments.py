@@ -6,11 +6,13 @@ import sys
 
 import cv2
 
-from robotd.experiments import PAPER_TABLE1, format_table1, table1
+from robotd.experiments import PAPER_TABLE1, ExplorationRun, format_table1, table1
+
+ABSTRACT = ExplorationRun(landmarks="abstract")  # the fast mode: these tests check the experiments' plumbing
 
 
 def test_table1_counts_and_prints_beside_the_paper():
-    res = table1(animats=2, cycles=400, workers=1, worlds=("one-room", "two-rooms"))
+    res = table1(animats=2, cycles=400, workers=1, worlds=("one-room", "two-rooms"), run=ABSTRACT)
     for w, row in res["worlds"].items():
         assert 0 < row["nbp"] < row["nbt"] + row["nbp"]
         assert row["paper"]["ratio"] == PAPER_TABLE1[w][4]
@@ -19,20 +21,22 @@ def test_table1_counts_and_prints_beside_the_paper():
 
 
 def test_table1_is_reproducible_for_a_seed():
-    a = table1(animats=2, cycles=300, workers=1, worlds=("one-room",), seed=4)
-    b = table1(animats=2, cycles=300, workers=1, worlds=("one-room",), seed=4)
+    a = table1(animats=2, cycles=300, workers=1, worlds=("one-room",), seed=4, run=ABSTRACT)
+    b = table1(animats=2, cycles=300, workers=1, worlds=("one-room",), seed=4, run=ABSTRACT)
     assert a["worlds"]["one-room"]["nbp"] == b["worlds"]["one-room"]["nbp"]
     assert a["worlds"]["one-room"]["nbt"] == b["worlds"]["one-room"]["nbt"]
 
 
 def test_experiment_cli_table1_json_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1", "--animats", "2", "--cycles", "200",
-                        "--workers", "1", "--json"], capture_output=True, text=True, timeout=120)
+                        "--workers", "1", "--json", "--landmarks", "abstract"], capture_output=True, text=True,
+                       timeout=120)
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     assert set(res["worlds"]) == {"one-room", "two-rooms", "four-rooms"} and "200/200" not in r.stdout
+    assert res["run"]["landmarks"] == "abstract"
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "figures", "--out", str(tmp_path),
-                        "--cycles", "1500"], capture_output=True, text=True, timeout=120)
+                        "--cycles", "1500", "--landmarks", "abstract"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     for name in ("fig3_place_regions", "fig5_cognitive_map", "fig6_diffusion", "fig8_field"):
         img = cv2.imread(str(tmp_path / f"{name}.png"))
@@ -42,7 +46,27 @@ def test_experiment_cli_table1_json_and_figures(tmp_path):
 def test_goals_experiment_small():
     from robotd.experiments import format_goals, goals
 
-    res = goals(cycles=3000, trials=1, timeout=400)
+    res = goals(cycles=3000, trials=1, timeout=400, landmarks="abstract")
     assert set(res["motivations"]) == {"eat", "drink", "rest"}
     assert all(set(r) == {"soft", "strict"} for r in res["motivations"].values())
     assert "path/geodesic" in format_goals(res)
+
+
+def test_table1_from_images_runs_frames_through_the_daemons_vision():
+    res = table1(animats=1, cycles=60, workers=1, worlds=("one-room",), seed=2)
+    assert res["run"]["landmarks"] == "vision"
+    row = res["worlds"]["one-room"]
+    assert row["nbp"] >= 1 and row["nbt"] >= 0
+    assert "vision landmarks" in format_table1(res)
+
+
+def test_recognition_experiment_cli_reports_every_figure():
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "recognition", "--landmarks", "abstract",
+                        "--cycles", "1500", "--poses", "20", "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    for key in ("recognised", "same_winner", "p_by_distance_cm", "rotation_p_median", "rotation_p_p5", "place_cells",
+                "second_half_recruited"):
+        assert key in res
+    assert res["landmarks"] == "abstract" and set(res["p_by_distance_cm"]) == {"0", "5", "10", "20", "50"}
+    assert 0.0 <= res["recognised"] <= 1.0 and res["place_cells"] > 5

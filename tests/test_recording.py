@@ -42,7 +42,7 @@ def test_a_recording_replays_with_zero_divergence(tmp_path):
     with open(path, "rb") as f:  # a finished, indexed file with its metadata
         reader = make_reader(f)
         assert reader.get_summary().statistics.message_count > 300
-        assert [m.name for m in reader.iter_metadata()] == ["robotd"]
+        assert [m.name for m in reader.iter_metadata()] == ["robotd", "robotd.run"]
 
 
 def test_a_different_decision_is_named_by_its_cycle(tmp_path):
@@ -66,6 +66,7 @@ def test_a_killed_recording_is_recovered(tmp_path):
     path, fixed = tmp_path / "cut.mcap", tmp_path / "fixed.mcap"
     env = dict(os.environ, PYTHONPATH=os.getcwd())
     proc = subprocess.Popen([sys.executable, "-m", "robotd", "run", "--rate", "50", "--record", str(path),
+                             "--landmarks", "abstract",
                              "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", "--no-status"],
                             stdout=subprocess.PIPE, text=True, env=env)
     assert "simulated" in proc.stdout.readline()
@@ -76,7 +77,7 @@ def test_a_killed_recording_is_recovered(tmp_path):
     with open(path, "rb") as f, pytest.raises(Exception):  # noqa: B017 - no footer: the indexed reader fails
         make_reader(f).get_summary().statistics.message_count  # noqa: B018
     counts = recover(str(path), str(fixed))
-    assert counts["messages"] > 50 and counts["metadata"] == 1
+    assert counts["messages"] > 50 and counts["metadata"] == 2
     with open(fixed, "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == counts["messages"]
     assert replay(str(fixed))["cycles"] > 20  # and what was saved still replays exactly

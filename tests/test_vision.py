@@ -58,7 +58,7 @@ def test_soft_competition_gives_several_interpretations():
     b[500:520] = 0
     for p in (a, b):
         v._add(p / np.linalg.norm(p))
-    pairs, acts = v.recognise((a / np.linalg.norm(a))[None], learn=False)
+    pairs, acts, _ = v.recognise((a / np.linalg.norm(a))[None], learn=False)
     assert sorted(pairs[:, 1].tolist()) == [0, 1] and acts.max() == pytest.approx(1.0)
 
 

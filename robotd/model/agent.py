@@ -140,7 +140,7 @@ class Agent:
 
         # perception -> places -> transitions -> map (sections 3-6)
         dec = Decision((0.0, 0.0), self.mode, goal=active if self.mode == "goal" else None, events=events)
-        view = self._view(obs)
+        view = self.perceive(obs)
         if view is not None:
             self._recognise(view, obs, dec)
 
@@ -159,7 +159,9 @@ class Agent:
             self.motor.integrate((dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0, heading)
         self._last_enc = (int(enc[0]), int(enc[1]))
 
-    def _view(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
+    def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
+        """Section 2: the observation's landmarks as (L, theta) per landmark neuron, padded to the place
+        cells' width; None when there is nothing to see (camera lost). Vision learns only if learning is on."""
         if obs.frame is not None and self.vision is not None:
             L, th = self.vision.process(obs.frame, obs.heading_deg, learn=self.learning)
         elif obs.landmark_ids is not None:

@@ -19,18 +19,22 @@ class VisionParams:
     pano_height: int = 240
     n_focal: int = 32  # section 2: 32 (landmark, azimuth) pairs per panorama
     snapshot: int = 32  # 32 x 32 local views, log-polar
-    dog_sigma: tuple[float, float] = (2.0, 4.0)  # chosen: curvature points of the low-resolution gradient image
-    # (full-resolution pixels; at half resolution focal points sat on a 2-pixel grid, so a real turn, always
-    # a fraction of a column, moved every snapshot centre: measured, its own cell fell from 0.93 to 0.17)
-    min_separation_px: int = 12  # chosen: focal points closer than this are one point
+    dog_sigma: tuple[float, float] = (3.0, 6.0)  # chosen: curvature points of the low-resolution gradient image,
+    # in full-resolution pixels with sub-pixel peaks (at half resolution focal points sat on a 2-pixel grid, so a
+    # real turn, always a fraction of a column, moved every snapshot centre: its own cell fell from 0.93 to 0.17).
+    # Section 2: "robust focal points due to the low resolution". Measured on textured frames, a cell's P
+    # 20 cm from its spot: sigma (2, 4) 0.953 median / 0.60 10th percentile, (3, 6) 0.962 / 0.80, (4, 8) 0.947 / 0.70
+    min_separation_px: int = 7  # chosen: focal points are at least this far apart (in x or in y); measured with 13,
+    # a cell's P 10 cm from its spot fell from 0.826 to 0.687 at the 10th percentile (fewer points where it is busy)
     snapshot_r0_px: float = 2.0  # chosen: the innermost log-polar radius; at 1 px it samples one noisy pixel
     snapshot_blur_px: float = 1.5  # chosen: the gradient is smoothed before sampling the snapshots (measured on
     # textured frames: the same point, a new noise frame and a sub-pixel turn, matches its first view at
     # 0.94 median instead of 0.92, 0.88 instead of 0.84 at the 10th percentile)
     vigilance: float = 0.80  # chosen: a snapshot whose best landmark neuron matches less recruits a new neuron
     soft_margin: float = 0.05  # chosen: neurons within this of the best also respond (several interpretations)
-    learning_rate: float = 0.1  # chosen: the winning prototype moves this far towards the snapshot
     max_landmarks: int = 4096
+    # A neuron answering several snapshots of one frame takes the azimuth of its best match (measured against
+    # dropping such look-alikes: P of a cell 10 cm from its spot 0.970 median vs 0.933, at 20 cm 0.945 vs 0.767).
 
 
 @dataclass(frozen=True)

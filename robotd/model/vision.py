@@ -105,8 +105,13 @@ class LandmarkVision:
         p = self.p
         s1, s2 = p.dog_sigma
         g = grad.astype(np.float32)
-        dog = cv2.GaussianBlur(g, (0, 0), s1) - cv2.GaussianBlur(g, (0, 0), s2)
-        k = 2 * (p.min_separation_px // 2) + 1
+        # The narrow Gaussian at full resolution; the wide one is smooth enough to be computed at half
+        # resolution (after the pyramid's own anti-alias blur) and interpolated back: a third of the cost.
+        fine = cv2.GaussianBlur(g, (0, 0), s1)
+        small = cv2.pyrDown(g)  # its 5-tap kernel is a Gaussian of sigma ~1.1 (full-resolution pixels)
+        wide = cv2.GaussianBlur(small, (0, 0), math.sqrt(max(s2 * s2 - 1.1 ** 2, 0.25)) / 2)
+        dog = fine - cv2.resize(wide, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_LINEAR)
+        k = 2 * p.min_separation_px - 1  # a peak is the maximum of its k x k square: peaks are min_separation apart
         peaks = (dog >= cv2.dilate(dog, np.ones((k, k), np.uint8))) & (dog > 0)
         half = p.snapshot // 2
         peaks[:half], peaks[-half:] = False, False  # a snapshot needs room above and below
@@ -119,9 +124,9 @@ class LandmarkVision:
             rows, cols, resp = rows[top], cols[top], resp[top]
         # sub-pixel: the vertex of the parabola through the peak and its two neighbours, per axis
         m = dog[rows, cols]
-        dx = _vertex(dog[rows, cols - 1], m, dog[rows, cols + 1])
-        dy = _vertex(dog[rows - 1, cols], m, dog[rows + 1, cols])
-        return cols - self._pad + dx, rows + dy, resp
+        x = cols + _vertex(dog[rows, cols - 1], m, dog[rows, cols + 1])
+        y = rows + _vertex(dog[rows - 1, cols], m, dog[rows + 1, cols])
+        return np.mod(x - self._pad, w), y, resp  # a refined peak may cross column 0: the panorama wraps
 
     def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """(n, snapshot^2) binarised log-polar views around each focal point, unit-normalised.
@@ -150,32 +155,38 @@ class LandmarkVision:
         return out / math.sqrt(s * s)
 
     # -- landmark neurons ---------------------------------------------------------------------------
-    def recognise(self, views: np.ndarray, learn: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def recognise(self, views: np.ndarray, learn: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each snapshot: the landmark neurons responding and their activities (a soft competition).
 
         Every neuron within ``soft_margin`` of the best match responds (several interpretations of one
-        snapshot, section 2), with its match relative to the best: the best is 1. The normalisation
-        makes a landmark's activity a statement about *which* neuron it is, not about the contrast or
-        the noise of this frame (they lower every match alike); below ``vigilance`` the snapshot is
-        no known landmark, and a new neuron learns it.
+        snapshot, section 2), each with activity 1: the competition decides *which* landmarks are
+        present; how well this frame matched them is a property of the frame (noise, exposure, blur),
+        not of the place, and letting it into Eq. 1 made P a measure of image quality (measured: the
+        learned cell's P at its own spot was capped at ~0.975 by runner-up activities of ~0.96, and
+        fell below RT 5 cm away). Below ``vigilance`` the snapshot is no known landmark, and a new
+        neuron learns it. A winner's prototype is the running mean of the snapshots it has won, so
+        it settles instead of drifting away from what the place cells learned.
 
-        Returns (view index, neuron index) pairs ``(m, 2)`` and their activities ``(m,)``."""
+        Returns (view index, neuron index) pairs ``(m, 2)``, their activities ``(m,)`` and how well each
+        pair matched (cosine similarity, ``(m,)``)."""
         p = self.p
         nv = len(views)
         if nv == 0:
-            return np.zeros((0, 2), np.int64), np.zeros(0)
+            return np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0)
         sims = views @ self.prototypes.T if self.n else np.zeros((nv, 0), np.float32)
         best = sims.max(axis=1) if sims.shape[1] else np.full(nv, -1.0, np.float32)
         known = best >= p.vigilance
         v_idx, j_idx = np.nonzero(known[:, None] & (sims >= best[:, None] - p.soft_margin))
-        acts = (sims[v_idx, j_idx] / best[v_idx]).astype(float)
+        acts = np.ones(len(v_idx))
         pairs = [np.column_stack([v_idx, j_idx])]
         act_list = [acts]
+        match_list = [sims[v_idx, j_idx].astype(float)]
         if learn:
             if known.any():  # the winners move towards what they saw (then renormalised)
                 kv = np.nonzero(known)[0]
                 w = sims[kv].argmax(axis=1)
-                proto = self._protos[w] * (1 - p.learning_rate) + p.learning_rate * views[kv]
+                rate = (1.0 / (self._uses[w] + 1.0)).astype(np.float32)[:, None]
+                proto = self._protos[w] * (1 - rate) + rate * views[kv]
                 self._protos[w] = proto / np.maximum(1e-9, np.linalg.norm(proto, axis=1, keepdims=True))
                 np.add.at(self._uses, w, 1)
             for v in np.nonzero(~known)[0].tolist():  # new landmarks (few, once the world is known)
@@ -183,13 +194,17 @@ class LandmarkVision:
                     break
                 if self.n:  # an earlier snapshot of this frame may have just taught this very view
                     prev = self._protos[self._n - 1]
-                    if float(views[v] @ prev) >= p.vigilance:
+                    sim = float(views[v] @ prev)
+                    if sim >= p.vigilance:
                         pairs.append(np.array([[v, self._n - 1]]))
                         act_list.append(np.array([1.0]))
+                        match_list.append(np.array([sim]))
                         continue
                 pairs.append(np.array([[v, self._add(views[v])]]))
                 act_list.append(np.array([1.0]))
-        return np.concatenate(pairs).astype(np.int64).reshape(-1, 2), np.concatenate(act_list)
+                match_list.append(np.array([1.0]))
+        return (np.concatenate(pairs).astype(np.int64).reshape(-1, 2), np.concatenate(act_list),
+                np.concatenate(match_list))
 
     def process(self, frame: np.ndarray, heading_deg: float, learn: bool = True,
                 is_panorama: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -200,13 +215,13 @@ class LandmarkVision:
         grad = self.gradient(pano)
         cols, rows, _ = self.focal_points(grad)
         views = self.snapshots(grad, cols, rows)
-        pairs, acts = self.recognise(views, learn)
+        pairs, acts, match = self.recognise(views, learn)
         L, theta = np.zeros(self.n), np.zeros(self.n)
         if len(pairs):
             width = pano.shape[1]
             bearing = 2 * math.pi * cols[pairs[:, 0]] / width
             az = np.mod(math.radians(heading_deg) + bearing, 2 * math.pi)
-            order = np.argsort(acts, kind="stable")  # where a neuron answers several snapshots, the best wins
+            order = np.argsort(match, kind="stable")  # where a neuron answers several snapshots, the best wins
             L[pairs[order, 1]] = np.clip(acts[order], 0.0, 1.0)
             theta[pairs[order, 1]] = az[order]
         return L, theta

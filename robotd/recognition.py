@@ -1,0 +1,221 @@
+"""The recognition experiment: do the place cells of an explored world recognise places (section 3, Fig. 2-3)?
+
+One robot explores a world through the daemon's own cycle kernel (:class:`robotd.experiments.SimRig`),
+in vision mode (rendered camera frames -> :mod:`robotd.model.vision`) or in abstract mode. Then, with
+learning off, the learned model is asked about poses it was not given:
+
+- ``rotation_p_median`` / ``rotation_p_p5``: at random spots a fresh cell is learned at one heading;
+  its P when the robot is turned in place to 36 headings (10 degrees apart plus a random fraction)
+  and to 100 random real-valued headings;
+- ``p_by_distance_cm``: the same cell's P at 0 (another camera frame, another heading), 5, 10, 20
+  and 50 cm away in a random direction (median over spots: Fig. 2's profile);
+- ``recognised``: the fraction of random poses (random position not on the path, random heading)
+  where some cell reaches RT; ``same_winner``: the fraction where two random headings at the same
+  spot give the same winning cell;
+- ``place_cells`` and ``second_half_recruited`` (the fraction of the cells recruited in the second
+  half of the exploration: saturation).
+
+A :class:`Perturbation` runs the exploration under degraded sensing; with one, the clean run is made
+too and ``growth_over_clean`` is the ratio of the place-cell counts.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .model.agent import Observation
+from .model.params import ModelParams
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Degraded sensing. Vision: ``miss`` hides each landmark post from a frame with this probability,
+    ``gain`` varies each frame's exposure by up to this fraction, ``sensor_sd`` is the camera noise
+    (grey levels), ``occluder`` puts a person beside the robot (moving to a new side every 100 cycles).
+    Abstract: ``miss`` is the chance a visible landmark is not recognised, ``azimuth_deg`` the noise
+    on its azimuth."""
+
+    miss: float = 0.0
+    gain: float = 0.0
+    sensor_sd: float = 2.0
+    occluder: bool = False
+    azimuth_deg: float = 0.0
+
+    @property
+    def clean(self) -> bool:
+        return self == Perturbation()
+
+    @classmethod
+    def parse(cls, text: str | None) -> Perturbation:
+        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2`` (any subset)."""
+        if not text:
+            return cls()
+        values: dict = {}
+        for part in text.split(","):
+            key, _, val = part.partition("=")
+            key = key.strip()
+            if key not in cls.__dataclass_fields__:
+                from .errors import UsageError
+
+                raise UsageError(f"--noise: unknown key {key!r}; known: {sorted(cls.__dataclass_fields__)}")
+            values[key] = bool(float(val)) if key == "occluder" else float(val)
+        return cls(**values)
+
+
+def _rig(world: str, vision: bool, seed: int, noise: Perturbation, params: ModelParams):
+    from sim_backend.body import BodyNoise
+
+    from .experiments import SimRig, exploring
+
+    camera = {"noise_sd": noise.sensor_sd, "gain_jitter": noise.gain, "post_miss": noise.miss} if vision else None
+    body = BodyNoise() if vision else BodyNoise(detect_probability=1.0 - noise.miss,
+                                                azimuth_noise_deg=noise.azimuth_deg)
+    return SimRig(world, 1, seed=seed, params=exploring(params), vision=vision, noise=body, camera=camera)
+
+
+def explore(world: str, vision: bool, cycles: int, seed: int, noise: Perturbation = Perturbation(),
+            params: ModelParams | None = None, progress=None):
+    """Explore ``world`` for ``cycles``; returns the rig, the trajectory and the count at half time."""
+    rig = _rig(world, vision, seed, noise, params or ModelParams())
+    cam = rig.backends[0].camera
+    rng = np.random.default_rng(seed + 7)
+    traj = np.zeros((cycles, 2))
+    half = 0
+    for c in range(cycles):
+        if noise.occluder and cam is not None and c % 100 == 0:
+            cam.occluder = (float(rng.uniform(0, 2 * math.pi)), math.radians(20.0))
+        rig.step()
+        traj[c] = rig.sim.animats.pose[0, :2]
+        if c + 1 == cycles // 2:
+            half = int(rig.kernels[0].agent.places.count[0])
+        if progress is not None and (c + 1) % 5000 == 0:
+            progress(c + 1, int(rig.kernels[0].agent.places.count[0]))
+    return rig, traj, half
+
+
+class Probe:
+    """The learned model asked about arbitrary poses (learning off; nothing it sees changes it)."""
+
+    def __init__(self, rig) -> None:
+        self.rig = rig
+        self.agent = copy.deepcopy(rig.kernels[0].agent)
+        self.agent.learning = False
+        self.vision = self.agent.vision is not None
+        self.world = rig.sim.world
+        self.frame = 10_000  # camera noise frames not used by the exploration's first frames
+
+    def view(self, x: float, y: float, theta: float):
+        heading = math.degrees(math.pi / 2 - theta) % 360.0
+        if self.vision:
+            self.frame += 1
+            img = self.rig.sim.camera_model().render(x, y, theta, frame=self.frame)
+            obs = Observation(0, heading, (0, 0), None, frame=img)
+        else:
+            vis, bearing, _ = self.world.landmark_view(np.array([[x, y]]))
+            az = np.degrees(np.mod(math.pi / 2 - bearing[0], 2 * math.pi))
+            obs = Observation(0, heading, (0, 0), None, landmark_ids=(self.world.landmark_ids[vis[0]], az[vis[0]]))
+        v = self.agent.perceive(obs)
+        assert v is not None
+        return v
+
+    def activity(self, x: float, y: float, theta: float) -> np.ndarray:
+        L, th = self.view(x, y, theta)
+        return self.agent.places.activity(L, th)
+
+
+def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20) -> dict:
+    probe = Probe(rig)
+    world, rt = probe.world, probe.agent.params.place.rt
+    rng = np.random.default_rng(seed + 1)
+    free = world.free_cells(0.02)
+    free = free[world.clearance(free) >= 0.25]
+    # random positions not on the exploration path (at least 2 cm from every visited point)
+    from scipy.spatial import cKDTree
+
+    far = cKDTree(traj).query(free)[0] >= 0.02
+    pool = free[far] if far.sum() >= poses else free
+    pts = pool[rng.choice(len(pool), poses, replace=len(pool) < poses)] + rng.uniform(-0.01, 0.01, (poses, 2))
+    recognised, same = [], []
+    for x, y in pts:
+        a1 = probe.activity(x, y, rng.uniform(-math.pi, math.pi))
+        a2 = probe.activity(x, y, rng.uniform(-math.pi, math.pi))
+        recognised.append(len(a1) > 0 and a1.max() >= rt)
+        same.append(len(a1) > 0 and len(a2) > 0 and int(np.argmax(a1)) == int(np.argmax(a2)))
+    # a fresh cell per spot: its P under rotation and with distance
+    rot36, rot100 = [], []
+    dist: dict[int, list[float]] = {0: [], 5: [], 10: [], 20: [], 50: []}
+    for i in range(spots):
+        x, y = free[rng.integers(len(free))]
+        th0 = rng.uniform(-math.pi, math.pi)
+        L, th = probe.view(x, y, th0)
+        places = copy.deepcopy(probe.agent.places)
+        k = places.learn_cell(L, th)
+
+        def P(xx, yy, tt, places=places, k=k):
+            L2, t2 = probe.view(xx, yy, tt)
+            return float(places.activity(L2, t2)[k])
+
+        for j in range(36):
+            rot36.append(P(x, y, th0 + math.radians(10.0 * j + rng.uniform(0, 10.0))))
+        for _ in range(100 // spots + (1 if i < 100 % spots else 0)):
+            rot100.append(P(x, y, th0 + rng.uniform(0, 2 * math.pi)))
+        for d in dist:
+            for _ in range(20):  # a direction that stays in the free space
+                ang = rng.uniform(0, 2 * math.pi)
+                xx, yy = x + d / 100 * math.cos(ang), y + d / 100 * math.sin(ang)
+                if world.clearance(np.array([[xx, yy]]))[0] >= 0.2 and not world.inside_obstacle(
+                        np.array([[xx, yy]]))[0]:
+                    dist[d].append(P(xx, yy, rng.uniform(-math.pi, math.pi)))
+                    break
+    rotation = np.array(rot36 + rot100)
+    return {
+        "recognised": float(np.mean(recognised)), "same_winner": float(np.mean(same)),
+        "p_by_distance_cm": {str(d): float(np.median(v)) if v else None for d, v in dist.items()},
+        "rotation_p_median": float(np.median(rotation)), "rotation_p_p5": float(np.percentile(rotation, 5)),
+        "rotation_36_p5": float(np.percentile(rot36, 5)), "rotation_random_p5": float(np.percentile(rot100, 5)),
+        "poses": poses, "spots": spots,
+    }
+
+
+def recognition(world: str = "one-room", landmarks: str = "vision", cycles: int = 50_000, seed: int = 1,
+                noise: Perturbation = Perturbation(), params: ModelParams | None = None, poses: int = 200,
+                progress=None) -> dict:
+    t0 = time.perf_counter()
+    vision = landmarks == "vision"
+    rig, traj, half = explore(world, vision, cycles, seed, noise, params, progress)
+    agent = rig.kernels[0].agent
+    n = int(agent.places.count[0])
+    out = {"world": world, "landmarks": landmarks, "cycles": cycles, "seed": seed, "noise": asdict(noise),
+           "place_cells": n, "transitions": int(agent.transitions.count[0]),
+           "landmark_neurons": agent.vision.n if agent.vision is not None else agent.abstract.n,
+           "second_half_recruited": (n - half) / max(1, n)}
+    out.update(measure(rig, traj, seed, poses=poses))
+    if not noise.clean:
+        clean, _, _ = explore(world, vision, cycles, seed, Perturbation(), params)
+        c = int(clean.kernels[0].agent.places.count[0])
+        out["clean_place_cells"] = c
+        out["growth_over_clean"] = n / max(1, c)
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def format_recognition(r: dict) -> str:
+    d = r["p_by_distance_cm"]
+    lines = [f"recognition in {r['world']} ({r['landmarks']} landmarks), {r['cycles']} exploration cycles, "
+             f"seed {r['seed']}, {r['seconds']:.0f} s",
+             f"  place cells {r['place_cells']} "
+             f"({100 * r['second_half_recruited']:.1f}% recruited in the second half), "
+             f"transitions {r['transitions']}, landmark neurons {r['landmark_neurons']}",
+             f"  recognised {100 * r['recognised']:.1f}% of {r['poses']} new poses, same winner at two headings "
+             f"{100 * r['same_winner']:.1f}%",
+             "  P by distance: " + "  ".join(f"{k} cm {v:.3f}" for k, v in d.items() if v is not None),
+             f"  turned in place: P median {r['rotation_p_median']:.3f}, 5th percentile {r['rotation_p_p5']:.3f}"]
+    if "growth_over_clean" in r:
+        lines.append(f"  under {r['noise']}: {r['place_cells']} cells vs {r['clean_place_cells']} clean "
+                     f"(x{r['growth_over_clean']:.2f})")
+    return "\n".join(lines)
