@@ -5,7 +5,12 @@
 - place-cell recognition for 2,000 cells: the pruned winner search vs Eq. 1 evaluated for every cell;
 - planning on maps of 3,389 and 33,890 transitions: our exact diffusion vs scipy dijkstra alone on the same
   graph (goal <= 1.2x) vs the literal iterative diffusion;
-- the neural field: one control cycle (settle_steps updates) of 360 neurons.
+- the neural field: one control cycle (settle_steps updates) of 360 neurons;
+- the whole model step in vision mode (perception + place cells + transitions + field) with 5,000 place cells
+  (goal: <= 5 ms median);
+- place recognition on textured panoramas (the simulator's photo style): one place cell learned per reference
+  panorama, queries from other positions and headings; peer: an ORB matcher (500 features, Hamming ratio test,
+  the reference with most good matches) on the same images (goal: at least as accurate, >= 10x faster).
 
     python bench/model.py [--repeats 5] [--json]
 """
@@ -146,6 +151,99 @@ def bench_field(repeats: int) -> dict:
     return {"neurons": f.p.n, "updates_per_cycle": f.p.settle_steps, "cycle_us": 1e6 * cycle}
 
 
+def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
+    """Agent.step on camera frames, learning off, with ``n_cells`` place cells: 500 learned from frames at
+    random spots, the rest copies of those with their azimuths turned (the same sparsity as real cells)."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry, Observation
+
+    cv2.setNumThreads(1)
+    world = World.load("one-room")
+    cam = PanoramicCamera(world, seed=3)
+    agent = Agent(BodyGeometry.of(KOALA), vision=LandmarkVision())
+    rng = np.random.default_rng(4)
+    free = world.free_cells(0.25)
+    for i in range(500):
+        x, y = free[rng.integers(len(free))]
+        obs = Observation(i, float(rng.uniform(0, 360)), (0, 0), [0] * 16, frame=cam.render(x, y, 0.0, frame=i))
+        view = agent.perceive(obs)
+        agent.places.learn_cell(*view)
+    pc = agent.places
+    while pc.count[0] < n_cells:
+        k = int(rng.integers(500))
+        L = pc.omega[0, k].astype(float)
+        pc.learn_cell(L, np.mod(pc.theta[0, k] + rng.uniform(0, 2 * np.pi), 2 * np.pi))
+    agent.learning = False
+    frames = [cam.render(*free[rng.integers(len(free))], rng.uniform(-3, 3), frame=i) for i in range(40)]
+    heads = rng.uniform(0, 360, len(frames))
+    steps = []
+    for i, (f, h) in enumerate(zip(frames, heads, strict=True)):
+        t0 = time.perf_counter()
+        agent.step(Observation(1000 + i, float(h), (10 * i, 10 * i), [0] * 16, frame=f))
+        steps.append(time.perf_counter() - t0)
+    L, th = agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0]))
+    perc = timed(lambda: agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0])), repeats, 5)
+    places = timed(lambda: pc.recognise(L[None], th[None], learn=False), repeats, 5)
+    return {"cells": int(pc.count[0]), "landmark_neurons": agent.vision.n,
+            "step_ms_median": 1e3 * statistics.median(steps), "perception_ms": 1e3 * perc,
+            "place_cells_ms": 1e3 * places}
+
+
+def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 120) -> dict:
+    """Which reference place is this? Ours (vision + one place cell per reference) vs ORB matching."""
+    cv2.setNumThreads(1)
+    world = World.load("two-rooms")
+    cam = PanoramicCamera(world, seed=5)
+    rng = np.random.default_rng(6)
+    free = world.free_cells(0.3)
+    refs = free[rng.choice(len(free), n_refs, replace=False)]
+    vision = LandmarkVision()
+    heading = lambda th: float(np.degrees(np.pi / 2 - th) % 360.0)  # noqa: E731
+    for k in range(200):  # a vocabulary of landmark neurons from a walk through the world (as after exploring)
+        x, y = free[rng.integers(len(free))]
+        vision.process(cam.panorama(x, y, rng.uniform(-3, 3), frame=k), 0.0, is_panorama=True)
+    pc = PlaceCells(vision.n)
+    orb = cv2.ORB_create(nfeatures=500)
+    ref_desc = []
+    for k, (x, y) in enumerate(refs):
+        th = rng.uniform(-np.pi, np.pi)
+        pano = cam.panorama(x, y, th, frame=k)
+        L, t = vision.process(pano, heading(th), learn=False, is_panorama=True)
+        pc.grow_landmarks(len(L))
+        pc.learn_cell(L, t)
+        ref_desc.append(orb.detectAndCompute(pano, None)[1])
+    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    ours_ok, orb_ok, ours_t, orb_t = [], [], [], []
+    for q in range(n_queries):
+        i = int(rng.integers(n_refs))
+        for _ in range(50):  # 5 to 25 cm from a reference, in free space
+            r, a = rng.uniform(0.05, 0.25), rng.uniform(0, 2 * np.pi)
+            x, y = refs[i, 0] + r * np.cos(a), refs[i, 1] + r * np.sin(a)
+            if world.clearance(np.array([[x, y]]))[0] >= 0.2:
+                break
+        truth = int(np.argmin(np.hypot(refs[:, 0] - x, refs[:, 1] - y)))
+        th = rng.uniform(-np.pi, np.pi)
+        pano = cam.panorama(x, y, th, frame=1000 + q)
+        t0 = time.perf_counter()
+        L, t = vision.process(pano, heading(th), learn=False, is_panorama=True)
+        ours = int(np.argmax(pc.activity(L, t)))
+        ours_t.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        _, d = orb.detectAndCompute(pano, None)
+        good = []
+        for rd in ref_desc:
+            pairs = matcher.knnMatch(d, rd, k=2) if d is not None and rd is not None else []
+            good.append(sum(1 for m in pairs if len(m) == 2 and m[0].distance < 0.75 * m[1].distance))
+        orb_best = int(np.argmax(good))
+        orb_t.append(time.perf_counter() - t0)
+        ours_ok.append(ours == truth)
+        orb_ok.append(orb_best == truth)
+    return {"references": n_refs, "queries": n_queries, "ours_accuracy": float(np.mean(ours_ok)),
+            "peer_orb_accuracy": float(np.mean(orb_ok)), "ours_ms": 1e3 * statistics.median(ours_t),
+            "peer_orb_ms": 1e3 * statistics.median(orb_t),
+            "orb_over_ours": statistics.median(orb_t) / statistics.median(ours_t)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -154,7 +252,8 @@ def main() -> int:
     res = {"machine": f"{platform.machine()} {os.cpu_count()} cpu, Python {platform.python_version()}, "
                       f"OpenCV {cv2.__version__}, numpy {np.__version__}",
            "perception": bench_perception(a.repeats), "place_cells": bench_places(a.repeats),
-           "planning": bench_planning(a.repeats), "field": bench_field(a.repeats)}
+           "planning": bench_planning(a.repeats), "field": bench_field(a.repeats),
+           "model_step": bench_model_step(a.repeats), "recognition": bench_recognition(a.repeats)}
     if a.json:
         print(json.dumps(res))
         return 0
@@ -174,6 +273,15 @@ def main() -> int:
               f"({r['literal_iterations']} iterations)")
     print(f"  neural field, {fl['neurons']} neurons, {fl['updates_per_cycle']} updates: "
           f"{fl['cycle_us']:8.1f} us a cycle")
+    ms, rc = res["model_step"], res["recognition"]
+    print(f"  model step, vision, {ms['cells']} place cells, {ms['landmark_neurons']} landmark neurons: "
+          f"{ms['step_ms_median']:6.2f} ms median (goal <= 5 ms); perception {ms['perception_ms']:.2f} ms, "
+          f"place cells {ms['place_cells_ms']:.2f} ms")
+    print(f"  place recognition, {rc['references']} reference panoramas, {rc['queries']} queries 5-25 cm away, "
+          f"random headings:")
+    print(f"    ours: {100 * rc['ours_accuracy']:5.1f}% right, {rc['ours_ms']:6.2f} ms a query")
+    print(f"    peer: ORB 500 + ratio test {100 * rc['peer_orb_accuracy']:5.1f}% right, {rc['peer_orb_ms']:6.2f} ms "
+          f"a query   ORB/ours {rc['orb_over_ours']:.1f}x (goal: as accurate, >= 10x)")
     return 0
 
 

@@ -41,14 +41,17 @@ class VisionParams:
 class PlaceParams:
     rt: float = 0.97  # recognition threshold (Table 1)
     s: float = 0.0  # f_s threshold; 0: landmark activities used as they are (abstract landmarks are 0 or 1)
-    d: float = 1.0  # chosen: g_d falls to 0 at d*pi = 180 degrees, so RT = 0.97 tolerates a mean azimuth
-    # error of about 5 degrees: 150-200 cells tile the one-room world, as the paper's 134 (Table 1)
+    d: float = 1.0  # chosen: g_d falls to 0 at d*pi = 180 degrees, linear over the whole circle (every azimuth
+    # error counts in proportion), so RT = 0.97 tolerates a mean error of about 5 degrees. Kept from robotd 0.1,
+    # where it was picked with Table 1's count in view (issue 11 asks for a reason that is not the table)
     min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded); section 2:
     # "if all landmarks were fully recognized, only three of them will be needed"
-    quorum: float = 0.5  # chosen: a place stays recognised while at least half of its landmarks are found
-    # (places.py). Measured on textured frames at the learning spot: a new noise frame finds 91% of a cell's
-    # landmarks, a turn in place 82%; with Eq. 1's literal 1/l_k (quorum 1) the cell's own P was 0.85 at the
-    # same spot and 0.74 after a turn, never RT. In abstract mode, 10% missed landmarks recruited x60 cells.
+    quorum: float = 1 / 3  # chosen: a place stays recognised while a third of its landmarks are found where it
+    # learned them (places.py). Measured on textured frames (one- and two-room worlds, 15 spots): the fraction of a
+    # cell's landmarks found within the window is 0.81 (5th percentile) at its own spot in a new frame, 0.57 after a
+    # turn in place, 0.49 10 cm away, and at most 0.21 from anywhere more than 1 m away: a third keeps every turn and
+    # rejects every far place. With Eq. 1's 1/l_k (quorum 1) the cell's own P was 0.85 at its spot and 0.74 after a
+    # turn, never RT; at 0.5 some turns fell to 0.84. In abstract mode, 10% missed landmarks recruited x60 cells.
     window_deg: float = 30.0  # chosen: a landmark found more than this from its learned azimuth is a look-alike,
     # not this landmark (a landmark 0.6 m away moves less than 30 degrees when the robot moves 0.3 m); measured:
     # without it (180) a turn in place gave P 0.95 median / 0.88 at the 10th percentile, with it 0.98 / 0.96

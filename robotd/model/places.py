@@ -97,23 +97,29 @@ class PlaceCells:
             L, th = np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
         return f_s(L, self.p.s), th
 
-    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray) -> np.ndarray:
-        """P_k of every cell of agent ``b`` for the view (f_s(L), theta): (count,)."""
+    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray, floor: float = 0.0) -> np.ndarray:
+        """P_k of every cell of agent ``b`` for the view (f_s(L), theta): (count,). Cells that cannot reach
+        ``floor`` are left at 0 without being evaluated: P_k <= min(1, n_k / (quorum l_k)), where n_k counts
+        the cell's landmarks active now (one boolean gather); usually few cells pass."""
         k = int(self.count[b])
         act = np.nonzero(fl > 0)[0]
-        if k == 0:
-            return np.zeros(0)
-        if len(act) == 0:
-            return np.zeros(k)
-        w = self.omega[b, :k][:, act] > 0  # (k, active)
+        out = np.zeros(k)
+        if k == 0 or len(act) == 0:
+            return out
+        w = self.omega[b, :k][:, act]  # (k, active) bool
+        n = np.count_nonzero(w, axis=1)
+        cand = np.nonzero(n >= max(floor, 1e-9) * self.p.quorum * self.length[b, :k] - 1e-6)[0]
+        if len(cand) == 0:
+            return out
+        w = w[cand]
         # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off
-        x = np.abs(self.theta[b, :k][:, act] - th[act].astype(np.float32)[None, :]).astype(float)
-        x = np.minimum(x, 2 * math.pi - x)  # azimuths are in [0, 2 pi): the wrapped |difference|
-        found = w & (x <= math.radians(self.p.window_deg))
-        g = np.maximum(1.0 - x / (self.p.d * math.pi), 0.0)
+        x = np.abs(self.theta[b, cand][:, act] - th[act].astype(np.float32)[None, :])
+        x = np.minimum(x, np.float32(2 * math.pi) - x)  # azimuths are in [0, 2 pi): the wrapped |difference|
+        found = w & (x <= np.float32(math.radians(self.p.window_deg)))
+        g = np.maximum(1.0 - x.astype(float) / (self.p.d * math.pi), 0.0)
         num = (np.where(found, g, 0.0) * fl[act][None, :]).sum(axis=1)
-        den = np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, :k])
-        return num / den
+        out[cand] = num / np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, cand])
+        return out
 
     def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> np.ndarray:
         """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter."""
@@ -137,7 +143,7 @@ class PlaceCells:
             views.append((fl, th))
             if np.count_nonzero(fl > 0) < self.p.min_landmarks:
                 continue
-            p = self._scores(b, fl, th)
+            p = self._scores(b, fl, th, floor=self.p.rt)
             if len(p) and p.max() >= self.p.rt:
                 winner[b] = int(np.argmax(p))  # the most active cell at or above RT (first on a tie)
                 best[b] = float(p[winner[b]])

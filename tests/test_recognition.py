@@ -1,0 +1,118 @@
+"""Place recognition from camera images (issue: the paper's vision must form stable place cells).
+
+Frames come from the simulator's photo-textured camera model; the vision stage and the place cells are used through
+the API a real-photograph check uses: ``LandmarkVision().process(image, heading_deg, learn=..., is_panorama=...)``
+and ``PlaceCells(n).grow_landmarks / learn_cell / activity``.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from robotd.model.params import ModelParams
+from robotd.model.places import PlaceCells
+from robotd.model.vision import LandmarkVision
+from sim_backend.camera import PanoramicCamera
+from sim_backend.world import World
+
+RT = ModelParams().place.rt
+
+
+def heading(theta: float) -> float:
+    return math.degrees(math.pi / 2 - theta) % 360.0
+
+
+@pytest.fixture(scope="module")
+def world():
+    return World.load("two-rooms")
+
+
+def learned(world, cam, x, y, th, vocabulary=60, seed=0):
+    """A vision stage that has seen ``vocabulary`` frames of the world, and one cell learned at (x, y, th)."""
+    v = LandmarkVision()
+    rng = np.random.default_rng(seed)
+    free = world.free_cells(0.3)
+    for k in range(vocabulary):
+        px, py = free[rng.integers(len(free))]
+        v.process(cam.render(px, py, rng.uniform(-3, 3), frame=k), 0.0)
+    L, t = v.process(cam.render(x, y, th, frame=100), heading(th))
+    pc = PlaceCells(len(L))
+    return v, pc, pc.learn_cell(L, t)
+
+
+def p_at(v, pc, k, cam, x, y, th, frame):
+    L, t = v.process(cam.render(x, y, th, frame=frame), heading(th), learn=False)
+    return float(pc.activity(L, t)[k])
+
+
+def test_a_turn_by_any_real_angle_keeps_the_place(world):
+    cam = PanoramicCamera(world, seed=1)
+    x, y, th = 2.1, 1.6, 0.4
+    v, pc, k = learned(world, cam, x, y, th)
+    rng = np.random.default_rng(2)
+    turns = [2 * math.pi * 0.5 / 1500, 2 * math.pi * 37.3 / 1500] + list(rng.uniform(0, 2 * math.pi, 6))
+    ps = [p_at(v, pc, k, cam, x, y, th + turn, frame=200 + i) for i, turn in enumerate(turns)]
+    assert min(ps) >= RT, ps
+
+
+def test_a_revisit_from_another_heading_recruits_nothing(world):
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry, Observation
+
+    cam = PanoramicCamera(world, seed=3)
+    agent = Agent(BodyGeometry.of(KOALA), vision=LandmarkVision())
+    x, y = 5.2, 2.4
+    for i, th in enumerate([0.3, 2.0, -1.4, 2.9, 0.31]):
+        agent.step(Observation(i, heading(th), (0, 0), [0] * 16, frame=cam.render(x, y, th, frame=i)))
+    assert agent.places.count[0] == 1
+
+
+@pytest.mark.parametrize("what", ["darker", "brighter", "noisier", "occluded"])
+def test_the_place_survives_lighting_noise_and_occlusion(world, what):
+    options = {"darker": {"gain": 0.7}, "brighter": {"gain": 1.3}, "noisier": {"noise_sd": 6.0}, "occluded": {}}
+    cam = PanoramicCamera(world, seed=4)
+    x, y, th = 1.5, 2.5, -0.7
+    v, pc, k = learned(world, cam, x, y, th, seed=1)
+    other = PanoramicCamera(world, seed=4, **options[what])
+    occluder = (1.0, math.radians(20.0)) if what == "occluded" else None  # a person 0.4 m away, 40 degrees wide
+    L, t = v.process(other.render(x, y, th + 1.0, frame=300, occluder=occluder), heading(th + 1.0), learn=False)
+    assert pc.activity(L, t)[k] >= RT
+
+
+def test_place_activity_falls_off_with_distance(world):
+    cam = PanoramicCamera(world, seed=5)
+    x, y, th = 2.0, 2.0, 0.0
+    v, pc, k = learned(world, cam, x, y, th, seed=2)
+    ps = {d: np.median([p_at(v, pc, k, cam, x + d / 100 * math.cos(a), y + d / 100 * math.sin(a), a, 400 + j)
+                        for j, a in enumerate((0.3, 2.2, 4.4))]) for d in (0, 20, 60)}
+    assert ps[0] >= RT and ps[0] > ps[20] > ps[60]  # Fig. 2's shape
+
+
+def test_revisiting_a_path_saturates_the_place_cells(world):
+    """Back and forth along 40 cm, six times, seeing new frames at new headings: the second to sixth passes add
+    few cells to those of the first."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry, Observation
+
+    cam = PanoramicCamera(world, seed=6)
+    agent = Agent(BodyGeometry.of(KOALA), vision=LandmarkVision())
+    rng = np.random.default_rng(7)
+    xs = np.linspace(1.4, 1.8, 17)
+    counts, c = [], 0
+    for p in range(6):
+        for x in (xs if p % 2 == 0 else xs[::-1]):
+            th = rng.uniform(-math.pi, math.pi)
+            agent.step(Observation(c, heading(th), (c, c), [0] * 16, frame=cam.render(x, 2.0, th, frame=c)))
+            c += 1
+        counts.append(int(agent.places.count[0]))
+    assert counts[-1] <= 1.5 * counts[0], counts
+
+
+def test_abstract_landmarks_missed_ten_percent_of_the_time_do_not_multiply_cells():
+    from robotd.recognition import Perturbation, explore
+
+    clean, _, _ = explore("one-room", False, 4000, seed=3)
+    noisy, _, _ = explore("one-room", False, 4000, seed=3, noise=Perturbation(miss=0.1))
+    n0, n1 = clean.kernels[0].agent.places.count[0], noisy.kernels[0].agent.places.count[0]
+    assert n1 <= 1.5 * n0, (n0, n1)
