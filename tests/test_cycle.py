@@ -140,3 +140,20 @@ def test_a_recording_of_robotd_0_1_still_replays():
 
     res = replay(str(ROOT / "tests" / "data" / "format1_sim.mcap"))
     assert res["format"] == 1 and res["cycles"] == 200 and res["summary"]["mode"] == "joystick"
+
+
+def test_a_vision_run_replays_from_its_recorded_frames(tmp_path):
+    from robotd.recorder import replay
+
+    path = tmp_path / "vision.mcap"
+    ft = FakeTime()
+    rec = Recorder(str(path), config=Config().as_dict(), seed=4)
+    d = Daemon(SimBackend("one-room", seed=4, vision=True), rate_hz=20, seed=4, clock=ft.clock, sleep=ft.sleep,
+               recorder=rec)
+    d.start()
+    for _ in range(25):
+        d.cycle()
+    d.shutdown()
+    assert d.last_state["landmarks"] == "vision" and d.agent.vision.n > 10
+    res = replay(str(path))
+    assert res["cycles"] == 25 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]

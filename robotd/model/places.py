@@ -121,10 +121,12 @@ class PlaceCells:
         out[cand] = num / np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, cand])
         return out
 
-    def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> np.ndarray:
-        """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter."""
+    def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0, floor: float = 0.0) -> np.ndarray:
+        """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter.
+        ``floor``: cells that cannot reach it are not evaluated and read 0 (a speed-up for callers that only
+        look at the most active cells)."""
         fl, th = self._view(L, theta)
-        return self._scores(b, fl, th)
+        return self._scores(b, fl, th, floor)
 
     def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
