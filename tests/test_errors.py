@@ -34,3 +34,16 @@ def test_a_bug_is_not_reported_as_a_bad_option(monkeypatch, tmp_path):
 def test_an_unknown_message_schema_is_a_usage_error(capsys):
     assert cli.main(["messages", "--schema", "robotd.Nope"]) == 2
     assert cli.main(["messages", "--schema", "robotd.State"]) == 0
+
+
+def test_landmark_mode_config_and_the_old_vision_key():
+    from robotd.config import from_dict
+
+    assert from_dict({}).camera.landmarks == "vision"  # the paper's system is the default
+    assert from_dict({"camera": {"vision": False}}).camera.landmarks == "abstract"  # robotd 0.1's key still read
+    with pytest.raises(ConfigError, match=r"\[camera\] landmarks"):
+        from_dict({"robot": {"backend": "koala", "port": "/dev/ttyUSB0"}, "camera": {"landmarks": "abstract"}})
+    with pytest.raises(ConfigError, match=r"\[camera\] landmarks"):
+        from_dict({"camera": {"landmarks": "sonar"}})
+    with pytest.raises(ConfigError, match=r"\[camera\] abstract_miss"):
+        from_dict({"camera": {"abstract_miss": 1.5}})
