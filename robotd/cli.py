@@ -239,6 +239,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "figures":
+        print(f"figures of {args.world} ({args.landmarks} landmarks), {args.cycles} exploration cycles, "
+              f"seed {args.seed}")
         for path in ex.figures(args.out, world=args.world, cycles=args.cycles, seed=args.seed,
                                landmarks=args.landmarks):
             print(f"wrote {path}")
