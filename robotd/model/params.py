@@ -53,8 +53,9 @@ class PlaceParams:
     # rejects every far place. With Eq. 1's 1/l_k (quorum 1) the cell's own P was 0.85 at its spot and 0.74 after a
     # turn, never RT; at 0.5 some turns fell to 0.84. In abstract mode, 10% missed landmarks recruited x60 cells.
     window_deg: float = 30.0  # chosen: a landmark found more than this from its learned azimuth is a look-alike,
-    # not this landmark (a landmark 0.6 m away moves less than 30 degrees when the robot moves 0.3 m); measured:
-    # without it (180) a turn in place gave P 0.95 median / 0.88 at the 10th percentile, with it 0.98 / 0.96
+    # not this landmark (a landmark 0.6 m away moves less than 30 degrees when the robot moves 0.3 m); measured
+    # (quorum 0.5, graded activities): without it (180) a turn in place gave P 0.95 median / 0.88 at the 10th
+    # percentile, with it 0.98 / 0.96
 
 
 @dataclass(frozen=True)
