@@ -118,7 +118,8 @@ class PlaceCells:
         found = w & (x <= np.float32(math.radians(self.p.window_deg)))
         g = np.maximum(1.0 - x.astype(float) / (self.p.d * math.pi), 0.0)
         num = (np.where(found, g, 0.0) * fl[act][None, :]).sum(axis=1)
-        out[cand] = num / np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, cand])
+        # (never below 1: a cell learned from no landmark at all, by learn_cell, reads 0, not NaN)
+        out[cand] = num / np.maximum(np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, cand]), 1.0)
         return out
 
     def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0, floor: float = 0.0) -> np.ndarray:
