@@ -75,7 +75,10 @@ class HardwareBackend:
     kind = "hardware"
 
     def __init__(self, profile: str, port: str, *, deadman_s: float = 0.5, timeout_s: float = 0.1,
-                 retries: int = 2, baudrate: int = 0, compass=None, camera=None, listener=None) -> None:
+                 retries: int = 2, baudrate: int = 0, compass=None, camera=None, listener=None,
+                 vision: bool | None = None) -> None:
+        """``vision``: the robot runs the vision stage (the default when a camera is given); without a
+        camera it reports the camera missing, as a missing compass is reported."""
         from drivers import open_base
 
         if port.lower().startswith("replay://"):
@@ -87,7 +90,7 @@ class HardwareBackend:
         self.profile = self.base.profile
         self.compass = compass
         self.camera = camera
-        self.vision = camera is not None
+        self.vision = camera is not None if vision is None else vision
         self._last_ir: list[int] | None = None
 
     def connect(self) -> str:
@@ -117,6 +120,8 @@ class HardwareBackend:
         else:
             faults["compass"] = "no compass configured"
         frame = None
+        if self.camera is None and self.vision:
+            faults["camera"] = "no camera configured ([camera] source)"
         if self.camera is not None:
             st = self.camera.status()
             f = self.camera.latest()

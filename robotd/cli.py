@@ -52,7 +52,7 @@ def make_backend(cfg):
 
         camera = Camera(cfg.camera.source)
     return HardwareBackend(r.backend, r.port, deadman_s=b.deadman_s, timeout_s=b.timeout_s, retries=b.retries,
-                           baudrate=b.baudrate, compass=compass, camera=camera)
+                           baudrate=b.baudrate, compass=compass, camera=camera, vision=cfg.camera.vision)
 
 
 def status_line(state: dict) -> str:

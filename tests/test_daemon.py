@@ -262,6 +262,17 @@ def test_hardware_backend_on_a_pty_stops_the_base_on_sigterm(tmp_path):
         assert dev.received[0] == b"B" and dev.received[-1] == b"D,0,0"
 
 
+def test_a_robot_running_vision_without_a_camera_says_so(tmp_path):
+    with PtyFirmware(link_path=str(tmp_path / "tty")) as dev:
+        d = Daemon(HardwareBackend("koala", dev.path, deadman_s=0, vision=True), rate_hz=100)
+        d.start()
+        for _ in range(3):
+            d.cycle()
+        assert d.last_state["landmarks"] == "vision" and "camera" in d.last_state["faults"]
+        assert any(e["event"] == "camera_lost" for e in d.events) and d.last_state["place_cells"] == 0
+        d.shutdown()
+
+
 def test_hardware_fault_is_an_event_and_the_loop_goes_on(tmp_path, clock):
     with PtyFirmware(link_path=str(tmp_path / "tty")) as dev:
         b = HardwareBackend("koala", dev.path, deadman_s=0)
