@@ -52,9 +52,22 @@ def angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class PlaceCells:
-    omega: np.ndarray  # (batch, capacity, n_landmarks) w_ik
-    theta: np.ndarray  # learned azimuths theta^L_ik
-    length: np.ndarray  # l_k
+    length: np.ndarray  # (batch, capacity) l_k
+    _w: np.ndarray  # (batch, n_landmarks, capacity) bool
+    _t: np.ndarray  # (batch, n_landmarks, capacity) float32
+
+    # Stored landmark-major, (batch, n_landmarks, capacity): a view activates a few dozen landmarks, and
+    # their rows are then contiguous runs over the cells. ``omega``/``theta`` are the (batch, cell, landmark)
+    # views of the same memory.
+    @property
+    def omega(self) -> np.ndarray:
+        """w_ik, (batch, capacity, n_landmarks) bool."""
+        return self._w.transpose(0, 2, 1)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """theta^L_ik, the learned azimuths, (batch, capacity, n_landmarks) float32 radians."""
+        return self._t.transpose(0, 2, 1)
 
     def __init__(self, n_landmarks: int, params: PlaceParams | None = None, batch: int = 1,
                  capacity: int = 64) -> None:
@@ -73,14 +86,14 @@ class PlaceCells:
         self._alloc(capacity, n_landmarks)
 
     def _alloc(self, cap: int, nl: int) -> None:
-        old = getattr(self, "omega", None)
-        omega = np.zeros((self.batch, cap, nl), bool)
-        theta = np.zeros((self.batch, cap, nl), np.float32)  # radians; float32 halves the memory of vision maps
+        old = getattr(self, "_w", None)
+        w = np.zeros((self.batch, nl, cap), bool)
+        t = np.zeros((self.batch, nl, cap), np.float32)  # radians; float32 halves the memory of vision maps
         length = np.full((self.batch, cap), np.inf, np.float32)  # unused rows: bounds of 0, never candidates
         if old is not None:
-            c, n = old.shape[1], old.shape[2]
-            omega[:, :c, :n], theta[:, :c, :n], length[:, :c] = self.omega, self.theta, self.length
-        self.omega, self.theta, self.length = omega, theta, length
+            n, c = old.shape[1], old.shape[2]
+            w[:, :n, :c], t[:, :n, :c], length[:, :c] = self._w, self._t, self.length
+        self._w, self._t, self.length = w, t, length
         self.capacity, self.n_landmarks = cap, nl
 
     def grow_landmarks(self, n: int) -> None:
@@ -106,20 +119,20 @@ class PlaceCells:
         out = np.zeros(k)
         if k == 0 or len(act) == 0:
             return out
-        w = self.omega[b, :k][:, act]  # (k, active) bool
-        n = np.count_nonzero(w, axis=1)
+        w = self._w[b, act, :k]  # (active, k) bool: one contiguous run per active landmark
+        n = np.count_nonzero(w, axis=0)
         cand = np.nonzero(n >= max(floor, 1e-9) * self.p.quorum * self.length[b, :k] - 1e-6)[0]
         if len(cand) == 0:
             return out
-        w = w[cand]
+        w = w[:, cand]
         # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off
-        x = np.abs(self.theta[b, cand][:, act] - th[act].astype(np.float32)[None, :])
+        x = np.abs(self._t[b, act][:, cand] - th[act].astype(np.float32)[:, None])
         x = np.minimum(x, np.float32(2 * math.pi) - x)  # azimuths are in [0, 2 pi): the wrapped |difference|
         found = w & (x <= np.float32(math.radians(self.p.window_deg)))
         g = np.maximum(1.0 - x.astype(float) / (self.p.d * math.pi), 0.0)
-        num = (np.where(found, g, 0.0) * fl[act][None, :]).sum(axis=1)
+        num = (np.where(found, g, 0.0) * fl[act][:, None]).sum(axis=0)
         # (never below 1: a cell learned from no landmark at all, by learn_cell, reads 0, not NaN)
-        out[cand] = num / np.maximum(np.maximum(found.sum(axis=1), self.p.quorum * self.length[b, cand]), 1.0)
+        out[cand] = num / np.maximum(np.maximum(found.sum(axis=0), self.p.quorum * self.length[b, cand]), 1.0)
         return out
 
     def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0, floor: float = 0.0) -> np.ndarray:
