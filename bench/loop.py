@@ -117,6 +117,8 @@ def main() -> int:
     res = {"machine": f"{platform.machine()} {os.cpu_count()} cpu, Python {platform.python_version()}",
            "rate_hz": a.rate, "seconds": a.seconds}
     res["sim"] = run(SimBackend("one-room", seed=1), a.seconds, a.rate, measure_publish=True)
+    # the daemon's default: rendered camera frames through the vision stage
+    res["sim_vision"] = run(SimBackend("one-room", seed=1, vision=True), a.seconds, a.rate, measure_publish=False)
     with tempfile.TemporaryDirectory() as tmp, PtyFirmware(link_path=f"{tmp}/tty") as dev:
         with PtyCompass("hmr3000", heading=dev.firmware.body.compass_heading, link_path=f"{tmp}/cmp") as comp:
             from drivers.compass import Compass
@@ -127,7 +129,7 @@ def main() -> int:
         print(json.dumps(res))
         return 0
     print(f"loop at {a.rate:g} Hz for {a.seconds:g} s, {res['machine']}")
-    for name in ("sim", "pty_firmware"):
+    for name in ("sim", "sim_vision", "pty_firmware"):
         r = res[name]
         st = "  ".join(f"{k} {v:.2f}" for k, v in r["stage_ms_median"].items())
         print(f"  {name:<13} cycles {r['cycles']:>5}  overruns {r['overruns']:>3}  lateness p50 "
