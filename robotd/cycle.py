@@ -95,7 +95,7 @@ class CycleOutput:
 
     def record(self, cycle: int) -> CycleRecord:
         r, d = self.readings, self.decision
-        lm = r.landmark_ids if "camera" not in r.faults else None
+        lm = self.observation.landmark_ids  # what the agent was given: the rule is Cycle.observation's alone
         return CycleRecord(
             cycle=cycle, heading_deg=r.heading_deg,
             encoders=None if r.encoders is None else [int(r.encoders[0]), int(r.encoders[1])],

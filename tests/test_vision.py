@@ -88,3 +88,27 @@ def test_an_agent_with_vision_learns_places_from_frames(cam, tmp_path):
     other = Agent(body_of(KOALA), vision=LandmarkVision())
     other.load(tmp_path / "v.npz")
     assert other.vision.n == agent.vision.n and np.array_equal(other.vision.prototypes, agent.vision.prototypes)
+
+
+def test_bad_images_are_refused_by_what_is_wrong_with_them():
+    v = LandmarkVision()
+    with pytest.raises(ValueError, match="uint8"):
+        v.process(np.zeros((240, 1500), np.float32), 0.0, is_panorama=True)
+    with pytest.raises(ValueError, match="too small"):
+        v.process(np.zeros((20, 1500), np.uint8), 0.0, is_panorama=True)
+    with pytest.raises(ValueError, match="channels"):
+        v.process(np.zeros((240, 1500, 2), np.uint8), 0.0, is_panorama=True)
+    L, th = v.process(np.zeros((240, 1500, 4), np.uint8), 0.0, is_panorama=True)  # BGRA is fine; blank: no landmarks
+    assert len(L) == len(th) == v.n
+
+
+def test_snapshots_won_in_one_frame_are_averaged_into_their_prototype():
+    v = LandmarkVision()
+    a = np.ones(1024, np.float32) / 32.0
+    v._add(a)
+    b, c = a.copy(), a.copy()
+    b[:40], c[40:80] = -b[:40], -c[40:80]  # two views of it, each a little off, in the same frame
+    b, c = b / np.linalg.norm(b), c / np.linalg.norm(c)
+    v.recognise(np.stack([b, c]), learn=True)
+    mean = (a + b + c) / 3
+    assert v.uses[0] == 3 and np.allclose(v.prototypes[0], mean / np.linalg.norm(mean), atol=1e-6)

@@ -83,7 +83,7 @@ class LandmarkVision:
 
     # -- image stages -------------------------------------------------------------------------------
     def unwrap(self, frame: np.ndarray) -> np.ndarray:
-        gray = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        gray = _grey(frame)
         # bilinear: nearest-pixel sampling makes the snapshots of a rotated view differ (measured)
         return cv2.remap(gray, self._maps[0], self._maps[1], cv2.INTER_LINEAR)
 
@@ -182,23 +182,26 @@ class LandmarkVision:
         act_list = [acts]
         match_list = [sims[v_idx, j_idx].astype(float)]
         if learn:
-            if known.any():  # the winners move towards what they saw (then renormalised)
+            if known.any():  # each winner: the running mean of every snapshot it has won (then renormalised)
                 kv = np.nonzero(known)[0]
-                w = sims[kv].argmax(axis=1)
-                rate = (1.0 / (self._uses[w] + 1.0)).astype(np.float32)[:, None]
-                proto = self._protos[w] * (1 - rate) + rate * views[kv]
+                w, inv, cnt = np.unique(sims[kv].argmax(axis=1), return_inverse=True, return_counts=True)
+                total = np.zeros((len(w), views.shape[1]), np.float32)
+                np.add.at(total, inv, views[kv])
+                uses = self._uses[w].astype(np.float32)[:, None]
+                proto = (self._protos[w] * uses + total) / (uses + cnt[:, None])
                 self._protos[w] = proto / np.maximum(1e-9, np.linalg.norm(proto, axis=1, keepdims=True))
-                np.add.at(self._uses, w, 1)
+                self._uses[w] += cnt
+            first_new = self._n
             for v in np.nonzero(~known)[0].tolist():  # new landmarks (few, once the world is known)
                 if self.n >= p.max_landmarks:
                     break
-                if self.n:  # an earlier snapshot of this frame may have just taught this very view
-                    prev = self._protos[self._n - 1]
-                    sim = float(views[v] @ prev)
-                    if sim >= p.vigilance:
-                        pairs.append(np.array([[v, self._n - 1]]))
+                if self._n > first_new:  # a snapshot earlier in this frame may have just taught this very view
+                    taught = self._protos[first_new:self._n] @ views[v]
+                    j = int(np.argmax(taught))
+                    if float(taught[j]) >= p.vigilance:
+                        pairs.append(np.array([[v, first_new + j]]))
                         act_list.append(np.array([1.0]))
-                        match_list.append(np.array([sim]))
+                        match_list.append(np.array([float(taught[j])]))
                         continue
                 pairs.append(np.array([[v, self._add(views[v])]]))
                 act_list.append(np.array([1.0]))
@@ -209,9 +212,15 @@ class LandmarkVision:
     def process(self, frame: np.ndarray, heading_deg: float, learn: bool = True,
                 is_panorama: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """A camera frame (or a panorama) and the compass heading -> (L, theta) per landmark neuron."""
+        frame = np.asarray(frame)
+        if frame.ndim not in (2, 3) or frame.dtype != np.uint8:
+            raise ValueError(f"vision: an image is a 2-D grey or 3-D BGR uint8 array, not {frame.dtype} "
+                             f"of shape {frame.shape}")
         pano = frame if is_panorama else self.unwrap(frame)
-        if pano.ndim == 3:
-            pano = cv2.cvtColor(pano, cv2.COLOR_BGR2GRAY)
+        if pano.shape[0] < self.p.snapshot + 3 or pano.shape[1] < 2 * self.p.snapshot:
+            raise ValueError(f"vision: a panorama of {pano.shape[1]}x{pano.shape[0]} is too small for "
+                             f"{self.p.snapshot}-pixel snapshots")
+        pano = _grey(pano)
         grad = self.gradient(pano)
         cols, rows, _ = self.focal_points(grad)
         views = self.snapshots(grad, cols, rows)
@@ -236,6 +245,15 @@ class LandmarkVision:
         self._protos = np.vstack([protos, np.zeros((max(64, len(protos)), protos.shape[1]), np.float32)])
         self._uses = np.concatenate([st["uses"].astype(np.int64), np.zeros(max(64, len(protos)), np.int64)])
         self._n = len(protos)
+
+
+def _grey(img: np.ndarray) -> np.ndarray:
+    if img.ndim == 2:
+        return img
+    code = {1: None, 3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}.get(img.shape[2], -1)
+    if code == -1:
+        raise ValueError(f"vision: an image with {img.shape[2]} channels (grey, BGR or BGRA expected)")
+    return img[..., 0] if code is None else cv2.cvtColor(img, code)
 
 
 def _vertex(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
