@@ -11,7 +11,7 @@ import time
 from firmware_protocol.profiles import PROFILES
 
 from . import __version__
-from .config import BACKENDS
+from .config import BACKENDS, LANDMARK_MODES
 from .errors import RobotdError, UsageError
 
 
@@ -270,6 +270,19 @@ def cmd_messages(args: argparse.Namespace) -> int:
     return 0
 
 
+def _at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if n < lo:
+            raise argparse.ArgumentTypeError(f"{n} is less than {lo}")
+        return n
+
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robotd", description="Onboard controller daemon for Koala / Labo3 robots.")
     p.add_argument("--version", action="version", version=f"robotd {__version__}")
@@ -280,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--backend", default=None, choices=list(BACKENDS))
     run.add_argument("--port", default=None, help="the base's serial device or URL")
     run.add_argument("--world", default=None, help="sim backend: preset or world file")
-    run.add_argument("--landmarks", default=None, choices=["vision", "abstract"],
+    run.add_argument("--landmarks", default=None, choices=list(LANDMARK_MODES),
                      help="vision (default: camera images, the paper's system) or abstract (simulator only: "
                           "exact landmark ids, a fast experimental mode)")
     run.add_argument("--rate", type=float, default=None, help="loop rate in Hz (default 20)")
@@ -365,16 +378,16 @@ def build_parser() -> argparse.ArgumentParser:
     rc = exp_sub.add_parser("recognition", help="place recognition after exploration: rotation, place fields, "
                                                 "new poses, saturation (and robustness with --noise)")
     rc.add_argument("--world", default="one-room")
-    rc.add_argument("--cycles", type=int, default=50_000, help="exploration cycles")
+    rc.add_argument("--cycles", type=_at_least(2), default=50_000, help="exploration cycles")
     rc.add_argument("--seed", type=int, default=1)
-    rc.add_argument("--poses", type=int, default=200, help="new poses asked after the exploration")
+    rc.add_argument("--poses", type=_at_least(1), default=200, help="new poses asked after the exploration")
     rc.add_argument("--noise", default=None, metavar="K=V,...",
                     help="degraded sensing: miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2 (any subset); "
                          "the clean run is made too and compared")
     rc.add_argument("--json", action="store_true")
     rc.set_defaults(func=cmd_experiment)
     for sp in (t1, go, fg, rc):
-        sp.add_argument("--landmarks", default="vision", choices=["vision", "abstract"],
+        sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "
                              "(the simulator's exact landmark ids: fast, experimental)")
     return p

@@ -53,6 +53,8 @@ class Perturbation:
     @classmethod
     def parse(cls, text: str | None) -> Perturbation:
         """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2`` (any subset)."""
+        from .errors import UsageError
+
         if not text:
             return cls()
         values: dict = {}
@@ -60,10 +62,16 @@ class Perturbation:
             key, _, val = part.partition("=")
             key = key.strip()
             if key not in cls.__dataclass_fields__:
-                from .errors import UsageError
-
                 raise UsageError(f"--noise: unknown key {key!r}; known: {sorted(cls.__dataclass_fields__)}")
-            values[key] = bool(float(val)) if key == "occluder" else float(val)
+            try:
+                x = float(val)
+            except ValueError:
+                raise UsageError(f"--noise: {key}={val!r} is not a number") from None
+            limits = {"miss": (0.0, 0.99), "gain": (0.0, 0.9), "sensor_sd": (0.0, 100.0), "occluder": (0.0, 1.0),
+                      "azimuth_deg": (0.0, 180.0)}[key]
+            if not limits[0] <= x <= limits[1]:
+                raise UsageError(f"--noise: {key}={x:g} is outside [{limits[0]:g}, {limits[1]:g}]")
+            values[key] = bool(x) if key == "occluder" else x
         return cls(**values)
 
 

@@ -47,3 +47,17 @@ def test_landmark_mode_config_and_the_old_vision_key():
         from_dict({"camera": {"landmarks": "sonar"}})
     with pytest.raises(ConfigError, match=r"\[camera\] abstract_miss"):
         from_dict({"camera": {"abstract_miss": 1.5}})
+
+
+@pytest.mark.parametrize("noise,says", [("miss=lots", "not a number"), ("gain=5", "outside"),
+                                        ("blur=1", "unknown key")])
+def test_bad_noise_options_are_named(noise, says, capsys):
+    assert cli.main(["experiment", "recognition", "--landmarks", "abstract", "--cycles", "10", "--noise", noise]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err
+
+
+def test_a_recognition_run_needs_cycles_and_poses(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["experiment", "recognition", "--cycles", "0"])
+    assert e.value.code == 2 and "less than 2" in capsys.readouterr().err
