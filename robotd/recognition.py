@@ -11,7 +11,9 @@ learning off, the learned model is asked about poses it was not given:
   and 50 cm away in a random direction (median over spots: Fig. 2's profile);
 - ``recognised``: the fraction of random poses (random position not on the path, random heading)
   where some cell reaches RT; ``same_winner``: the fraction where two random headings at the same
-  spot give the same winning cell;
+  spot give the same winning cell; the control: how far from the query the winning cell was learned
+  (``winner_learned_m_median``, ``winner_learned_within_50cm``) beside a cell taken at random
+  (``chance_learned_m_median``): a recognition by a look-alike far away is no recognition;
 - ``place_cells`` and ``second_half_recruited`` (the fraction of the cells recruited in the second
   half of the exploration: saturation).
 
@@ -88,16 +90,22 @@ def _rig(world: str, vision: bool, seed: int, noise: Perturbation, params: Model
 
 def explore(world: str, vision: bool, cycles: int, seed: int, noise: Perturbation = Perturbation(),
             params: ModelParams | None = None, progress=None):
-    """Explore ``world`` for ``cycles``; returns the rig, the trajectory and the count at half time."""
+    """Explore ``world`` for ``cycles``; returns the rig, the trajectory and the count at half time.
+    ``rig.recruited_at`` keeps the true position where each place cell was recruited (the control of
+    ``measure``: is the winning cell one learned near here?)."""
     rig = _rig(world, vision, seed, noise, params or ModelParams())
     cam = rig.backends[0].camera
     rng = np.random.default_rng(seed + 7)
     traj = np.zeros((cycles, 2))
     half = 0
+    places = rig.kernels[0].agent.places
+    rig.recruited_at = []
     for c in range(cycles):
         if noise.occluder and cam is not None and c % 100 == 0:
             cam.occluder = (float(rng.uniform(0, 2 * math.pi)), math.radians(20.0))
+        before, here = int(places.count[0]), rig.sim.animats.pose[0, :2].copy()  # sensed here, this cycle
         rig.step()
+        rig.recruited_at += [here] * (int(places.count[0]) - before)
         traj[c] = rig.sim.animats.pose[0, :2]
         if c + 1 == cycles // 2:
             half = int(rig.kernels[0].agent.places.count[0])
@@ -148,12 +156,17 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
     far = cKDTree(traj).query(free)[0] >= 0.02
     pool = free[far] if far.sum() >= poses else free
     pts = pool[rng.choice(len(pool), poses, replace=len(pool) < poses)] + rng.uniform(-0.01, 0.01, (poses, 2))
-    recognised, same = [], []
+    recognised, same, near, chance = [], [], [], []
+    cells_xy = np.asarray(getattr(rig, "recruited_at", []), float).reshape(-1, 2)
     for x, y in pts:
         a1 = probe.activity(x, y, rng.uniform(-math.pi, math.pi))
         a2 = probe.activity(x, y, rng.uniform(-math.pi, math.pi))
         recognised.append(len(a1) > 0 and a1.max() >= rt)
         same.append(len(a1) > 0 and len(a2) > 0 and int(np.argmax(a1)) == int(np.argmax(a2)))
+        if recognised[-1] and len(cells_xy) == len(a1):
+            # the control: where the winning cell was learned, against where a cell taken at random was
+            near.append(float(np.hypot(*(cells_xy[int(np.argmax(a1))] - (x, y)))))
+            chance.append(float(np.hypot(*(cells_xy[int(rng.integers(len(cells_xy)))] - (x, y)))))
     # a fresh cell per spot: its P under rotation and with distance
     rot36, rot100 = [], []
     dist: dict[int, list[float]] = {0: [], 5: [], 10: [], 20: [], 50: []}
@@ -183,6 +196,9 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
     rotation = np.array(rot36 + rot100)
     return {
         "recognised": float(np.mean(recognised)), "same_winner": float(np.mean(same)),
+        "winner_learned_m_median": float(np.median(near)) if near else None,
+        "winner_learned_within_50cm": float(np.mean(np.array(near) <= 0.5)) if near else None,
+        "chance_learned_m_median": float(np.median(chance)) if chance else None,
         "p_by_distance_cm": {str(d): float(np.median(v)) if v else None for d, v in dist.items()},
         "rotation_p_median": float(np.median(rotation)), "rotation_p_p5": float(np.percentile(rotation, 5)),
         "rotation_36_p5": float(np.percentile(rot36, 5)), "rotation_random_p5": float(np.percentile(rot100, 5)),
@@ -212,6 +228,10 @@ def recognition(world: str = "one-room", landmarks: str = "vision", cycles: int 
     return out
 
 
+def _f(v, fmt: str) -> str:
+    return "-" if v is None else format(v, fmt)
+
+
 def format_recognition(r: dict) -> str:
     d = r["p_by_distance_cm"]
     lines = [f"recognition in {r['world']} ({r['landmarks']} landmarks), {r['cycles']} exploration cycles, "
@@ -221,6 +241,9 @@ def format_recognition(r: dict) -> str:
              f"transitions {r['transitions']}, landmark neurons {r['landmark_neurons']}",
              f"  recognised {100 * r['recognised']:.1f}% of {r['poses']} new poses, same winner at two headings "
              f"{100 * r['same_winner']:.1f}%",
+             f"  control: the winning cell was learned {_f(r['winner_learned_m_median'], '.2f')} m away (median; "
+             f"{_f(r['winner_learned_within_50cm'], '.0%')} within 50 cm), a cell taken at random "
+             f"{_f(r['chance_learned_m_median'], '.2f')} m",
              "  P by distance: " + "  ".join(f"{k} cm {v:.3f}" for k, v in d.items() if v is not None),
              f"  turned in place: P median {r['rotation_p_median']:.3f}, 5th percentile {r['rotation_p_p5']:.3f}"]
     if "growth_over_clean" in r:

@@ -70,3 +70,5 @@ def test_recognition_experiment_cli_reports_every_figure():
         assert key in res
     assert res["landmarks"] == "abstract" and set(res["p_by_distance_cm"]) == {"0", "5", "10", "20", "50"}
     assert 0.0 <= res["recognised"] <= 1.0 and res["place_cells"] > 5
+    # the control: the winner is a cell learned near the query, far nearer than a cell taken at random
+    assert res["winner_learned_m_median"] < 0.5 * res["chance_learned_m_median"]
