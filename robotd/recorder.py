@@ -140,9 +140,10 @@ def recorded_vision(meta: dict) -> bool:
     if "landmarks" in meta:
         return meta["landmarks"] == "vision"
     cfg = meta["config"]
-
-    backend = cfg["robot"]["backend"]
-    return bool(cfg["camera"]["vision"] or (backend != "sim" and cfg["camera"]["source"]))
+    backend, camera = cfg["robot"]["backend"], cfg["camera"]
+    if "landmarks" in camera:  # format 2 without the run's metadata (a recorder used without the daemon)
+        return camera["landmarks"] == "vision" and (backend == "sim" or bool(camera["source"]))
+    return bool(camera["vision"] or (backend != "sim" and camera["source"]))
 
 
 def replay(path: str, progress=None) -> dict:

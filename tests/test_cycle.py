@@ -157,3 +157,14 @@ def test_a_vision_run_replays_from_its_recorded_frames(tmp_path):
     assert d.last_state["landmarks"] == "vision" and d.agent.vision.n > 10
     res = replay(str(path))
     assert res["cycles"] == 25 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
+
+
+def test_a_recording_without_the_runs_metadata_still_names_its_mode():
+    from robotd.recorder import recorded_vision
+
+    cfg = Config().as_dict()
+    assert recorded_vision({"config": cfg}) is True  # the default: vision on the simulator
+    cfg["camera"]["landmarks"] = "abstract"
+    assert recorded_vision({"config": cfg}) is False
+    old = {"config": {"robot": {"backend": "sim"}, "camera": {"source": "", "vision": False}}}  # robotd 0.1
+    assert recorded_vision(old) is False
