@@ -56,7 +56,7 @@ def test_table1_from_images_runs_frames_through_the_daemons_vision():
     res = table1(animats=1, cycles=60, workers=1, worlds=("one-room",), seed=2)
     assert res["run"]["landmarks"] == "vision"
     row = res["worlds"]["one-room"]
-    assert row["nbp"] >= 1 and row["nbt"] >= 0
+    assert row["nbp"] >= 2  # recruited from frames (60 cycles of a moving robot see more than one place)
     assert "vision landmarks" in format_table1(res)
 
 
