@@ -94,7 +94,15 @@ class LandmarkVision:
         gy = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 0, 1, ksize=3), alpha=0.5)
         return cv2.add(gx, gy)
 
-    def focal_points(self, grad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def smoothed(self, grad: np.ndarray) -> np.ndarray:
+        """The gradient smoothed by ``snapshot_blur_px`` (float32): the snapshots sample it, and the DoG's
+        narrow Gaussian is computed from it (Gaussians compose: one blur serves both)."""
+        g = grad.astype(np.float32)
+        b = self.p.snapshot_blur_px
+        return _blur(g, b) if b > 0 else g
+
+    def focal_points(self, grad: np.ndarray, smooth: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(columns in the unpadded panorama, rows, DoG responses) of the strongest curvature points,
         at sub-pixel positions.
 
@@ -105,11 +113,14 @@ class LandmarkVision:
         p = self.p
         s1, s2 = p.dog_sigma
         g = grad.astype(np.float32)
-        # The narrow Gaussian at full resolution; the wide one is smooth enough to be computed at half
-        # resolution (after the pyramid's own anti-alias blur) and interpolated back: a third of the cost.
-        fine = cv2.GaussianBlur(g, (0, 0), s1)
+        sm = self.smoothed(grad) if smooth is None else smooth
+        b = max(p.snapshot_blur_px, 0.0)  # how much ``sm`` is already blurred
+        # The narrow Gaussian at full resolution, from the snapshot image (sigma^2 add up); the wide one is
+        # smooth enough to be computed at half resolution (after the pyramid's own anti-alias blur) and
+        # interpolated back: a third of the cost.
+        fine = _blur(sm, math.sqrt(s1 * s1 - b * b)) if s1 > b else _blur(g, s1)
         small = cv2.pyrDown(g)  # its 5-tap kernel is a Gaussian of sigma ~1.1 (full-resolution pixels)
-        wide = cv2.GaussianBlur(small, (0, 0), math.sqrt(max(s2 * s2 - 1.1 ** 2, 0.25)) / 2)
+        wide = _blur(small, math.sqrt(max(s2 * s2 - 1.1 ** 2, 0.25)) / 2)
         dog = fine - cv2.resize(wide, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_LINEAR)
         k = 2 * p.min_separation_px - 1  # a peak is the maximum of its k x k square: peaks are min_separation apart
         peaks = (dog >= cv2.dilate(dog, np.ones((k, k), np.uint8))) & (dog > 0)
@@ -117,7 +128,7 @@ class LandmarkVision:
         peaks[:half], peaks[-half:] = False, False  # a snapshot needs room above and below
         w = grad.shape[1] - 2 * self._pad
         peaks[:, : self._pad], peaks[:, self._pad + w:] = False, False  # the padding repeats the other end
-        rows, cols = np.nonzero(peaks)
+        rows, cols = np.divmod(np.flatnonzero(peaks), peaks.shape[1])  # (flat indices: ten times np.nonzero's speed)
         resp = dog[rows, cols]
         if len(resp) > p.n_focal:
             top = np.argpartition(-resp, p.n_focal)[: p.n_focal]
@@ -128,13 +139,14 @@ class LandmarkVision:
         y = rows + _vertex(dog[rows - 1, cols], m, dog[rows + 1, cols])
         return np.mod(x - self._pad, w), y, resp  # a refined peak may cross column 0: the panorama wraps
 
-    def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray,
+                  smooth: np.ndarray | None = None) -> np.ndarray:
         """(n, snapshot^2) binarised log-polar views around each focal point, unit-normalised.
 
         One ``cv2.remap`` samples every view at once (bilinear, at the sub-pixel centres): rows are
         angles, columns log-radii from ``snapshot_r0_px`` out to half the snapshot size. The gradient
-        is smoothed first (``snapshot_blur_px``): the innermost radii would otherwise sample single,
-        noisy pixels, whose binarised values flip from one frame to the next."""
+        is smoothed first (``snapshot_blur_px``, see :meth:`smoothed`): the innermost radii would
+        otherwise sample single, noisy pixels, whose binarised values flip from one frame to the next."""
         p = self.p
         s = p.snapshot
         if not hasattr(self, "_lp"):
@@ -145,9 +157,7 @@ class LandmarkVision:
         n = len(cols)
         if n == 0:
             return np.zeros((0, s * s), np.float32)
-        g = grad.astype(np.float32)
-        if p.snapshot_blur_px > 0:
-            g = np.asarray(cv2.GaussianBlur(g, (0, 0), p.snapshot_blur_px), np.float32)
+        g = self.smoothed(grad) if smooth is None else smooth
         mx = (self._lp[0][None] + (cols + self._pad).astype(np.float32)[:, None, None]).reshape(n * s, s)
         my = (self._lp[1][None] + rows.astype(np.float32)[:, None, None]).reshape(n * s, s)
         lp = cv2.remap(g, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(n, s * s)
@@ -222,8 +232,9 @@ class LandmarkVision:
                              f"{self.p.snapshot}-pixel snapshots")
         pano = _grey(pano)
         grad = self.gradient(pano)
-        cols, rows, _ = self.focal_points(grad)
-        views = self.snapshots(grad, cols, rows)
+        smooth = self.smoothed(grad)
+        cols, rows, _ = self.focal_points(grad, smooth)
+        views = self.snapshots(grad, cols, rows, smooth)
         pairs, acts, match = self.recognise(views, learn)
         L, theta = np.zeros(self.n), np.zeros(self.n)
         if len(pairs):
@@ -254,6 +265,13 @@ def _grey(img: np.ndarray) -> np.ndarray:
     if code == -1:
         raise ValueError(f"vision: an image with {img.shape[2]} channels (grey, BGR or BGRA expected)")
     return img[..., 0] if code is None else cv2.cvtColor(img, code)
+
+
+def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
+    """A Gaussian blur truncated at 3 sigma (OpenCV's default for float images is 4 sigma: a third more
+    taps for weights below 0.3 %)."""
+    k = 2 * math.ceil(3.0 * sigma) + 1
+    return np.asarray(cv2.GaussianBlur(img, (k, k), sigma), np.float32)
 
 
 def _vertex(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
