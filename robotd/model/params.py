@@ -52,10 +52,14 @@ class PlaceParams:
     # turn in place, 0.49 10 cm away, and at most 0.21 from anywhere more than 1 m away: a third keeps every turn and
     # rejects every far place. With Eq. 1's 1/l_k (quorum 1) the cell's own P was 0.85 at its spot and 0.74 after a
     # turn, never RT; at 0.5 some turns fell to 0.84. In abstract mode, 10% missed landmarks recruited x60 cells.
-    window_deg: float = 30.0  # chosen: a landmark found more than this from its learned azimuth is a look-alike,
-    # not this landmark (a landmark 0.6 m away moves less than 30 degrees when the robot moves 0.3 m); measured
-    # (quorum 0.5, graded activities): without it (180) a turn in place gave P 0.95 median / 0.88 at the 10th
-    # percentile, with it 0.98 / 0.96
+    window_deg: float = 15.0  # chosen: a landmark found further than this from its learned azimuth is a look-alike,
+    # not this landmark displaced. RT = 0.97 with d = 1 tolerates a mean error of (1 - RT) * d * 180 = 5.4 degrees
+    # over a cell's landmarks, so one landmark 3x as far off as that average is already no part of a recognised
+    # place. Measured (vision, one room, a cell's own spot seen in a new frame at a new heading): 86 % of its
+    # matched landmarks are within 1 degree, 9 % are 10-30 degrees off (a second mode: look-alike snapshots), and
+    # those few set P's noise. 10,000-cycle explorations, window 30 / 15 / 10: 705 / 372 / 355 place cells, new
+    # poses recognised 94.5 / 98.5 / 98.5 %, the same winner at two headings 55.5 / 75.5 / 75.5 %, P 20 cm away
+    # 0.957 / 0.970 / 0.971 and 50 cm away 0.83 / 0.60 / 0.53 (a place field with a plateau and an edge)
 
 
 @dataclass(frozen=True)
