@@ -94,15 +94,7 @@ class LandmarkVision:
         gy = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 0, 1, ksize=3), alpha=0.5)
         return cv2.add(gx, gy)
 
-    def smoothed(self, grad: np.ndarray) -> np.ndarray:
-        """The gradient smoothed by ``snapshot_blur_px`` (float32): the snapshots sample it, and the DoG's
-        narrow Gaussian is computed from it (Gaussians compose: one blur serves both)."""
-        g = grad.astype(np.float32)
-        b = self.p.snapshot_blur_px
-        return _blur(g, b) if b > 0 else g
-
-    def focal_points(self, grad: np.ndarray, smooth: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def focal_points(self, grad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(columns in the unpadded panorama, rows, DoG responses) of the strongest curvature points,
         at sub-pixel positions.
 
@@ -113,12 +105,9 @@ class LandmarkVision:
         p = self.p
         s1, s2 = p.dog_sigma
         g = grad.astype(np.float32)
-        sm = self.smoothed(grad) if smooth is None else smooth
-        b = max(p.snapshot_blur_px, 0.0)  # how much ``sm`` is already blurred
-        # The narrow Gaussian at full resolution, from the snapshot image (sigma^2 add up); the wide one is
-        # smooth enough to be computed at half resolution (after the pyramid's own anti-alias blur) and
-        # interpolated back: a third of the cost.
-        fine = _blur(sm, math.sqrt(s1 * s1 - b * b)) if s1 > b else _blur(g, s1)
+        # The narrow Gaussian at full resolution; the wide one is smooth enough to be computed at half
+        # resolution (after the pyramid's own anti-alias blur) and interpolated back: a third of the cost.
+        fine = _blur(g, s1)
         small = cv2.pyrDown(g)  # its 5-tap kernel is a Gaussian of sigma ~1.1 (full-resolution pixels)
         wide = _blur(small, math.sqrt(max(s2 * s2 - 1.1 ** 2, 0.25)) / 2)
         dog = fine - cv2.resize(wide, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_LINEAR)
@@ -139,14 +128,15 @@ class LandmarkVision:
         y = rows + _vertex(dog[rows - 1, cols], m, dog[rows + 1, cols])
         return np.mod(x - self._pad, w), y, resp  # a refined peak may cross column 0: the panorama wraps
 
-    def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray,
-                  smooth: np.ndarray | None = None) -> np.ndarray:
+    def snapshots(self, grad: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """(n, snapshot^2) binarised log-polar views around each focal point, unit-normalised.
 
-        One ``cv2.remap`` samples every view at once (bilinear, at the sub-pixel centres): rows are
-        angles, columns log-radii from ``snapshot_r0_px`` out to half the snapshot size. The gradient
-        is smoothed first (``snapshot_blur_px``, see :meth:`smoothed`): the innermost radii would
-        otherwise sample single, noisy pixels, whose binarised values flip from one frame to the next."""
+        Rows are angles, columns log-radii from ``snapshot_r0_px`` out to half the snapshot size, sampled
+        bilinearly at the sub-pixel centres. The gradient is smoothed first (``snapshot_blur_px``): the
+        innermost radii would otherwise sample single, noisy pixels, whose binarised values flip from one
+        frame to the next. Only the views are smoothed, not the whole panorama: the squares around the
+        points (with a 3-sigma margin) are stacked into one strip, blurred and sampled by one ``cv2.remap``
+        (the margin keeps each square's blur free of its neighbours in the strip)."""
         p = self.p
         s = p.snapshot
         if not hasattr(self, "_lp"):
@@ -157,10 +147,23 @@ class LandmarkVision:
         n = len(cols)
         if n == 0:
             return np.zeros((0, s * s), np.float32)
-        g = self.smoothed(grad) if smooth is None else smooth
-        mx = (self._lp[0][None] + (cols + self._pad).astype(np.float32)[:, None, None]).reshape(n * s, s)
-        my = (self._lp[1][None] + rows.astype(np.float32)[:, None, None]).reshape(n * s, s)
-        lp = cv2.remap(g, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(n, s * s)
+        margin = math.ceil(3.0 * p.snapshot_blur_px) if p.snapshot_blur_px > 0 else 0
+        r = s // 2 + 1 + margin  # the square's half-size: the outer radius, a pixel for bilinear, the margin
+        size = 2 * r + 1
+        x = (cols + self._pad).astype(np.float32)
+        y = rows.astype(np.float32)
+        ix, iy = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+        # the squares, copied out of the panorama padded by r on every side (replicated border)
+        padded = cv2.copyMakeBorder(grad, r, r, r, r, cv2.BORDER_REPLICATE)
+        squares = np.lib.stride_tricks.sliding_window_view(padded, (size, size))[iy, ix]
+        strip = squares.astype(np.float32).reshape(n * size, size)
+        if margin:
+            strip = _blur(strip, p.snapshot_blur_px)
+        mx = self._lp[0][None] + (x - ix + r)[:, None, None]
+        my = self._lp[1][None] + (y - iy + r)[:, None, None] + (size * np.arange(n, dtype=np.float32))[:, None, None]
+        lp = cv2.remap(strip, mx.reshape(n * s, s).astype(np.float32), my.reshape(n * s, s).astype(np.float32),
+                       cv2.INTER_LINEAR,
+                       borderMode=cv2.BORDER_REPLICATE).reshape(n, s * s)
         out = (lp > np.median(lp, axis=1, keepdims=True)).astype(np.float32) * 2.0 - 1.0
         return out / math.sqrt(s * s)
 
@@ -232,9 +235,8 @@ class LandmarkVision:
                              f"{self.p.snapshot}-pixel snapshots")
         pano = _grey(pano)
         grad = self.gradient(pano)
-        smooth = self.smoothed(grad)
-        cols, rows, _ = self.focal_points(grad, smooth)
-        views = self.snapshots(grad, cols, rows, smooth)
+        cols, rows, _ = self.focal_points(grad)
+        views = self.snapshots(grad, cols, rows)
         pairs, acts, match = self.recognise(views, learn)
         L, theta = np.zeros(self.n), np.zeros(self.n)
         if len(pairs):
