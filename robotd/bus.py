@@ -17,6 +17,7 @@ Remote access is opt-in: endpoints and ``[zenoh.extra]`` (user/password, TLS,
 from __future__ import annotations
 
 import json
+import logging
 import queue
 from collections.abc import Callable
 
@@ -24,6 +25,9 @@ import zenoh
 
 from .commands import Command, CommandError, parse
 from .config import ConfigError, ZenohConfig
+from .logs import Throttle
+
+log = logging.getLogger("robotd.bus")
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 
@@ -67,6 +71,7 @@ class Bus:
         self._token = self.session.liveliness().declare_token(self.prefix)
         self.rejected = 0
         self.accepted = 0
+        self._bad = Throttle(log)  # a bad command is logged once per field a minute, not once per payload
 
     def _on_cmd(self, query) -> None:
         with query:
@@ -75,7 +80,15 @@ class Bus:
                 cmd = parse(raw)
             except CommandError as e:
                 self.rejected += 1
+                self._bad.warning(e.field, "command rejected: %s", e)
                 query.reply_err(json.dumps(e.as_reply()), encoding=JSON)
+                return
+            except Exception as e:  # a payload parse() did not foresee: still an answer, never a traceback
+                self.rejected += 1
+                self._bad.warning("internal", "command rejected (%s): %.200s", type(e).__name__, e)
+                query.reply_err(json.dumps({"ok": False, "field": "payload",
+                                            "error": f"payload: could not be read ({type(e).__name__})"}),
+                                encoding=JSON)
                 return
             self.accepted += 1
             reply = {"ok": True, "accepted": {k: v for k, v in cmd.__dict__.items() if v not in (None, False)}}

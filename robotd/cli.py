@@ -400,6 +400,9 @@ def main(argv: list[str] | None = None) -> int:
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     args = build_parser().parse_args(argv)
+    from . import logs
+
+    logs.setup()  # warnings and faults to stderr (the journal under systemd, with their levels)
     if getattr(args, "connect", "absent") is None:
         args.connect = ["tcp/127.0.0.1:7447"]
     from drivers.errors import DriverError

@@ -7,6 +7,11 @@ A command is a JSON object, one of::
 
 :func:`parse` returns a :class:`Command` or raises :class:`CommandError` whose
 ``field`` names what was wrong; the loop applies only parsed commands.
+
+Anyone who can reach the port can send anything, so every payload gets an answer and none costs
+much: a payload is at most ``MAX_PAYLOAD`` bytes (a command is a few dozen), nesting, numbers too big
+for a float and integers too long for Python are errors naming the field, and an error quotes at most
+``SHOW`` characters of what it was sent.
 """
 
 from __future__ import annotations
@@ -24,6 +29,17 @@ __all__ = ["GOALS", "KEYS", "MODES", "Command", "CommandError", "parse"]
 MODES = _MODES  # the agent's registry (robotd.model.agent)
 GOALS = ModelParams().motivation.kinds  # section 5's motivations
 KEYS = {"mode", "heading_deg", "goal", "save", "learning"}
+MAX_PAYLOAD = 4096  # bytes
+SHOW = 40  # characters of a bad value quoted in an error
+
+
+def _show(value) -> str:
+    """``repr(value)``, cut to ``SHOW`` characters (the reply never echoes a long payload back)."""
+    n = len(value) if isinstance(value, str | bytes) else None
+    text = repr(value[: 2 * SHOW] if n is not None else value)
+    if len(text) <= SHOW and (n is None or n <= 2 * SHOW):
+        return text
+    return f"{text[:SHOW]}... ({n if n is not None else len(text)} characters)"
 
 
 class CommandError(UsageError):
@@ -39,38 +55,51 @@ def parse(payload: bytes | str | dict) -> Command:
     if isinstance(payload, dict):
         d = payload
     else:
+        if len(payload) > MAX_PAYLOAD:
+            raise CommandError("payload", f"{len(payload)} bytes; a command is at most {MAX_PAYLOAD}")
         try:
             d = json.loads(payload)
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise CommandError("payload", f"not JSON ({e})") from None
+            raise CommandError("payload", f"not JSON ({_show(str(e))})") from None
+        except RecursionError:
+            raise CommandError("payload", "nested too deeply (a command is one flat JSON object)") from None
+        except ValueError as e:  # e.g. an integer longer than Python converts (4,300 digits)
+            raise CommandError("payload", f"unreadable number ({_show(str(e))})") from None
     if not isinstance(d, dict):
         raise CommandError("payload", "must be a JSON object")
     if not d:
         raise CommandError("payload", f"empty command; keys: {sorted(KEYS)}")
     unknown = set(d) - KEYS
     if unknown:
-        raise CommandError(sorted(unknown)[0], f"unknown key; known: {sorted(KEYS)}")
+        key = str(sorted(map(str, unknown))[0])
+        raise CommandError(key if len(key) <= SHOW else key[:SHOW] + "...", f"unknown key; known: {sorted(KEYS)}")
     mode = d.get("mode")
-    if mode is not None and mode not in MODES:
-        raise CommandError("mode", f"{mode!r} is not one of {MODES}")
+    if mode is not None and (not isinstance(mode, str) or mode not in MODES):
+        raise CommandError("mode", f"{_show(mode)} is not one of {MODES}")
     heading = d.get("heading_deg")
     if heading is not None:
-        if isinstance(heading, bool) or not isinstance(heading, int | float) or not math.isfinite(heading):
-            raise CommandError("heading_deg", f"{heading!r} is not a finite number")
+        if isinstance(heading, bool) or not isinstance(heading, int | float):
+            raise CommandError("heading_deg", f"{_show(heading)} is not a number")
+        try:
+            heading = float(heading)  # an integer of 309+ digits does not fit
+        except OverflowError:
+            raise CommandError("heading_deg", f"{_show(heading)} is too large for a heading") from None
+        if not math.isfinite(heading):
+            raise CommandError("heading_deg", f"{_show(heading)} is not a finite number")
         if mode != "joystick":
             raise CommandError("heading_deg", "only with mode joystick")
     if mode == "joystick" and heading is None:
         raise CommandError("heading_deg", "joystick mode needs a heading_deg")
     goal = d.get("goal")
     if goal is not None:
-        if goal not in GOALS:
-            raise CommandError("goal", f"{goal!r} is not one of {GOALS}")
+        if not isinstance(goal, str) or goal not in GOALS:
+            raise CommandError("goal", f"{_show(goal)} is not one of {GOALS}")
         if mode != "goal":
             raise CommandError("goal", "only with mode goal")
     save = d.get("save", False)
     if not isinstance(save, bool):
-        raise CommandError("save", f"{save!r} is not true/false")
+        raise CommandError("save", f"{_show(save)} is not true/false")
     learning = d.get("learning")
     if learning is not None and not isinstance(learning, bool):
-        raise CommandError("learning", f"{learning!r} is not true/false")
+        raise CommandError("learning", f"{_show(learning)} is not true/false")
     return Command(mode, None if heading is None else float(heading) % 360.0, goal, save, learning)

@@ -314,3 +314,37 @@ def test_run_against_a_missing_port_fails_with_its_name(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "run", "--backend", "koala", "--port", port, "--no-status",
                         "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 1 and "ttyNONE" in r.stderr and "Traceback" not in r.stderr
+
+
+# -- hostile commands (issue 10.1): every payload an answer naming the field, none echoed in full ----------------
+
+HOSTILE = [
+    (b'{"mode": "joystick", "heading_deg": ' + b"9" * 400 + b"}", "heading_deg"),  # OverflowError in float()
+    (b'{"mode": "joystick", "heading_deg": 1' + b"0" * 4095 + b"}", "payload"),  # over the size bound
+    (b"[" * 2000 + b"]" * 2000, "payload"),  # RecursionError in json
+    (b'{"mode": "' + b"x" * 3000 + b'"}', "mode"),
+    (b'{"mode": ["explore"]}', "mode"), (b'{"goal": {"eat": 1}}', "goal"),
+    (b"x" * 1_000_000, "payload"),
+]
+
+
+@pytest.mark.parametrize("payload,field", HOSTILE, ids=[f"{f}-{len(p)}" for p, f in HOSTILE])
+def test_hostile_commands_are_errors_naming_the_field_and_never_echo_the_payload(payload, field):
+    with pytest.raises(CommandError) as e:
+        parse(payload)
+    assert e.value.field == field
+    assert len(json.dumps(e.value.as_reply())) < 300  # 1 MB in must not be 1 MB out
+
+
+def test_a_flood_of_bad_commands_is_answered_and_logged_once_per_field(bus_daemon, caplog):
+    d, session, _ = bus_daemon
+    before = d.bus.rejected
+    with caplog.at_level("WARNING", logger="robotd.bus"):
+        for payload, field in HOSTILE * 3:
+            ok, reply = ask(session, "robot/t1/cmd", payload)
+            assert not ok and reply["field"] == field and len(reply["error"]) < 300
+    assert d.bus.rejected - before == 3 * len(HOSTILE)
+    lines = [r for r in caplog.records if r.name == "robotd.bus"]
+    assert len(lines) == len({f for _, f in HOSTILE})  # one line per field, not 21
+    ok, reply = ask(session, "robot/t1/cmd", '{"mode": "stop"}')  # and the port still works
+    assert ok and reply["ok"]
