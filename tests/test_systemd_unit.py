@@ -49,7 +49,7 @@ def test_unit_security_exposure_is_low(tmp_path):
                        capture_output=True, text=True)
     m = re.search(r"Overall exposure level for robotd\.service: ([0-9.]+)", r.stdout + r.stderr)
     assert m, r.stdout + r.stderr
-    assert float(m.group(1)) <= 3.0
+    assert float(m.group(1)) <= 2.0  # (1.8 with mbind allowed back)
 
 
 def test_unit_declares_what_the_daemon_relies_on():
@@ -79,3 +79,65 @@ def test_a_run_notifies_ready_watchdog_and_stopping(tmp_path):
         rx.close()
     assert msgs[0].startswith("READY=1") and "STATUS=" in msgs[0]
     assert msgs.count("WATCHDOG=1") >= 4  # every 0.2 s for 1.5 s while healthy
+
+
+# -- the unit's syscall filter, for real (issue 10.2) ------------------------------------------------------------
+
+
+def _group(name: str, cache: dict = {}) -> frozenset:  # noqa: B006 (a cache across calls, on purpose)
+    """A syscall name, or a systemd @group expanded (nested groups too) as systemd-analyze lists it."""
+    if not name.startswith("@"):
+        return frozenset([name.split(":")[0]])
+    if name not in cache:
+        out = subprocess.run([ANALYZE or "systemd-analyze", "syscall-filter", name], capture_output=True, text=True,
+                             check=True).stdout
+        names: set[str] = set()
+        for line in out.splitlines()[1:]:
+            line = line.strip()
+            if line and not line.startswith("#"):
+                names |= _group(line)
+        cache[name] = frozenset(names)
+    return cache[name]
+
+
+def unit_syscalls(text: str) -> set[str]:
+    """The syscalls a unit's SystemCallFilter= lines allow, in systemd's order of assignment: the first line
+    (without ~) is an allow-list, a later ~ line removes, a later plain line adds back."""
+    allowed: set[str] = set()
+    lines = re.findall(r"^SystemCallFilter=(.*)$", text, re.M)
+    assert lines and not lines[0].startswith("~"), "the unit's filter is an allow-list"
+    for line in lines:
+        deny = line.startswith("~")
+        names = set().union(*(_group(t) for t in line.lstrip("~").split()))
+        allowed = allowed - names if deny else allowed | names
+    # systemd never filters these (systemd.exec(5)): the process must be able to exec and exit
+    return allowed | {"execve", "exit", "exit_group", "getrlimit", "rt_sigreturn", "sigreturn"}
+
+
+def run_under_filter(allowed: set[str], tmp_path) -> subprocess.CompletedProcess:
+    """The installed robotd started as the unit starts it, under a seccomp filter that kills the process on any
+    other syscall (systemd's default action), loaded with libseccomp (pyseccomp) before the exec."""
+    robotd = Path(sys.executable).parent / "robotd"
+    code = (
+        "import os, sys, pyseccomp as s\n"
+        "f = s.SyscallFilter(s.KILL_PROCESS)\n"
+        f"for n in {sorted(allowed)!r}:\n"
+        "    try:\n        f.add_rule(s.ALLOW, n)\n"
+        "    except Exception:\n        pass  # a name this kernel/arch does not have\n"
+        "f.load()\n"
+        f"os.execv({str(robotd)!r}, [{str(robotd)!r}, 'run', '--duration', '2', '--no-status', '--state-dir', "
+        f"{str(tmp_path)!r}, '--zenoh-listen', 'tcp/127.0.0.1:{free_port()}'])\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+
+
+@needs_analyze
+def test_the_daemon_starts_and_runs_under_the_units_syscall_filter(tmp_path):
+    if os.environ.get("CI") != "true":  # CI installs it (a dev dependency); elsewhere it may be missing
+        pytest.importorskip("pyseccomp")
+    allowed = unit_syscalls((UNIT_DIR / "robotd.service").read_text())
+    r = run_under_filter(allowed, tmp_path)
+    assert r.returncode == 0, f"exit {r.returncode} under the unit's filter (-31: SIGSYS, a denied syscall)\n{r.stderr}"
+    assert (tmp_path / "model.npz").exists()  # it ran to the end and saved its map
+    # the control: the harness does enforce a filter (without mbind, numpy's OpenBLAS is killed at import)
+    assert run_under_filter(allowed - {"mbind"}, tmp_path).returncode == -31
