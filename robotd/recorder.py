@@ -18,8 +18,10 @@ zstd chunks and a flush every second bound what a crash loses (see :mod:`drivers
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
+import struct
 import time
 
 import cv2
@@ -244,16 +246,29 @@ def recover(src: str, dst: str) -> dict:
     """Rebuild a readable, indexed file from a recording cut short (kill -9, power loss): every record of
     the completed chunks is copied into a new file, which gets a proper summary and footer."""
     counts = {"schemas": 0, "channels": 0, "messages": 0, "metadata": 0, "attachments": 0}
-    schema_ids: dict[int, int] = {}
-    channel_ids: dict[int, int] = {}
-    pending_channels: list[Channel] = []
-    truncated = False
     if not os.path.isfile(src):
         raise RecordingError(f"{src}: no such recording")
     with open(src, "rb") as f:
         if f.read(8) != b"\x89MCAP0\r\n":
             raise RecordingError(f"{src}: not an MCAP file (its first bytes are not the MCAP magic)")
     tmp = dst + ".tmp"
+    try:
+        truncated = _copy_records(src, tmp, counts)
+    except BaseException:
+        with contextlib.suppress(OSError):  # nothing half-written is left behind, whatever happened
+            os.remove(tmp)
+        raise
+    os.replace(tmp, dst)
+    counts["truncated"] = truncated
+    return counts
+
+
+def _copy_records(src: str, tmp: str, counts: dict) -> bool:
+    """Every complete record of ``src`` into a new file ``tmp``; True if ``src`` ended in a cut record."""
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}
+    pending_channels: list[Channel] = []
+    truncated = False
     with open(src, "rb") as f, open(tmp, "wb") as out:
         w = Writer(out, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
         w.start(profile="robotd", library="robotd log recover")
@@ -280,11 +295,12 @@ def recover(src: str, dst: str) -> dict:
                     counts["attachments"] += 1
         except InvalidMagic:
             truncated = True  # a footer magic cut in half
-        except (McapError, EOFError, ValueError, AssertionError):
-            truncated = True  # the unfinished chunk at the end: everything before it is kept
+        except (McapError, EOFError, ValueError, AssertionError, struct.error):
+            # the unfinished record at the end (a chunk, an index, the summary; struct.error: a record cut
+            # inside its fixed-size fields): everything before it is kept
+            truncated = True
         w.finish()
         out.flush()
         os.fsync(out.fileno())
-    os.replace(tmp, dst)
-    counts["truncated"] = truncated
-    return counts
+    return truncated
+

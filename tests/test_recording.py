@@ -121,3 +121,42 @@ def test_bad_files_are_refused_by_name(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "log", "recover", str(tmp_path / "missing.mcap"),
                         str(tmp_path / "o.mcap")], capture_output=True, text=True)
     assert r.returncode == 2 and "missing.mcap" in r.stderr and "Traceback" not in r.stderr
+
+
+# -- any prefix of a recording recovers (issue 10.4) ---------------------------------------------------------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def finished_recording(tmp_path_factory):
+    """A finished recording, and where each of its chunks ends with how many messages it holds (read with
+    mcap's own chunk decoder: independent of ``recover``)."""
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    path = tmp_path_factory.mktemp("rec") / "full.mcap"
+    record_sim(path, 120)
+    with open(path, "rb") as f:
+        ends = sorted(ci.chunk_start_offset + ci.chunk_length for ci in make_reader(f).get_summary().chunk_indexes)
+    with open(path, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    counts = [sum(isinstance(x, Message) for x in breakup_chunk(c)) for c in chunks]
+    assert len(ends) == len(counts) >= 4
+    return path, list(zip(ends, counts, strict=True))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_any_prefix_of_a_recording_recovers_every_complete_chunk(finished_recording, tmp_path, data):
+    path, chunks = finished_recording
+    raw = path.read_bytes()
+    cut = data.draw(st.integers(8, len(raw)), label="cut")  # from the magic on (shorter is "not an MCAP file")
+    src, dst = tmp_path / f"cut{cut}.mcap", tmp_path / f"out{cut}.mcap"
+    src.write_bytes(raw[:cut])
+    counts = recover(str(src), str(dst))
+    assert counts["messages"] == sum(n for end, n in chunks if end <= cut)
+    assert not os.path.exists(str(dst) + ".tmp")
+    with open(dst, "rb") as f:  # a finished, indexed file
+        assert make_reader(f).get_summary().statistics.message_count == counts["messages"]
