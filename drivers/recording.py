@@ -15,6 +15,7 @@ streaming its completed chunks (the Python ``mcap`` reader has no recover mode).
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import re
@@ -67,6 +68,15 @@ class McapLog:
         self._last_flush = time.monotonic()
         self.closed = False
         self.messages = 0
+        # A write that fails (disk full, file size limit, I/O error) ends the recording, not the caller: the
+        # error is kept here for the owner to report, later writes are dropped, and what was flushed stays a
+        # valid prefix of an MCAP file (``robotd log recover`` makes it an indexed file again).
+        self.error: OSError | None = None
+
+    def _fail(self, e: OSError) -> None:
+        self.error, self.closed = e, True
+        with contextlib.suppress(OSError):
+            self._file.close()
 
     def channel(self, topic: str, schema_name: str, schema: dict) -> int:
         with self._lock:
@@ -88,12 +98,15 @@ class McapLog:
             if self.closed:
                 return
             self._seq[channel_id] += 1
-            self._writer.add_message(channel_id, log_time=t, data=data, publish_time=t,
-                                     sequence=self._seq[channel_id])
-            self.messages += 1
-            now = time.monotonic()
-            if now - self._last_flush >= self.flush_interval_s:
-                self._flush_locked(now)
+            try:
+                self._writer.add_message(channel_id, log_time=t, data=data, publish_time=t,
+                                         sequence=self._seq[channel_id])
+                self.messages += 1
+                now = time.monotonic()
+                if now - self._last_flush >= self.flush_interval_s:
+                    self._flush_locked(now)
+            except OSError as e:
+                self._fail(e)
 
     def _flush_locked(self, now: float) -> None:
         self._writer.flush()  # closes the open chunk and writes it out
@@ -103,22 +116,41 @@ class McapLog:
     def flush(self) -> None:
         with self._lock:
             if not self.closed:
-                self._flush_locked(time.monotonic())
+                try:
+                    self._flush_locked(time.monotonic())
+                except OSError as e:
+                    self._fail(e)
 
     def add_metadata(self, name: str, values: dict[str, object]) -> None:
         with self._lock:
             if not self.closed:
-                self._writer.add_metadata(name, {k: v if isinstance(v, str) else json.dumps(v)
-                                                 for k, v in values.items()})
+                try:
+                    self._writer.add_metadata(name, {k: v if isinstance(v, str) else json.dumps(v)
+                                                     for k, v in values.items()})
+                except OSError as e:
+                    self._fail(e)
+
+    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+        now = time.time_ns()
+        with self._lock:
+            if not self.closed:
+                try:
+                    self._writer.add_attachment(now, now, name, media_type, data)
+                except OSError as e:
+                    self._fail(e)
 
     def close(self) -> None:
         with self._lock:
             if self.closed:
                 return
+            try:
+                self._writer.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            except OSError as e:
+                self._fail(e)
+                return
             self.closed = True
-            self._writer.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
             self._file.close()
 
     def __enter__(self) -> McapLog:

@@ -65,6 +65,18 @@ def status_line(state: dict) -> str:
             f"late {1e3 * lp['lateness']:5.1f} ms overruns {lp['overruns']}{faults}")
 
 
+def _check_writable_dir(path: str, what: str) -> None:
+    """``path`` exists (or can be made) and a file can be written in it; else a UsageError naming ``what``."""
+    import tempfile
+
+    try:
+        os.makedirs(path, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".robotd-probe-"):
+            pass
+    except OSError as e:
+        raise UsageError(f"{what}: {path} is not a writable directory ({e.strerror or e})") from None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     import signal
 
@@ -72,12 +84,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .loop import Daemon
 
     cfg = effective_config(args)
+    # Where the daemon writes is checked before anything starts: a map that cannot be saved would
+    # otherwise be lost at shutdown, after a whole run.
+    if cfg.robot.state_dir:
+        _check_writable_dir(cfg.robot.state_dir, "--state-dir / [robot] state_dir")
+    if args.record:
+        _check_writable_dir(os.path.dirname(os.path.abspath(args.record)), f"--record {args.record}")
     backend = make_backend(cfg)
     recorder = None
     if args.record:
         from .recorder import Recorder
 
-        recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
+        try:
+            recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
+        except OSError as e:
+            raise UsageError(f"--record {args.record}: cannot write it ({e.strerror or e})") from None
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder)
@@ -108,6 +129,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         print()
     print(f"robotd {cfg.robot.name}: stopped after {stats.cycles} cycles, {stats.overruns} overruns; "
           f"{daemon.agent.summary()['place_cells']} place cells", flush=True)
+    if daemon.save_failures:  # the last save failed: say what was lost, and fail (systemd shows it)
+        print(f"robotd run: the learned map could not be saved to {daemon.model_path} "
+              f"({daemon.save_failures} attempts; see the model_save_failed events)", file=sys.stderr)
+        return 1
     return 0
 
 

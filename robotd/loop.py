@@ -14,10 +14,16 @@ avoidance goes on; compass lost -> hold. Each change is published on
 
 SIGTERM/SIGINT: the loop finishes its cycle, stops the base (``D,0,0``), saves
 the model, and returns.
+
+The disk can fail under the daemon (full, a file size limit, an I/O error): a
+recording that cannot be written stops, with an event and a log line saying
+why, and control goes on; a map save that fails keeps the last saved map, is
+reported and retried every ``SAVE_RETRY_S``.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import queue
 import threading
@@ -37,6 +43,18 @@ from .systemd import Notifier
 __all__ = ["Daemon", "LoopStats", "Odometry", "STAGES"]
 
 STAGES = ("sense", "model", "act", "publish")
+SAVE_RETRY_S = 10.0  # a failed map save is tried again this much later (not at the next save_every_s)
+
+log = logging.getLogger("robotd.loop")
+
+
+def _level(kind: str) -> int:
+    """The log level of an event: faults are warnings, failures to keep data are errors."""
+    if kind.endswith("_failed") or kind in ("recording_stopped", "model_unreadable"):
+        return logging.ERROR
+    if kind.endswith("_lost"):
+        return logging.WARNING
+    return logging.DEBUG if kind in ("model", "mode") else logging.INFO
 
 
 @dataclass
@@ -84,6 +102,7 @@ class Daemon:
         self.model_path = os.path.join(state_dir, "model.npz") if state_dir else ""
         self.recorder = recorder
         self._pending: list[Command] = []
+        self.save_failures = 0  # consecutive failed map saves (0: the last save worked)
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def request_stop(self, *_args) -> None:
@@ -93,10 +112,22 @@ class Daemon:
         ev = M.to_json(M.Event(round(self.clock(), 3), self.stats.cycles, kind, detail))
         self.events.append(ev)
         del self.events[:-200]
+        log.log(_level(kind), "%s%s", kind, "".join(f" {k}={v}" for k, v in detail.items()))
         if self.bus is not None:
             self.bus.publish_event(ev)
         if self.recorder is not None:
             self.recorder.event(ev)
+            self._check_recording()
+
+    def _check_recording(self) -> None:
+        """A recording whose write failed is stopped and reported once; the loop goes on without it."""
+        rec = self.recorder
+        if rec is None or rec.error is None:
+            return
+        self.recorder = None  # first: the event below must not write to it again
+        path = rec.path
+        self.event("recording_stopped", path=path, reason=str(rec.error),
+                   recover=f"robotd log recover {path} FIXED.mcap")
 
     def start(self) -> str:
         if self.model_path and os.path.exists(self.model_path):
@@ -122,11 +153,24 @@ class Daemon:
         return what
 
     def save(self) -> str | None:
+        """Save the learned map (atomically: a failed save leaves the last one as it was). Returns the path,
+        or None if there is nowhere to save or the save failed (reported as ``model_save_failed``)."""
         if not self.model_path:
             return None
-        os.makedirs(self.state_dir, exist_ok=True)
-        self.agent.save(self.model_path)
-        self.event("model_saved", path=self.model_path)
+        try:
+            os.makedirs(self.state_dir, exist_ok=True)
+            self.agent.save(self.model_path)
+        except OSError as e:
+            self.save_failures += 1
+            kept = self.model_path if os.path.isfile(self.model_path) else None  # the last saved map, untouched
+            self.event("model_save_failed", path=self.model_path, reason=str(e), attempt=self.save_failures,
+                       kept=kept, retry_in_s=min(SAVE_RETRY_S, self.save_every_s))
+            return None
+        if self.save_failures:
+            self.event("model_saved", path=self.model_path, after_failures=self.save_failures)
+        else:
+            self.event("model_saved", path=self.model_path)
+        self.save_failures = 0
         return self.model_path
 
     def shutdown(self) -> None:
@@ -138,6 +182,7 @@ class Daemon:
             self.event("stopped")
             if self.recorder is not None:
                 self.recorder.close()
+                self._check_recording()
 
     # -- the loop ---------------------------------------------------------------------------------------
     def run(self, duration_s: float | None = None, max_cycles: int | None = None) -> LoopStats:
@@ -162,8 +207,8 @@ class Daemon:
                     self.stats.overruns += 1
                     k += behind + 1
                 if self.model_path and end >= next_save:
-                    self.save()
-                    next_save = end + self.save_every_s
+                    saved = self.save()
+                    next_save = end + (self.save_every_s if saved else min(SAVE_RETRY_S, self.save_every_s))
                 if duration_s is not None and end - t0 >= duration_s:
                     break
                 if max_cycles is not None and self.stats.cycles >= max_cycles:
@@ -229,6 +274,7 @@ class Daemon:
             self.bus.publish_state(state)
         if self.recorder is not None:
             self.recorder.state(state)
+            self._check_recording()
         times["publish"] = self.clock() - t
         st.stage_ms = {k: round(1e3 * v, 3) for k, v in times.items()}
         self.last_state = state

@@ -80,9 +80,7 @@ class Recorder:
     def attach_model(self, path: str) -> None:
         with open(path, "rb") as f:
             data = f.read()
-        now = time.time_ns()
-        with self.log._lock:
-            self.log._writer.add_attachment(now, now, "model.npz", "application/octet-stream", data)
+        self.log.add_attachment("model.npz", "application/octet-stream", data)
 
     def cycle(self, record: M.CycleRecord) -> None:
         self.log.write(self._cycle, M.to_json(record))
@@ -105,6 +103,11 @@ class Recorder:
 
     def event(self, ev: dict) -> None:
         self.log.write(self._events, M.to_json(ev))
+
+    @property
+    def error(self) -> OSError | None:
+        """Why the recording stopped (a failed write), or None while it records."""
+        return self.log.error
 
     def close(self) -> None:
         self.log.close()

@@ -45,8 +45,13 @@ class Bus(Protocol):
 
 
 class Recorder(Protocol):
-    """Where a run is recorded (MCAP in :mod:`robotd.recorder`)."""
+    """Where a run is recorded (MCAP in :mod:`robotd.recorder`). ``error``: why it stopped recording (a
+    failed write), None while it records."""
 
+    path: str
+
+    @property
+    def error(self) -> OSError | None: ...
     def tap(self, link: Any) -> None: ...
     def attach_model(self, path: str) -> None: ...
     def run_started(self, landmarks: str) -> None: ...

@@ -160,3 +160,77 @@ def test_any_prefix_of_a_recording_recovers_every_complete_chunk(finished_record
     assert not os.path.exists(str(dst) + ".tmp")
     with open(dst, "rb") as f:  # a finished, indexed file
         assert make_reader(f).get_summary().statistics.message_count == counts["messages"]
+
+
+# -- the disk fails under the daemon (issue 10.3) ----------------------------------------------------------------
+
+
+def test_a_full_disk_stops_the_recording_not_the_robot(tmp_path):
+    """/dev/full: every write fails with ENOSPC. The recording stops with an event naming why; the loop goes on
+    and the map is saved."""
+    ft = FakeTime()
+    rec = Recorder("/dev/full", config={}, seed=0)
+    d = Daemon(SimBackend("one-room", seed=3, vision=False), rate_hz=20, clock=ft.clock, sleep=ft.sleep,
+               recorder=rec, state_dir=str(tmp_path))
+    d.start()
+    stats = d.run(max_cycles=200)  # 10 s of simulated time: the recorder flushes every (real) second
+    assert stats.cycles == 200
+    stopped = [e for e in d.events if e["event"] == "recording_stopped"]
+    assert len(stopped) == 1 and "No space left" in stopped[0]["reason"]
+    assert d.recorder is None and (tmp_path / "model.npz").exists()
+
+
+def test_a_file_size_limit_stops_the_recording_and_what_was_written_recovers(tmp_path):
+    """ulimit -f: writes past the limit fail (EFBIG; Python ignores SIGXFSZ). The daemon runs to the end, exits 0,
+    says why the recording stopped, saves its map; the recording cut at the limit recovers."""
+    import resource
+
+    path, limit = tmp_path / "run.mcap", 120_000
+
+    def limit_fsize():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    r = subprocess.run([sys.executable, "-m", "robotd", "run", "--duration", "12", "--rate", "50", "--landmarks",
+                        "abstract", "--record", str(path), "--state-dir", str(tmp_path / "state"), "--no-status",
+                        "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True,
+                       timeout=120, preexec_fn=limit_fsize, env=dict(os.environ, PYTHONPATH=os.getcwd()))
+    assert r.returncode == 0, r.stderr
+    assert "recording_stopped" in r.stderr and "File too large" in r.stderr and "Traceback" not in r.stderr
+    assert path.stat().st_size <= limit and (tmp_path / "state" / "model.npz").exists()
+    counts = recover(str(path), str(tmp_path / "fixed.mcap"))
+    assert counts["messages"] > 100
+
+
+def test_a_failed_map_save_keeps_the_last_map_is_reported_and_retried(tmp_path):
+    """A real file-system condition (a directory where the map file goes: os.replace fails, as root too); once
+    it is gone the retry saves."""
+    ft = FakeTime()
+    d = Daemon(SimBackend("one-room", seed=3, vision=False), rate_hz=20, clock=ft.clock, sleep=ft.sleep,
+               state_dir=str(tmp_path), save_every_s=2.0)
+    d.start()
+    blocker = tmp_path / "model.npz"
+    blocker.mkdir()
+    (blocker / "x").write_text("in the way")
+
+    def clear(state):
+        if state["cycle"] == 150 and blocker.is_dir():
+            (blocker / "x").unlink()
+            blocker.rmdir()
+
+    d.on_cycle = clear
+    d.run(max_cycles=200)
+    kinds = [e["event"] for e in d.events]
+    failed = [e for e in d.events if e["event"] == "model_save_failed"]
+    assert len(failed) >= 3 and failed[0]["retry_in_s"] == 2.0 and failed[-1]["attempt"] >= 3
+    assert "model_saved" in kinds[kinds.index("model_save_failed"):]  # retried and saved once the way was clear
+    assert blocker.is_file() and d.save_failures == 0
+    assert not list(tmp_path.glob(".model-*.tmp"))  # no temporary files left by the failed saves
+
+
+@pytest.mark.parametrize("option", ["--state-dir", "--record"])
+def test_an_unwritable_path_is_refused_at_start_in_one_line(tmp_path, option):
+    target = "/proc/robotd-nope" if option == "--state-dir" else "/proc/robotd-nope/run.mcap"
+    r = subprocess.run([sys.executable, "-m", "robotd", "run", "--duration", "1", option, target, "--no-status",
+                        "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=60,
+                       env=dict(os.environ, PYTHONPATH=os.getcwd()))
+    assert r.returncode == 2 and option in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
