@@ -26,8 +26,9 @@ class Base(ABC):
     profile: Profile
 
     @abstractmethod
-    def connect(self) -> None:
-        """Open the link, check the firmware, stop the motors, reset counters."""
+    def connect(self, start_timeout_s: float = 20.0, on_retry=None) -> None:
+        """Open the link, check the firmware, stop the motors, reset counters; a garbled handshake is tried
+        again until ``start_timeout_s`` (``on_retry(attempt, seconds_left, error)`` before each try)."""
 
     @abstractmethod
     def set_speed(self, left_mps: float, right_mps: float) -> None: ...

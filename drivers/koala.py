@@ -90,10 +90,35 @@ class KTeamBase(Base):
             self._user_link_listener(event, detail)
 
     # -- lifecycle -------------------------------------------------------------
-    def connect(self) -> None:
+    def connect(self, start_timeout_s: float = 20.0,
+                on_retry: Callable[[int, float, BaseException], None] | None = None) -> None:
+        """Open the link and shake hands (``B`` then ``D,0,0``, then zero the counters).
+
+        Line noise garbles replies (each request already retries a few times); at start-up the handshake
+        is tried again until ``start_timeout_s`` has passed, so a noisy line delays the start instead of
+        failing it. ``on_retry(attempt, seconds_left, error)`` is called before each new try (the daemon
+        tells systemd to extend its start timeout, and logs it). A port that cannot be opened, a base that
+        answers nothing, and a version reply that is the same non-K-Team string twice fail at once."""
         self._closing = False
         self.link.open()
-        self._handshake(reset_counters=True)
+        deadline = self._clock() + start_timeout_s
+        attempt, last_version = 0, None
+        while True:
+            attempt += 1
+            try:
+                self._handshake(reset_counters=True)
+                break
+            except (RequestFailed, UnsupportedFirmware) as e:
+                left = deadline - self._clock()
+                if isinstance(e, UnsupportedFirmware):
+                    if str(e) == last_version:  # the same answer twice: that really is the firmware
+                        raise
+                    last_version = str(e)
+                if left <= 0:
+                    raise
+                if on_retry is not None:
+                    on_retry(attempt, left, e)
+                time.sleep(min(0.05, left))
         if self.deadman_s and self._deadman is None:
             self._deadman = threading.Thread(target=self._deadman_loop, name="robotd-deadman", daemon=True)
             self._deadman.start()

@@ -36,7 +36,7 @@ class SimBackend:
         self.camera = self.sim.camera(index) if vision else None
         self.vision = vision
 
-    def connect(self) -> str:
+    def connect(self, on_retry=None) -> str:
         self.base.connect()
         return f"simulated {self.profile.name} in {self.sim.world.name}"
 
@@ -76,7 +76,7 @@ class HardwareBackend:
 
     def __init__(self, profile: str, port: str, *, deadman_s: float = 0.5, timeout_s: float = 0.1,
                  retries: int = 2, baudrate: int = 0, compass=None, camera=None, listener=None,
-                 vision: bool | None = None) -> None:
+                 vision: bool | None = None, start_timeout_s: float = 20.0) -> None:
         """``vision``: the robot runs the vision stage (the default when a camera is given); without a
         camera it reports the camera missing, as a missing compass is reported."""
         from drivers import open_base
@@ -87,14 +87,15 @@ class HardwareBackend:
         if baudrate:
             options["baudrate"] = baudrate
         self.base = open_base(profile, port, **options)
+        self.start_timeout_s = start_timeout_s
         self.profile = self.base.profile
         self.compass = compass
         self.camera = camera
         self.vision = camera is not None if vision is None else vision
         self._last_ir: list[int] | None = None
 
-    def connect(self) -> str:
-        self.base.connect()
+    def connect(self, on_retry=None) -> str:
+        self.base.connect(start_timeout_s=self.start_timeout_s, on_retry=on_retry)
         if self.compass is not None:
             self.compass.start()
         if self.camera is not None:

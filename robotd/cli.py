@@ -52,6 +52,7 @@ def make_backend(cfg):
 
         camera = Camera(cfg.camera.source)
     return HardwareBackend(r.backend, r.port, deadman_s=b.deadman_s, timeout_s=b.timeout_s, retries=b.retries,
+                           start_timeout_s=b.start_timeout_s,
                            baudrate=b.baudrate, compass=compass, camera=camera, vision=cfg.camera.vision)
 
 

@@ -14,7 +14,7 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     save_every_s = 60.0
     seed = 0
 
-    [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's)
+    [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's), start_timeout_s
     [compass]                 # port ("" = none), format, mode, baudrate
     [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or
                               # "abstract" (simulator only: exact landmark ids, with abstract_miss and
@@ -61,6 +61,7 @@ class BaseConfig:
     timeout_s: float = 0.1
     retries: int = 2
     baudrate: int = 0
+    start_timeout_s: float = 20.0  # a handshake garbled by line noise is tried again for this long at start
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,7 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (b.deadman_s >= 0, "base", "deadman_s", b.deadman_s, ">= 0 (0 disables)"),
         (b.timeout_s > 0, "base", "timeout_s", b.timeout_s, "> 0"),
         (b.retries >= 0, "base", "retries", b.retries, ">= 0"),
+        (b.start_timeout_s >= 0, "base", "start_timeout_s", b.start_timeout_s, ">= 0"),
         (b.baudrate >= 0, "base", "baudrate", b.baudrate, ">= 0 (0 = the profile's)"),
         (c.format in COMPASS_FORMATS, "compass", "format", c.format, f"one of {COMPASS_FORMATS}"),
         (c.mode in ("stream", "poll"), "compass", "mode", c.mode, "stream or poll"),

@@ -145,12 +145,18 @@ class Daemon:
                 self.recorder.attach_model(self.model_path)
         if self.recorder is not None and hasattr(self.backend, "base") and hasattr(self.backend.base, "link"):
             self.recorder.tap(self.backend.base.link)  # raw serial TX/RX, for the replay:// mock
-        what = self.backend.connect()
+        what = self.backend.connect(on_retry=self._start_retry)
         if self.recorder is not None:
             self.recorder.run_started(self.kernel.landmarks)
         self.event("started", backend=what, landmarks=self.kernel.landmarks)
         self.notifier.ready(f"{what}: running")
         return what
+
+    def _start_retry(self, attempt: int, seconds_left: float, error: BaseException) -> None:
+        """The base's handshake was garbled (line noise): it is tried again; systemd is told to wait."""
+        self.notifier.extend_timeout(seconds_left + 5.0)
+        log.warning("base handshake attempt %d failed (%s); trying again for %.1f s more", attempt, error,
+                    seconds_left)
 
     def save(self) -> str | None:
         """Save the learned map (atomically: a failed save leaves the last one as it was). Returns the path,

@@ -9,6 +9,7 @@ implementations fit: :class:`robotd.backends.SimBackend` / :class:`~robotd.backe
 from __future__ import annotations
 
 import queue
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -25,7 +26,7 @@ class Backend(Protocol):
     @property
     def profile(self) -> Any: ...  # a firmware_protocol.profiles.Profile
 
-    def connect(self) -> str: ...
+    def connect(self, on_retry: Callable[[int, float, BaseException], None] | None = None) -> str: ...
     def sense(self) -> Readings: ...
     def act(self, wheels: tuple[float, float]) -> None: ...
     def advance(self, dt: float) -> None: ...

@@ -48,6 +48,10 @@ class Notifier:
     def status(self, text: str) -> bool:
         return self.notify(STATUS=text)
 
+    def extend_timeout(self, seconds: float) -> bool:
+        """Ask for ``seconds`` more before systemd's start (or stop) timeout fires (EXTEND_TIMEOUT_USEC)."""
+        return self.notify(EXTEND_TIMEOUT_USEC=int(seconds * 1e6))
+
     def stopping(self) -> bool:
         return self.notify(STOPPING=1)
 

@@ -105,8 +105,8 @@ class SimBase(Base):
         self.units = (0, 0)
         self.counters = {"commands": 0, "clamped": 0, "deadman_stops": 0}
 
-    def connect(self) -> None:
-        self._connected = True
+    def connect(self, start_timeout_s: float = 20.0, on_retry=None) -> None:
+        self._connected = True  # (a simulated base always answers its handshake)
         self._apply(0, 0)
         self.reset_encoders()
 

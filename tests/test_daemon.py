@@ -348,3 +348,21 @@ def test_a_flood_of_bad_commands_is_answered_and_logged_once_per_field(bus_daemo
     assert len(lines) == len({f for _, f in HOSTILE})  # one line per field, not 21
     ok, reply = ask(session, "robot/t1/cmd", '{"mode": "stop"}')  # and the port still works
     assert ok and reply["ok"]
+
+
+def test_a_noisy_line_at_start_delays_the_start_and_tells_systemd_to_wait(tmp_path):
+    """Issue 10.5 through the daemon: the handshake is retried, each retry extends systemd's start timeout."""
+    from sim_backend.firmware import Faults
+
+    path = str(tmp_path / "notify")
+    rx = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    rx.bind(path)
+    with rx, PtyFirmware(link_path=str(tmp_path / "tty"), faults=Faults(noise_probability=0.85, seed=5)) as dev:
+        d = Daemon(HardwareBackend("koala", dev.path, deadman_s=0), rate_hz=100,
+                   notifier=Notifier({"NOTIFY_SOCKET": path}))
+        d.start()
+        sent = d.notifier.sent
+        extends = [m for m in sent if m.startswith("EXTEND_TIMEOUT_USEC=")]
+        assert extends and all(int(m.split("=")[1]) > 5_000_000 for m in extends)
+        assert sent[-1].startswith("READY=1")  # and then it started
+        d.shutdown()

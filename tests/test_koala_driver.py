@@ -207,3 +207,28 @@ def test_spy_url_wraps_the_port(make_device, tmp_path):
     tx = [line for line in log.read_text().splitlines() if " TX " in line]
     assert tx[0].split()[3:5] == ["42", "0D"]  # B\r: the spy saw the probe go out
     assert tx[-1].split()[3:9] == ["44", "2C", "30", "2C", "30", "0D"]  # and D,0,0\r last
+
+
+def test_a_handshake_garbled_by_line_noise_is_tried_again_until_the_start_deadline(make_device):
+    """Issue 10.5: with noise before most replies, each request's own retries are not enough at start-up
+    (``D,0,0 failed after 3 attempt(s)``); the handshake is tried again until the start timeout."""
+    from drivers import RequestFailed
+
+    dev = make_device(faults=Faults(noise_probability=0.8, seed=3))
+    failed_at_once = 0
+    for _ in range(3):  # the control: no time to try again -> the start fails, as it did
+        base = open_base("koala", dev.path, deadman_s=None)
+        try:
+            base.connect(start_timeout_s=0.0)
+        except RequestFailed:
+            failed_at_once += 1
+        base.close()
+    assert failed_at_once >= 2
+    for _ in range(3):
+        retries: list[tuple[int, float]] = []
+        base = open_base("koala", dev.path, deadman_s=None)
+        base.connect(start_timeout_s=30.0, on_retry=lambda n, left, e, r=retries: r.append((n, left)))
+        assert base.firmware == "6.01/5.02" and base.status().ok
+        assert all(0 < left <= 30.0 for _, left in retries)
+        base.close()
+    assert commands(dev).count("G,0,0") >= 3  # every start ended with its counters zeroed
