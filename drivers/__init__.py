@@ -19,7 +19,7 @@ from firmware_protocol.koala import KTeamCodec
 from firmware_protocol.profiles import get_profile
 
 from .base import Base, BaseStatus
-from .errors import DriverError, LinkLost, RequestFailed, UnsupportedFirmware
+from .errors import BaudMismatch, DriverError, LinkLost, RequestFailed, UnsupportedFirmware
 from .koala import BASES, KheperaBase, KoalaBase, KTeamBase, Labo3Base
 
 _LINK_OPTIONS = ("timeout", "retries", "backoff_min", "backoff_max")
@@ -62,5 +62,5 @@ def open_base(profile: str, port: str, **options) -> KTeamBase:
 
 __all__ = [
     "Base", "BaseStatus", "DriverError", "KTeamBase", "KheperaBase", "KoalaBase", "Labo3Base",
-    "LinkLost", "RequestFailed", "UnsupportedFirmware", "open_base", "open_link",
+    "BaudMismatch", "LinkLost", "RequestFailed", "UnsupportedFirmware", "open_base", "open_link",
 ]

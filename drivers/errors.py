@@ -27,5 +27,9 @@ class RequestFailed(DriverError):
         super().__init__(f"{command} failed after {attempts} attempt(s): {last}")
 
 
+class BaudMismatch(DriverError):
+    """Every reply at start was garbled and none was valid: the base talks at another baud rate."""
+
+
 class UnsupportedFirmware(DriverError):
     """The base answered the probe, but not as a firmware this driver speaks."""

@@ -24,7 +24,7 @@ from firmware_protocol import koala as kp
 from firmware_protocol.profiles import KHEPERA, KOALA, LABO3, Profile
 
 from .base import Base, BaseStatus
-from .errors import LinkLost, RequestFailed, UnsupportedFirmware
+from .errors import BaudMismatch, LinkLost, RequestFailed, UnsupportedFirmware
 from .link import Link
 
 # K-Team ROM versions are "major.minor" (e.g. b,5.02,5.01); Koala 2.5 answers
@@ -101,7 +101,9 @@ class KTeamBase(Base):
         answers nothing, and a version reply that is the same non-K-Team string twice fail at once."""
         self._closing = False
         self.link.open()
-        deadline = self._clock() + start_timeout_s
+        t0 = self._clock()
+        deadline = t0 + start_timeout_s
+        c0 = dict(self.link.counters.__dict__)
         attempt, last_version = 0, None
         while True:
             attempt += 1
@@ -115,6 +117,7 @@ class KTeamBase(Base):
                         raise
                     last_version = str(e)
                 if left <= 0:
+                    self._raise_if_baud_mismatch(c0, self._clock() - t0)
                     raise
                 if on_retry is not None:
                     on_retry(attempt, left, e)
@@ -122,6 +125,34 @@ class KTeamBase(Base):
         if self.deadman_s and self._deadman is None:
             self._deadman = threading.Thread(target=self._deadman_loop, name="robotd-deadman", daemon=True)
             self._deadman.start()
+
+    def time_cycle_requests(self, cycles: int = 3) -> float | None:
+        """Median seconds of a control cycle's requests (encoders, IR, wheels stopped), over ``cycles`` tries;
+        None if none got through. A slow line (a low baud rate) shows here before the loop overruns."""
+        times = []
+        for _ in range(cycles):
+            t = self._clock()
+            try:
+                self.read_encoders()
+                self.read_ir()
+                self.set_speed(0.0, 0.0)
+            except (LinkLost, RequestFailed):  # a noisy line: that try is not timed
+                continue
+            times.append(self._clock() - t)
+        return sorted(times)[len(times) // 2] if times else None
+
+    def _raise_if_baud_mismatch(self, before: dict, seconds: float) -> None:
+        """Bytes came back, but not one valid reply in the whole start: a wrong baud rate, not noise (noise
+        garbles some replies; at the wrong rate a UART turns every byte into others)."""
+        c = self.link.counters
+        corrupt = c.corrupt - before.get("corrupt", 0)
+        if c.replies == before.get("replies", 0) and corrupt >= 10:  # (a few garbled replies prove nothing)
+            settings = getattr(self.link, "settings", None)
+            at = f" at {settings.baudrate} baud" if settings is not None else ""
+            raise BaudMismatch(
+                f"{self.link.name}{at}: all {corrupt} replies in {seconds:.1f} s were garbled, none valid: the base "
+                f"is probably set to another baud rate ({self.profile.name}'s default is "
+                f"{self.profile.serial.baudrate}; set [base] baudrate to the base's)")
 
     def _handshake(self, reset_counters: bool) -> None:
         version = self.link.request(kp.READ_VERSION)

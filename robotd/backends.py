@@ -88,6 +88,8 @@ class HardwareBackend:
             options["baudrate"] = baudrate
         self.base = open_base(profile, port, **options)
         self.start_timeout_s = start_timeout_s
+        self.link_s_per_cycle = 0.0  # measured at start: what one cycle's requests cost on this line
+        self.link_description = ""
         self.profile = self.base.profile
         self.compass = compass
         self.camera = camera
@@ -96,11 +98,26 @@ class HardwareBackend:
 
     def connect(self, on_retry=None) -> str:
         self.base.connect(start_timeout_s=self.start_timeout_s, on_retry=on_retry)
+        self._probe_link()
         if self.compass is not None:
             self.compass.start()
         if self.camera is not None:
             self.camera.start()
         return f"{self.profile.name} on {self.base.link.name}, firmware {self.base.firmware}"
+
+    PROBE_CYCLES = 3  # recorded with the run: replay sends the same requests at start
+
+    def _probe_link(self) -> None:
+        """Time a cycle's requests a few times (the driver's ``time_cycle_requests``): a slow line shows
+        here, before the loop finds out by overrunning every cycle."""
+        seconds = self.base.time_cycle_requests(self.PROBE_CYCLES)
+        if seconds is None:
+            return
+        self.link_s_per_cycle = seconds
+        settings = getattr(self.base.link, "settings", None)
+        at = f" at {settings.baudrate} baud" if settings is not None else ""
+        self.link_description = (f"{self.base.link.name}{at}: {1e3 * self.link_s_per_cycle:.0f} ms for a cycle's "
+                                 "3 requests, measured at start")
 
     def sense(self) -> Readings:
         faults: dict[str, str] = {}

@@ -57,6 +57,9 @@ def _level(kind: str) -> int:
     return logging.DEBUG if kind in ("model", "mode") else logging.INFO
 
 
+RATE_WINDOW = 20  # cycles over which the achieved rate is measured and a lost rate is judged
+
+
 @dataclass
 class LoopStats:
     cycles: int = 0
@@ -65,6 +68,16 @@ class LoopStats:
     max_lateness_s: float = 0.0
     stage_ms: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     lateness_hist: list[float] = field(default_factory=list)  # the last 1,000 cycles
+    ends: list[float] = field(default_factory=list)  # clock at the end of the last RATE_WINDOW + 1 cycles
+    overran: list[bool] = field(default_factory=list)  # of the last RATE_WINDOW cycles
+    rate_held: bool = True
+    sense_ms: list[float] = field(default_factory=list)  # of the last RATE_WINDOW cycles
+
+    @property
+    def rate_hz(self) -> float:
+        if len(self.ends) < 2 or self.ends[-1] <= self.ends[0]:
+            return 0.0
+        return (len(self.ends) - 1) / (self.ends[-1] - self.ends[0])
 
 
 class Daemon:
@@ -147,8 +160,15 @@ class Daemon:
             self.recorder.tap(self.backend.base.link)  # raw serial TX/RX, for the replay:// mock
         what = self.backend.connect(on_retry=self._start_retry)
         if self.recorder is not None:
-            self.recorder.run_started(self.kernel.landmarks)
+            self.recorder.run_started(self.kernel.landmarks, getattr(self.backend, "PROBE_CYCLES", 0))
         self.event("started", backend=what, landmarks=self.kernel.landmarks)
+        link_s = getattr(self.backend, "link_s_per_cycle", 0.0)
+        if link_s > 0.8 * self.period:  # the line alone needs (almost) the whole period: say so now, and why
+            self.stats.rate_held = False
+            link = getattr(self.backend, "link_description", "")
+            self.event("rate_not_held", target_hz=round(1.0 / self.period, 2), rate_hz=round(1.0 / link_s, 2),
+                       why=f"the base link is too slow for this rate ({link}); raise the baud rate of the base "
+                           "and of [base] baudrate, or lower [robot] rate_hz")
         self.notifier.ready(f"{what}: running")
         return what
 
@@ -212,6 +232,7 @@ class Daemon:
                 if behind >= 0:  # finished after the next deadline: skip, do not burst
                     self.stats.overruns += 1
                     k += behind + 1
+                self._rate(end, behind >= 0)
                 if self.model_path and end >= next_save:
                     saved = self.save()
                     next_save = end + (self.save_every_s if saved else min(SAVE_RETRY_S, self.save_every_s))
@@ -222,6 +243,34 @@ class Daemon:
         finally:
             self.shutdown()
         return self.stats
+
+    def _rate(self, end: float, overran: bool) -> None:
+        """Judge, over the last RATE_WINDOW cycles, whether the loop holds its rate: most cycles overrunning
+        is an event naming the achieved rate and where the time goes (a slow serial line shows in sense)."""
+        st = self.stats
+        st.ends = (st.ends + [end])[-(RATE_WINDOW + 1):]
+        st.overran = (st.overran + [overran])[-RATE_WINDOW:]
+        st.sense_ms = (st.sense_ms + [st.stage_ms.get("sense", 0.0)])[-RATE_WINDOW:]
+        if len(st.overran) < RATE_WINDOW:
+            return
+        share = sum(st.overran) / RATE_WINDOW
+        if st.rate_held and share >= 0.5:
+            st.rate_held = False
+            self.event("rate_not_held", rate_hz=round(st.rate_hz, 2), target_hz=round(1.0 / self.period, 2),
+                       overran=f"{sum(st.overran)}/{RATE_WINDOW}", stage_ms=dict(st.stage_ms),
+                       sense_ms_median=round(float(np.median(st.sense_ms)), 2),
+                       why=self._slow_stage())
+        elif not st.rate_held and share == 0:
+            st.rate_held = True
+            self.event("rate_held", rate_hz=round(st.rate_hz, 2))
+
+    def _slow_stage(self) -> str:
+        st = self.stats
+        stage = max(st.stage_ms, key=lambda k: st.stage_ms[k]) if st.stage_ms else "?"
+        link = getattr(self.backend, "link_description", None)
+        if stage == "sense" and link:
+            return f"reading the sensors takes {st.stage_ms['sense']:.0f} ms a cycle ({link})"
+        return f"the {stage} stage takes {st.stage_ms.get(stage, 0.0):.0f} ms of a {1e3 * self.period:.0f} ms period"
 
     def submit(self, cmd: Command) -> None:
         """A validated command for the next cycle, from this process (the bus's queryable feeds the same)."""
@@ -316,7 +365,7 @@ class Daemon:
             target_deg=None if d.target_deg is None else round(d.target_deg, 1),
             base=M.BaseHealth(**self.backend.status()), faults=dict(self.faults),
             loop=M.LoopHealth(self.period, round(st.lateness_s, 5), round(st.max_lateness_s, 5), st.overruns,
-                              dict(st.stage_ms)))
+                              dict(st.stage_ms), round(st.rate_hz, 2), st.rate_held))
 
     def state(self, r: Readings, d) -> dict:
         return M.to_json(self.state_message(r, d))

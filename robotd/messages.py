@@ -48,6 +48,8 @@ class LoopHealth:
     max_lateness: float
     overruns: int
     stage_ms: dict[str, float]  # sense / model / act / publish
+    rate_hz: float = 0.0  # cycles per second over the last RATE_WINDOW cycles (0 until there are any)
+    rate_held: bool = True  # False while most recent cycles overran (see the rate_not_held event)
 
 
 @dataclass

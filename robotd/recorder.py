@@ -70,9 +70,10 @@ class Recorder:
                                          "schema_version": M.SCHEMA_VERSION,
                                          "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
 
-    def run_started(self, landmarks: str) -> None:
-        """What the daemon runs (written at its start): replay builds the same model from it."""
-        self.log.add_metadata("robotd.run", {"landmarks": landmarks})
+    def run_started(self, landmarks: str, link_probe_cycles: int = 0) -> None:
+        """What the daemon runs (written at its start): replay builds the same model from it, and sends the
+        same start-up requests (``link_probe_cycles`` timed cycles after the handshake)."""
+        self.log.add_metadata("robotd.run", {"landmarks": landmarks, "link_probe_cycles": str(link_probe_cycles)})
 
     def tap(self, link) -> None:
         record_link(link, self.log)
@@ -188,6 +189,9 @@ def replay(path: str, progress=None) -> dict:
         base = open_base(backend, f"replay://{os.path.abspath(path)}?topic={serial_topics[0]}", deadman_s=None,
                          timeout=cfg["base"]["timeout_s"], retries=cfg["base"]["retries"])
         base.connect()
+        probe = int(meta.get("link_probe_cycles", 0))  # (0 in recordings made before the start-up probe)
+        if probe:
+            base.time_cycle_requests(probe)
     cycles = 0
     try:
         cycles = _replay_cycles(path, kernel, base, progress)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import select
+import termios
 import threading
 import time
 import tty
@@ -139,6 +140,7 @@ class Faults:
     close_after_commands: int | None = None  # answer this many commands, then unplug on the next
     throttle: bool = False  # pace bytes at the serial settings' baud rate
     latency_s: float = 0.0  # firmware think time per command
+    baud_check: bool = False  # garble every reply while the host's port is not at this device's baud rate
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -286,6 +288,13 @@ class PtyDevice:
             self.muted = True
         return self.muted
 
+    def _host_baud_matches(self) -> bool:
+        """The baud rate the host set on its end of the pty (the slave's termios, read on the master)."""
+        if self._master is None:
+            return True
+        speed = termios.tcgetattr(self._master)[4]
+        return speed == getattr(termios, f"B{self.settings.baudrate}", None)
+
     def _byte_time(self) -> float:
         return self.settings.bits_per_byte / self.settings.baudrate
 
@@ -352,6 +361,12 @@ class PtyDevice:
             self.unplug()
             return
         self.commands += 1
+        if f.baud_check and not self._host_baud_matches():
+            # A UART at another rate reads other bytes: the command is not understood, and what comes back
+            # is no reply the host can decode (the same length of other bytes, never a line's end early).
+            self.write(bytes(self._rng.choice([b for b in range(256) if b not in (10, 13)],
+                                              size=len(line) + 4).tolist()) + self.terminator)
+            return
         t_done = arrived
         if f.throttle:  # the command's own bytes had to cross the wire first
             t_done = max(arrived, self._wire_free) + (len(line) + 1) * self._byte_time()

@@ -366,3 +366,65 @@ def test_a_noisy_line_at_start_delays_the_start_and_tells_systemd_to_wait(tmp_pa
         assert extends and all(int(m.split("=")[1]) > 5_000_000 for m in extends)
         assert sent[-1].startswith("READY=1")  # and then it started
         d.shutdown()
+
+
+# -- the loop's rate (issue 10.6) ----------------------------------------------------------------------------------
+
+
+def test_a_slow_line_is_named_at_start_and_the_lost_rate_is_in_the_state(tmp_path):
+    """9,600 baud paced for real by the pty firmware: a cycle's requests need more than the 50 ms period."""
+    import dataclasses
+
+    from firmware_protocol.profiles import KOALA
+    from sim_backend.firmware import Faults
+
+    slow = dataclasses.replace(KOALA.serial, baudrate=9600)
+    with PtyFirmware(link_path=str(tmp_path / "tty"), settings=slow, faults=Faults(throttle=True)) as dev:
+        d = Daemon(HardwareBackend("koala", dev.path, deadman_s=0, baudrate=9600, timeout_s=0.5), rate_hz=20)
+        d.start()
+        first = [e for e in d.events if e["event"] == "rate_not_held"]
+        assert first and "9600 baud" in first[0]["why"] and first[0]["rate_hz"] < 20
+        th = __import__("threading").Thread(target=d.run, kwargs={"duration_s": 3.0})
+        th.start()
+        th.join(20)
+        loop = d.last_state["loop"]
+        assert loop["rate_held"] is False and 0 < loop["rate_hz"] < 15
+        assert loop["stage_ms"]["sense"] > 50  # where the time goes: reading the sensors over the line
+
+
+def test_a_base_at_another_baud_rate_is_named(tmp_path):
+    from drivers import BaudMismatch
+    from firmware_protocol.profiles import KOALA
+    from sim_backend.firmware import Faults
+
+    with PtyFirmware(link_path=str(tmp_path / "tty"), faults=Faults(baud_check=True)) as dev:
+        b = HardwareBackend("koala", dev.path, deadman_s=0, baudrate=9600, start_timeout_s=1.0)
+        with pytest.raises(BaudMismatch, match=rf"at 9600 baud.*another baud rate.*default is {KOALA.serial.baudrate}"):
+            b.connect()
+        b.close()
+        ok = HardwareBackend("koala", dev.path, deadman_s=0, start_timeout_s=1.0)  # the profile's own rate
+        assert "firmware" in ok.connect()
+        ok.close()
+
+
+def test_sustained_overruns_are_an_event_and_recovery_another(tmp_path):
+    ft = FakeTime()
+    slow = {"on": True}
+
+    class SlowSensing(SimBackend):  # a backend whose sensors take 80 ms of (fake) time while slow is on
+        def sense(self):
+            if slow["on"]:
+                ft.t += 0.08
+            return super().sense()
+
+    d = Daemon(SlowSensing("one-room", seed=1), rate_hz=20, clock=ft.clock, sleep=ft.sleep)
+    d.start()
+    d.run(max_cycles=60)
+    ev = [e for e in d.events if e["event"] == "rate_not_held"]
+    assert len(ev) == 1 and ev[0]["rate_hz"] < 13 and "sense" in ev[0]["why"]
+    assert d.last_state["loop"]["rate_held"] is False
+    slow["on"] = False
+    d._stop.clear()
+    d.run(max_cycles=120)
+    assert any(e["event"] == "rate_held" for e in d.events) and d.last_state["loop"]["rate_held"] is True
+    assert d.last_state["loop"]["rate_hz"] == pytest.approx(20, rel=0.05)
