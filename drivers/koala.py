@@ -2,8 +2,16 @@
 
 Connect: open the link, probe with ``B`` and check the reply, stop (``D,0,0``)
 and reset the position counters (``G,0,0``). After a reconnection the
-handshake runs again but the counters are left alone, so odometry continues
-if the firmware kept running.
+handshake runs again (``B`` is the first command on the new session) but the
+counters are left alone, so odometry continues if the firmware kept running.
+
+Encoders: ``read_encoders`` returns counts that never jump. The ROM's 32-bit
+counters wrap, and restart at 0 when the base is power-cycled; the driver
+accumulates each reading's difference (modulo 2^32), and after a reconnection
+a difference larger than the wheels could have turned during the outage, or
+counters nearer 0 than to where they were, is a restarted counter, not a
+movement (``base_counters_reset`` is emitted, the count carries on from where
+it was).
 
 Safety: a deadman thread sends ``D,0,0`` when no ``set_speed`` came for
 ``deadman_s`` (the robot stops if its controller hangs, like ros2's
@@ -65,6 +73,9 @@ class KTeamBase(Base):
         self.clamped = 0  # set_speed calls scaled down to the speed limit
         self.deadman_stops = 0
         self.blind_stops = 0
+        self._raw: tuple[int, int] | None = None  # the last counters read
+        self._total = [0, 0]  # what read_encoders returns: the counts accumulated, never jumping
+        self._lost_at: float | None = None  # when the link was lost (the outage bounds a real movement)
         self._deadman_wake = threading.Event()
         self._deadman: threading.Thread | None = None
         self._closing = False
@@ -80,6 +91,7 @@ class KTeamBase(Base):
     def _on_link_event(self, event: str, detail: str) -> None:
         if event == "lost":
             # Motors first: maybe only the replies are lost and the base still listens.
+            self._lost_at = self._clock()
             self._moving = False
             if self.link.send_blind(kp.STOP):
                 self.blind_stops += 1
@@ -169,10 +181,12 @@ class KTeamBase(Base):
         self._moving = False
         if reset_counters:
             self.link.request(kp.set_position_counters(0, 0))
+            self._raw, self._lost_at = None, None  # counting starts again from what was set
         self._emit("base_ready", self.firmware)
 
     def _call(self, cmd: kp.Command):
-        if self._epoch != self.link.epoch and self._epoch >= 0:
+        if self._epoch >= 0 and (self._epoch != self.link.epoch or self.link.is_lost):
+            # A lost link is tried again with the handshake itself: B is the new session's first command.
             self._handshake(reset_counters=False)
         reply = self.link.request(cmd)
         if self._epoch != self.link.epoch:
@@ -236,7 +250,23 @@ class KTeamBase(Base):
     # -- sensors ---------------------------------------------------------------
     def read_encoders(self) -> tuple[int, int]:
         r = self._call(kp.READ_POSITION)
-        return r.left, r.right
+        raw = (int(r.left), int(r.right))
+        if self._raw is None:
+            self._total = list(raw)
+        else:
+            d = [(a - b + 2**31) % 2**32 - 2**31 for a, b in zip(raw, self._raw, strict=True)]  # wraps
+            if self._lost_at is not None:  # the first reading after an outage
+                outage = self._clock() - self._lost_at
+                most = self.profile.max_speed_mps * 1.5 * (outage + 1.0) / (self.profile.mm_per_pulse / 1000.0)
+                # restarted: a jump no wheel could make in the outage, or counters nearer 0 than where they were
+                # (a rebooted base starts at 0 and stands still; one that kept counting is near its old count)
+                if max(abs(x) for x in d) > most or max(abs(x) for x in raw) < max(abs(x) for x in d):
+                    self._emit("base_counters_reset", f"counters read {raw} after {self._raw}; "
+                                                      f"{outage:.1f} s outage: the count carries on")
+                    d = [0, 0]
+            self._total = [t + x for t, x in zip(self._total, d, strict=True)]
+        self._raw, self._lost_at = raw, None
+        return self._total[0], self._total[1]
 
     def read_speed(self) -> tuple[int, int]:
         r = self._call(kp.READ_SPEED)
@@ -250,6 +280,7 @@ class KTeamBase(Base):
 
     def reset_encoders(self, left: int = 0, right: int = 0) -> None:
         self._call(kp.set_position_counters(left, right))
+        self._raw = None
 
     def set_led(self, led: int, action: int) -> None:
         self._call(kp.command("L", led, action))

@@ -9,6 +9,8 @@ were stopped by the driver; a lost camera or compass reads ``None``.
 
 from __future__ import annotations
 
+import collections
+
 from drivers.errors import DriverError, LinkLost, RequestFailed
 from firmware_protocol.profiles import PROFILES as _PROFILES
 
@@ -83,7 +85,16 @@ class HardwareBackend:
 
         if port.lower().startswith("replay://"):
             import sim_backend  # noqa: F401  (registers the replay:// handler with pyserial)
-        options = {"timeout": timeout_s, "retries": retries, "deadman_s": deadman_s or None, "listener": listener}
+        # The driver's own events (base_ready, base_counters_reset, ...) come from its threads; the loop takes
+        # them each cycle (drain_events) and publishes them.
+        self._events: collections.deque[tuple[str, str]] = collections.deque(maxlen=100)
+
+        def on_event(kind: str, detail: str) -> None:
+            self._events.append((kind, detail))
+            if listener is not None:
+                listener(kind, detail)
+
+        options = {"timeout": timeout_s, "retries": retries, "deadman_s": deadman_s or None, "listener": on_event}
         if baudrate:
             options["baudrate"] = baudrate
         self.base = open_base(profile, port, **options)
@@ -106,6 +117,12 @@ class HardwareBackend:
         return f"{self.profile.name} on {self.base.link.name}, firmware {self.base.firmware}"
 
     PROBE_CYCLES = 3  # recorded with the run: replay sends the same requests at start
+
+    def drain_events(self) -> list[tuple[str, str]]:
+        out = []
+        while self._events:
+            out.append(self._events.popleft())
+        return out
 
     def _probe_link(self) -> None:
         """Time a cycle's requests a few times (the driver's ``time_cycle_requests``): a slow line shows

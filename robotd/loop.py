@@ -295,6 +295,9 @@ class Daemon:
         commands = self._commands()
         r = self.backend.sense()
         self._faults(r.faults)
+        for kind, detail in getattr(self.backend, "drain_events", list)():
+            if kind not in ("base_lost", "base_recovered", "base_ready"):  # (those are the faults' events)
+                self.event(kind, detail=detail)
         times["sense"] = self.clock() - t
 
         t = self.clock()

@@ -70,8 +70,17 @@ class KTeamFirmware:
         self._t = now
 
     def counters(self) -> tuple[int, int]:
-        c = np.trunc(self.body.pulses - self._offset)
+        """The 32-bit signed position counters (they wrap, as the ROM's do)."""
+        c = np.trunc(self.body.pulses - self._offset).astype(np.int64)
+        c = (c + 2**31) % 2**32 - 2**31
         return int(c[0]), int(c[1])
+
+    def reboot(self) -> None:
+        """Power cycled: the motors stop and the counters restart at 0 (the body stays where it is)."""
+        with self.lock:
+            self.advance()
+            self.body.set_speed_units(0, 0)
+            self._offset = self.body.pulses.copy()
 
     def handle_line(self, line: bytes, terminator: bytes = b"\r\n") -> bytes:
         with self.lock:

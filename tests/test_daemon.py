@@ -428,3 +428,26 @@ def test_sustained_overruns_are_an_event_and_recovery_another(tmp_path):
     d.run(max_cycles=120)
     assert any(e["event"] == "rate_held" for e in d.events) and d.last_state["loop"]["rate_held"] is True
     assert d.last_state["loop"]["rate_hz"] == pytest.approx(20, rel=0.05)
+
+
+def test_a_power_cycled_base_keeps_the_pose_continuous_and_says_so(tmp_path):
+    """Issue 10.7 through the daemon: counters back at 0 after a replug do not move the odometry."""
+    with PtyFirmware(link_path=str(tmp_path / "tty")) as dev:
+        d = Daemon(HardwareBackend("koala", dev.path, deadman_s=0), rate_hz=100)
+        d.start()
+        d.cycle()
+        d.backend.base.set_speed(0.2, 0.2)  # (without a compass the model holds still: drive the base itself)
+        time.sleep(0.5)
+        d.backend.base.set_speed(0.0, 0.0)
+        d.cycle()
+        pose = (d.odometry.x, d.odometry.y)
+        assert pose[0] > 0.05
+        dev.unplug()
+        for _ in range(3):
+            d.cycle()
+        dev.firmware.reboot()
+        dev.replug()
+        assert wait_until(lambda: (d.cycle(), "base" not in d.faults)[1], timeout=5)
+        jump = np.hypot(d.odometry.x - pose[0], d.odometry.y - pose[1])
+        assert jump < 0.02 and any(e["event"] == "base_counters_reset" for e in d.events)
+        d.shutdown()

@@ -232,3 +232,55 @@ def test_a_handshake_garbled_by_line_noise_is_tried_again_until_the_start_deadli
         assert all(0 < left <= 30.0 for _, left in retries)
         base.close()
     assert commands(dev).count("G,0,0") >= 3  # every start ended with its counters zeroed
+
+
+def test_after_a_replug_the_handshake_is_the_first_thing_sent(make_device):
+    """Issue 10.7: the new session starts with B then D,0,0 (it used to start with the caller's H)."""
+    dev = make_device()
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        base.set_speed(0.05, 0.05)
+        dev.unplug()
+        with pytest.raises(LinkLost):
+            base.read_encoders()
+        n = len(dev.received)
+        dev.replug()
+        assert wait_until(lambda: _try(base.read_encoders), timeout=5.0)
+        assert commands(dev)[n:][:2] == ["B", "D,0,0"]
+
+
+def test_counters_restarted_by_a_power_cycle_do_not_move_the_robot(make_device):
+    """Issue 10.7: unplug, the base reboots (counters back to 0), replug: the count carries on."""
+    events = []
+    dev = make_device(room=(20.0, 20.0))
+    with open_base("koala", dev.path, deadman_s=None, listener=lambda e, d: events.append(e)) as base:
+        base.set_speed(0.2, 0.2)
+        time.sleep(1.0)
+        base.set_speed(0.0, 0.0)
+        before = base.read_encoders()
+        assert before[0] > 1000  # it moved (0.045 mm a pulse)
+        dev.unplug()
+        with pytest.raises(LinkLost):
+            base.read_encoders()
+        dev.firmware.reboot()
+        dev.replug()
+        assert wait_until(lambda: _try(base.read_encoders), timeout=5.0)
+        after = base.read_encoders()
+        assert abs(after[0] - before[0]) < 200 and "base_counters_reset" in events
+        base.set_speed(0.1, 0.1)
+        time.sleep(0.3)
+        assert base.read_encoders()[0] > after[0] + 100  # and counting goes on from there
+
+
+def test_encoder_counters_wrapping_at_32_bits_keep_counting(make_device):
+    dev = make_device(room=(20.0, 20.0))
+    with open_base("koala", dev.path, deadman_s=None) as base:
+        base.reset_encoders(2**31 - 3000, 2**31 - 3000)
+        start = base.read_encoders()
+        base.set_speed(0.2, 0.2)
+        seen = [start[0]]
+        t_end = time.monotonic() + 1.0
+        while time.monotonic() < t_end:
+            seen.append(base.read_encoders()[0])
+        base.set_speed(0.0, 0.0)
+        assert dev.firmware.counters()[0] < 0  # the ROM's counter wrapped ...
+        assert seen[-1] > 2**31 and all(b >= a for a, b in zip(seen, seen[1:], strict=False))  # ... ours did not
