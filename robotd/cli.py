@@ -102,7 +102,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise UsageError(f"--record {args.record}: cannot write it ({e.strerror or e})") from None
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
-                    recorder=recorder)
+                    recorder=recorder, joystick_timeout_s=cfg.robot.joystick_timeout_s)
     bus = Bus(cfg.robot.name, cfg.zenoh, map_provider=daemon.map_json)
     daemon.bus = bus
     signal.signal(signal.SIGTERM, daemon.request_stop)

@@ -13,6 +13,7 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     state_dir = ""            # where the learned map is loaded from and saved to ("" = not kept)
     save_every_s = 60.0
     seed = 0
+    joystick_timeout_s = 0.5  # joystick commands expire: resend faster than this (0 = never)
 
     [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's), start_timeout_s
     [compass]                 # port ("" = none), format, mode, baudrate
@@ -53,6 +54,7 @@ class RobotConfig:
     state_dir: str = ""
     save_every_s: float = 60.0
     seed: int = 0
+    joystick_timeout_s: float = 0.5  # a joystick heading holds this long without a new command (0: forever)
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,7 @@ def validate(cfg: Config, origin: str = "config") -> Config:
          "a non-empty zenoh key chunk (no '/' or '*')"),
         (r.rate_hz > 0 and r.rate_hz <= 200, "robot", "rate_hz", r.rate_hz, "in (0, 200]"),
         (r.save_every_s > 0, "robot", "save_every_s", r.save_every_s, "> 0"),
+        (r.joystick_timeout_s >= 0, "robot", "joystick_timeout_s", r.joystick_timeout_s, ">= 0 (0: no timeout)"),
         (r.backend == "sim" or bool(r.port), "robot", "port", r.port, "set for a hardware backend"),
         (b.deadman_s >= 0, "base", "deadman_s", b.deadman_s, ">= 0 (0 disables)"),
         (b.timeout_s > 0, "base", "timeout_s", b.timeout_s, "> 0"),

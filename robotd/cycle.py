@@ -106,21 +106,30 @@ class CycleOutput:
 
 
 class Cycle:
-    """The kernel: one agent and its odometry."""
+    """The kernel: one agent and its odometry.
 
-    def __init__(self, agent: Agent, mm_per_pulse: float) -> None:
+    ``joystick_timeout``: cycles a joystick command holds; without a new one the robot stops and a
+    ``joystick_timeout`` event says so (an operator's client that disappears must not leave the robot
+    driving; ROS 2 diff_drive's ``cmd_vel_timeout`` is 0.5 s). Counted in cycles, not read off a clock,
+    so a replay stops at the same cycle. 0: no timeout."""
+
+    def __init__(self, agent: Agent, mm_per_pulse: float, joystick_timeout: int = 0) -> None:
         self.agent = agent
         self.odometry = Odometry(mm_per_pulse)
+        self.joystick_timeout = joystick_timeout
+        self._joystick_at = 0  # the cycle of the last joystick command
 
     @classmethod
-    def create(cls, body: BodyGeometry, *, seed: int, vision: bool, params: ModelParams | None = None) -> Cycle:
+    def create(cls, body: BodyGeometry, *, seed: int, vision: bool, params: ModelParams | None = None,
+               joystick_timeout: int = 0) -> Cycle:
         """The one way the daemon, replay and the experiments build a robot's model."""
         lv = None
         if vision:
             from .model.vision import LandmarkVision
 
             lv = LandmarkVision((params or ModelParams()).vision)
-        return cls(Agent(body, params, rng=np.random.default_rng(seed), vision=lv), body.mm_per_pulse)
+        return cls(Agent(body, params, rng=np.random.default_rng(seed), vision=lv), body.mm_per_pulse,
+                   joystick_timeout)
 
     @property
     def landmarks(self) -> str:
@@ -147,6 +156,11 @@ class Cycle:
         for cmd in commands:
             events += self.apply(cmd)
             save = save or cmd.save
+            if cmd.mode == "joystick":
+                self._joystick_at = n
+        if self.joystick_timeout and self.agent.mode == "joystick" and n - self._joystick_at >= self.joystick_timeout:
+            self.agent.set_mode("stop")
+            events.append(("joystick_timeout", {"after_cycles": n - self._joystick_at, "mode": "stop"}))
         self.odometry.update(r.encoders, r.heading_deg)
         obs = self.observation(n, r)
         d = self.agent.step(obs)

@@ -24,6 +24,7 @@ reported and retried every ``SAVE_RETRY_S``.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import queue
 import threading
@@ -86,16 +87,18 @@ class Daemon:
                  save_every_s: float = 60.0, publish_every: int = 1, seed: int = 0,
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None,
-                 recorder: Recorder | None = None) -> None:
+                 recorder: Recorder | None = None, joystick_timeout_s: float = 0.5) -> None:
         self.backend = backend
         self.name = name
         self.period = 1.0 / rate_hz
         prof = backend.profile
         body = BodyGeometry.of(prof)
+        joystick = math.ceil(joystick_timeout_s * rate_hz) if joystick_timeout_s > 0 else 0
         if agent is not None:
-            self.kernel = Cycle(agent, prof.mm_per_pulse)
+            self.kernel = Cycle(agent, prof.mm_per_pulse, joystick)
         else:
-            self.kernel = Cycle.create(body, seed=seed, vision=bool(getattr(backend, "vision", False)))
+            self.kernel = Cycle.create(body, seed=seed, vision=bool(getattr(backend, "vision", False)),
+                                       joystick_timeout=joystick)
         self.agent = self.kernel.agent
         self.bus = bus
         self.notifier = notifier or Notifier()

@@ -23,7 +23,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_daemon_and_experiment_give_identical_decisions_for_a_seed():
     ft = FakeTime()
-    daemon = Daemon(SimBackend("one-room", seed=5), rate_hz=10, seed=5, clock=ft.clock, sleep=ft.sleep)
+    # (no joystick timeout: the experiments have no operator to lose; the timeout has its own test)
+    daemon = Daemon(SimBackend("one-room", seed=5), rate_hz=10, seed=5, clock=ft.clock, sleep=ft.sleep,
+                    joystick_timeout_s=0)
     daemon.start()
     rig = SimRig("one-room", 1, seed=5)  # the experiments' rig: Table 1, goals, figures
     ours, theirs = [], []

@@ -17,6 +17,7 @@ from robotd.backends import HardwareBackend, SimBackend
 from robotd.bus import Bus, client_config
 from robotd.commands import CommandError, parse
 from robotd.loop import Daemon
+from robotd.messages import Command
 from robotd.systemd import Notifier
 from sim_backend.firmware import PtyFirmware
 from tests.conftest import wait_until
@@ -183,7 +184,7 @@ def test_deadline_scheduling_does_not_drift_and_skips_after_an_overrun():
 def bus_daemon():
     port = free_port()
     zc = C.ZenohConfig(listen=(f"tcp/127.0.0.1:{port}",))
-    d = Daemon(SimBackend("one-room"), name="t1", rate_hz=50)
+    d = Daemon(SimBackend("one-room"), name="t1", rate_hz=50, joystick_timeout_s=60.0)  # (watch reads it later)
     d.bus = Bus("t1", zc, map_provider=d.map_json)
     d.start()
     import threading
@@ -451,3 +452,28 @@ def test_a_power_cycled_base_keeps_the_pose_continuous_and_says_so(tmp_path):
         jump = np.hypot(d.odometry.x - pose[0], d.odometry.y - pose[1])
         assert jump < 0.02 and any(e["event"] == "base_counters_reset" for e in d.events)
         d.shutdown()
+
+
+def test_a_joystick_heading_expires_and_the_robot_stops(tmp_path):
+    """Issue 10.8: an operator's client that goes away must not leave the robot driving."""
+    ft = FakeTime()
+    d = Daemon(SimBackend("one-room", seed=1), rate_hz=20, clock=ft.clock, sleep=ft.sleep, joystick_timeout_s=0.5)
+    d.start()
+    d.submit(Command(mode="joystick", heading_deg=90.0))
+    for _ in range(8):  # 0.4 s: still driving, and a repeated command keeps it so
+        d.cycle()
+    assert d.agent.mode == "joystick"
+    d.submit(Command(mode="joystick", heading_deg=90.0))
+    for _ in range(10):  # the cycle that applies it, and 9 more
+        d.cycle()
+    assert d.agent.mode == "joystick"
+    d.cycle()  # 10 cycles (0.5 s) after the last command
+    assert d.agent.mode == "stop" and d.last_state["wheels"] == [0.0, 0.0]
+    ev = [e for e in d.events if e["event"] == "joystick_timeout"]
+    assert len(ev) == 1 and ev[0]["after_cycles"] == 10
+    off = Daemon(SimBackend("one-room", seed=1), rate_hz=20, clock=ft.clock, sleep=ft.sleep, joystick_timeout_s=0)
+    off.start()
+    off.submit(Command(mode="joystick", heading_deg=90.0))
+    for _ in range(100):
+        off.cycle()
+    assert off.agent.mode == "joystick"  # 0: the old behaviour, on purpose
