@@ -7,6 +7,9 @@
   for the loop, which applies them at the start of its next cycle: the zenoh thread
   never touches the model;
 - ``map``: a queryable answering the cognitive map as JSON;
+- ``state`` and ``events`` are also queryables (latched): a get answers the last state, and the last
+  ``LATCHED_EVENTS`` events as a JSON list, so a monitor that subscribes late still sees what happened at
+  start-up;
 - a liveliness token ``robot/<name>``.
 
 Defaults: peer mode, listening on ``tcp/127.0.0.1:7447``, multicast scouting off.
@@ -16,6 +19,7 @@ Remote access is opt-in: endpoints and ``[zenoh.extra]`` (user/password, TLS,
 
 from __future__ import annotations
 
+import collections
 import json
 import logging
 import queue
@@ -28,6 +32,7 @@ from .config import ConfigError, ZenohConfig
 from .logs import Throttle
 
 log = logging.getLogger("robotd.bus")
+LATCHED_EVENTS = 50
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 
@@ -68,6 +73,10 @@ class Bus:
         self._events = self.session.declare_publisher(f"{self.prefix}/events", encoding=JSON)
         self._cmd = self.session.declare_queryable(f"{self.prefix}/cmd", self._on_cmd)
         self._map = self.session.declare_queryable(f"{self.prefix}/map", self._on_map)
+        self._last_state: str | None = None
+        self._last_events: collections.deque[str] = collections.deque(maxlen=LATCHED_EVENTS)
+        self._state_q = self.session.declare_queryable(f"{self.prefix}/state", self._on_latched_state)
+        self._events_q = self.session.declare_queryable(f"{self.prefix}/events", self._on_latched_events)
         self._token = self.session.liveliness().declare_token(self.prefix)
         self.rejected = 0
         self.accepted = 0
@@ -104,11 +113,23 @@ class Bus:
                 return
             query.reply(query.key_expr, json.dumps(body), encoding=JSON)
 
+    def _on_latched_state(self, query) -> None:
+        with query:
+            if self._last_state is not None:
+                query.reply(query.key_expr, self._last_state, encoding=JSON)
+
+    def _on_latched_events(self, query) -> None:
+        with query:
+            query.reply(query.key_expr, "[" + ",".join(list(self._last_events)) + "]", encoding=JSON)
+
     def publish_state(self, state: dict) -> None:
-        self._state.put(json.dumps(state))
+        self._last_state = json.dumps(state)
+        self._state.put(self._last_state)
 
     def publish_event(self, event: dict) -> None:
-        self._events.put(json.dumps(event))
+        text = json.dumps(event)
+        self._last_events.append(text)
+        self._events.put(text)
 
     def close(self) -> None:
         try:

@@ -477,3 +477,13 @@ def test_a_joystick_heading_expires_and_the_robot_stops(tmp_path):
     for _ in range(100):
         off.cycle()
     assert off.agent.mode == "joystick"  # 0: the old behaviour, on purpose
+
+
+def test_a_late_monitor_gets_the_last_state_and_the_start_up_events(bus_daemon):
+    """Issue 10.9: events published before anyone subscribed are latched in queryables."""
+    d, session, _ = bus_daemon
+    assert wait_until(lambda: d.stats.cycles > 3)
+    ok, events = ask(session, "robot/t1/events", "")
+    assert ok and events[0]["event"] == "started" and len(events) <= 50
+    ok, state = ask(session, "robot/t1/state", "")
+    assert ok and state["name"] == "t1" and state["cycle"] >= 3

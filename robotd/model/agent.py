@@ -99,6 +99,7 @@ class Agent:
         self.joystick_deg = 0.0
         self.place = -1
         self._last_enc: tuple[int, int] | None = None
+        self._holding = False  # holding still for want of a compass heading
         self._heading = 0.0
         self._explore_dir = float(self.rng.uniform(0, 2 * math.pi))
         self._explore_until = 0
@@ -122,9 +123,13 @@ class Agent:
         events: list[str] = []
         if self.mode == "stop" or obs.heading_deg is None or obs.encoders is None:
             self._last_enc = obs.encoders if obs.encoders is not None else self._last_enc
-            if obs.heading_deg is None and self.mode != "stop":
-                events.append("compass lost: holding")
+            if obs.heading_deg is None and self.mode != "stop" and not self._holding:
+                events.append("compass lost: holding")  # once when it starts, not every cycle it lasts
+            self._holding = obs.heading_deg is None and self.mode != "stop"
             return Decision((0.0, 0.0), self.mode, self.place, events=events)
+        if self._holding:
+            events.append("compass back: moving")
+        self._holding = False
         heading = math.radians(obs.heading_deg % 360.0)
         self._heading = heading
         self._odometry(obs.encoders, heading)
