@@ -22,13 +22,16 @@ from __future__ import annotations
 import collections
 import json
 import logging
+import os
 import queue
+import re
 from collections.abc import Callable
 
 import zenoh
 
 from .commands import Command, CommandError, parse
 from .config import ConfigError, ZenohConfig
+from .errors import UsageError
 from .logs import Throttle
 
 log = logging.getLogger("robotd.bus")
@@ -38,7 +41,12 @@ JSON = zenoh.Encoding.APPLICATION_JSON
 
 
 def zenoh_config(zc: ZenohConfig) -> zenoh.Config:
-    cfg = zenoh.Config.from_file(zc.config_file) if zc.config_file else zenoh.Config()
+    if zc.config_file and not os.path.isfile(zc.config_file):
+        raise ConfigError(f"--zenoh-config / [zenoh] config_file: {zc.config_file}: no such file")
+    try:
+        cfg = zenoh.Config.from_file(zc.config_file) if zc.config_file else zenoh.Config()
+    except zenoh.ZError as e:
+        raise ConfigError(f"--zenoh-config / [zenoh] config_file: {zc.config_file}: {_zenoh_reason(e)}") from None
     cfg.insert_json5("mode", '"peer"')
     cfg.insert_json5("scouting/multicast/enabled", "false")
     cfg.insert_json5("listen/endpoints", json.dumps(list(zc.listen)))
@@ -50,6 +58,29 @@ def zenoh_config(zc: ZenohConfig) -> zenoh.Config:
         except zenoh.ZError as e:
             raise ConfigError(f"[zenoh.extra] {key} = {value!r}: zenoh refused it ({e})") from None
     return cfg
+
+
+def _zenoh_reason(e: Exception) -> str:
+    """zenoh's message without the Rust source locations it appends (" at /root/.cargo/...")."""
+    return re.sub(r" at /\S+\.rs:\d+\.?", "", str(e)).strip()
+
+
+def open_session(zc: ZenohConfig) -> zenoh.Session:
+    """A zenoh session for the daemon; the likeliest mistakes (the port taken by another robotd, an endpoint
+    zenoh cannot listen on) are one line naming the option and a way out."""
+    cfg = zenoh_config(zc)
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as e:
+        reason = _zenoh_reason(e)
+        if "Address already in use" in reason:
+            m = re.search(r"(\w+)/([^:\s]+):(\d+)", reason)
+            hint = (f"use --zenoh-listen {m.group(1)}/{m.group(2)}:{int(m.group(3)) + 1}" if m else
+                    "use another --zenoh-listen port")
+            where = m.group(0) if m else ", ".join(zc.listen)
+            raise UsageError(f"--zenoh-listen: {where} is in use (another robotd?); {hint}") from None
+        raise UsageError(f"--zenoh-listen {' '.join(zc.listen)}: zenoh cannot open it ({reason}); an endpoint "
+                         "looks like tcp/127.0.0.1:7447") from None
 
 
 def client_config(connect: list[str] | tuple[str, ...]) -> zenoh.Config:
@@ -66,9 +97,9 @@ class Bus:
     def __init__(self, name: str, zc: ZenohConfig, map_provider: Callable[[], dict] | None = None) -> None:
         self.name = name
         self.prefix = f"robot/{name}"
-        self.session = zenoh.open(zenoh_config(zc))
+        self.session = open_session(zc)
         self.commands: queue.Queue[tuple[Command, dict]] = queue.Queue()
-        self._map_provider = map_provider
+        self.map_provider = map_provider
         self._state = self.session.declare_publisher(f"{self.prefix}/state", encoding=JSON)
         self._events = self.session.declare_publisher(f"{self.prefix}/events", encoding=JSON)
         self._cmd = self.session.declare_queryable(f"{self.prefix}/cmd", self._on_cmd)
@@ -107,7 +138,7 @@ class Bus:
     def _on_map(self, query) -> None:
         with query:
             try:
-                body = self._map_provider() if self._map_provider else {}
+                body = self.map_provider() if self.map_provider else {}
             except Exception as e:  # the daemon must survive a bad map query
                 query.reply_err(json.dumps({"ok": False, "error": str(e)}), encoding=JSON)
                 return

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 
@@ -66,6 +67,17 @@ def status_line(state: dict) -> str:
             f"late {1e3 * lp['lateness']:5.1f} ms overruns {lp['overruns']}{faults}")
 
 
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (x > 0 and x < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text} must be a number of seconds > 0")
+    return x
+
+
 def _check_writable_dir(path: str, what: str) -> None:
     """``path`` exists (or can be made) and a file can be written in it; else a UsageError naming ``what``."""
     import tempfile
@@ -91,19 +103,24 @@ def cmd_run(args: argparse.Namespace) -> int:
         _check_writable_dir(cfg.robot.state_dir, "--state-dir / [robot] state_dir")
     if args.record:
         _check_writable_dir(os.path.dirname(os.path.abspath(args.record)), f"--record {args.record}")
-    backend = make_backend(cfg)
-    recorder = None
-    if args.record:
-        from .recorder import Recorder
+    bus = Bus(cfg.robot.name, cfg.zenoh)  # first: a taken port fails before a device or a file is touched
+    try:
+        backend = make_backend(cfg)
+        recorder = None
+        if args.record:
+            from .recorder import Recorder
 
-        try:
-            recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
-        except OSError as e:
-            raise UsageError(f"--record {args.record}: cannot write it ({e.strerror or e})") from None
+            try:
+                recorder = Recorder(args.record, config=cfg.as_dict(), seed=cfg.robot.seed)
+            except OSError as e:
+                raise UsageError(f"--record {args.record}: cannot write it ({e.strerror or e})") from None
+    except BaseException:
+        bus.close()
+        raise
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder, joystick_timeout_s=cfg.robot.joystick_timeout_s)
-    bus = Bus(cfg.robot.name, cfg.zenoh, map_provider=daemon.map_json)
+    bus.map_provider = daemon.map_json
     daemon.bus = bus
     signal.signal(signal.SIGTERM, daemon.request_stop)
     signal.signal(signal.SIGINT, daemon.request_stop)
@@ -115,7 +132,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if now - last[0] >= 0.5:
                 last[0] = now
-                print("\r" + status_line(state)[:200], end="", flush=True)
+                # fitted to the terminal: a line wider than it wraps, and every redraw scrolls
+                width = max(20, shutil.get_terminal_size((200, 24)).columns - 1)
+                print("\r" + status_line(state)[:width].ljust(width), end="", flush=True)
 
         daemon.on_cycle = show
     try:
@@ -156,6 +175,9 @@ def cmd_send(args: argparse.Namespace) -> int:
     return 1
 
 
+STALE_S = 1.0  # watch marks a state older than this as stale
+
+
 def cmd_watch(args: argparse.Namespace) -> int:
     import json as _json
 
@@ -163,10 +185,11 @@ def cmd_watch(args: argparse.Namespace) -> int:
 
     from .bus import client_config
 
-    seen = {"n": 0}
+    seen: dict = {"n": 0, "at": 0.0, "view": "", "stale": False}
 
     def on_state(sample) -> None:
         seen["n"] += 1
+        seen["at"], seen["stale"] = time.monotonic(), False
         st = _json.loads(sample.payload.to_string())
         view = (f"{st['name']}  cycle {st['cycle']}  mode {st['mode']}  goal {st['goal']}\n"
                 f"  pose x={st['pose']['x']:.2f} y={st['pose']['y']:.2f} theta={st['pose']['theta']:.2f}  "
@@ -177,6 +200,7 @@ def cmd_watch(args: argparse.Namespace) -> int:
                 f"  base {'ok' if st['base']['ok'] else 'LOST: ' + st['base']['reason']}  faults {st['faults']}\n"
                 f"  loop lateness {1e3 * st['loop']['lateness']:.2f} ms  overruns {st['loop']['overruns']}  "
                 f"stages {st['loop']['stage_ms']}")
+        seen["view"] = view
         if args.once:
             print(view, flush=True)
         else:
@@ -184,11 +208,21 @@ def cmd_watch(args: argparse.Namespace) -> int:
 
     with zenoh.open(client_config(args.connect)) as session:
         session.declare_subscriber(f"robot/{args.name}/state", on_state)
-        end = time.monotonic() + (args.duration if args.duration else 1e18)
+        start = time.monotonic()
+        end = start + (args.duration if args.duration else 1e18)
         while time.monotonic() < end and not (args.once and seen["n"]):
+            now = time.monotonic()
+            if args.once and now - start > args.timeout:
+                break
+            if not args.once and seen["n"] and not seen["stale"] and now - seen["at"] > STALE_S:
+                # a robot that stopped publishing is not shown as if it were live
+                seen["stale"] = True
+                print("\x1b[2J\x1b[H" + seen["view"] + f"\n  STALE: no state for more than {STALE_S:g} s "
+                      "(robot stopped or unreachable)", flush=True)
             time.sleep(0.05)
     if args.once and not seen["n"]:
-        print(f"robotd watch: no state from robot/{args.name} on {', '.join(args.connect)}", file=sys.stderr)
+        print(f"robotd watch: no state from robot/{args.name} on {', '.join(args.connect)} within "
+              f"{args.timeout:g} s (is it running? is --connect its endpoint?)", file=sys.stderr)
         return 1
     return 0
 
@@ -220,6 +254,10 @@ def cmd_config_check(args: argparse.Namespace) -> int:
     from . import config as C
 
     cfg = C.load(args.file)
+    if cfg.robot.backend == "sim":  # what `run` would load: a world that does not exist fails here too
+        from sim_backend.world import World
+
+        World.load(cfg.robot.world)
     print(cfg.to_json())
     return 0
 
@@ -323,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="vision (default: camera images, the paper's system) or abstract (simulator only: "
                           "exact landmark ids, a fast experimental mode)")
     run.add_argument("--rate", type=float, default=None, help="loop rate in Hz (default 20)")
-    run.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    run.add_argument("--duration", type=_positive, default=None, help="stop after this many seconds")
     run.add_argument("--state-dir", default=None, help="where the learned map is loaded and saved")
     run.add_argument("--name", default=None, help="robot name: zenoh keys robot/NAME/...")
     run.add_argument("--seed", type=int, default=None)
@@ -347,7 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
             sp.set_defaults(func=cmd_send)
         else:
             sp.add_argument("--once", action="store_true", help="print one state and exit")
-            sp.add_argument("--duration", type=float, default=None)
+            sp.add_argument("--timeout", type=_positive, default=5.0,
+                            help="with --once: give up after this many seconds without a state")
+            sp.add_argument("--duration", type=_positive, default=None)
             sp.set_defaults(func=cmd_watch)
 
     rp = sub.add_parser("replay", help="run the model on a recording; exit 1 at the first divergent cycle")

@@ -23,6 +23,7 @@ reported and retried every ``SAVE_RETRY_S``.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -146,6 +147,13 @@ class Daemon:
                    recover=f"robotd log recover {path} FIXED.mcap")
 
     def start(self) -> str:
+        if self.state_dir and os.path.isdir(self.state_dir):
+            # a save killed half-way (kill -9, power loss) leaves its temporary file: the map itself is intact
+            for name in sorted(os.listdir(self.state_dir)):
+                if name.startswith(".model-") and name.endswith(".npz.tmp"):
+                    with contextlib.suppress(OSError):
+                        os.remove(os.path.join(self.state_dir, name))
+                        self.event("stale_temporary_removed", path=os.path.join(self.state_dir, name))
         if self.model_path and os.path.exists(self.model_path):
             from .model.persistence import ModelFileError
 

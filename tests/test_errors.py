@@ -61,3 +61,65 @@ def test_a_recognition_run_needs_cycles_and_poses(capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["experiment", "recognition", "--cycles", "0"])
     assert e.value.code == 2 and "less than 2" in capsys.readouterr().err
+
+
+# -- newcomer mistakes (issue 10.10): one line naming the option, exit 2 --------------------------------------------
+
+
+def _run(*argv, timeout=60):
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "robotd", *argv], capture_output=True, text=True, timeout=timeout,
+                          env=dict(os.environ, PYTHONPATH=os.getcwd()))
+
+
+def test_a_second_robotd_on_a_taken_port_is_one_line_with_the_way_out():
+    import socket
+
+    from tests.test_daemon import free_port
+
+    port = free_port()
+    with socket.socket() as s:  # anyone holding the port: another robotd, or anything else
+        s.bind(("127.0.0.1", port))
+        s.listen()
+        r = _run("run", "--duration", "1", "--no-status", "--landmarks", "abstract", "--zenoh-listen",
+                 f"tcp/127.0.0.1:{port}")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "in use" in r.stderr and f"--zenoh-listen tcp/127.0.0.1:{port + 1}" in r.stderr
+
+
+@pytest.mark.parametrize("argv,option", [
+    (["--zenoh-listen", "tcpx/nowhere"], "--zenoh-listen"),
+    (["--zenoh-config", "/nonexistent/zenoh.json5"], "--zenoh-config"),
+    (["--duration", "-3"], "--duration"),
+])
+def test_bad_run_options_are_one_line_naming_the_option(argv, option):
+    r = _run("run", "--no-status", "--landmarks", "abstract", *argv)
+    assert r.returncode == 2 and option in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_watch_once_without_a_robot_gives_up_with_a_line():
+    from tests.test_daemon import free_port
+
+    r = _run("watch", "--once", "--timeout", "1", "--connect", f"tcp/127.0.0.1:{free_port()}", timeout=30)
+    assert r.returncode == 1 and "no state from robot/robot" in r.stderr
+
+
+def test_config_check_rejects_the_world_run_would_reject(tmp_path):
+    bad = tmp_path / "robotd.toml"
+    bad.write_text('[robot]\nworld = "atlantis"\n')
+    assert cli.main(["config", "check", str(bad)]) == 2
+
+
+def test_a_save_killed_half_way_leaves_no_temporary_file_behind(tmp_path):
+    from robotd.backends import SimBackend
+    from robotd.loop import Daemon
+
+    (tmp_path / ".model-abc123.npz.tmp").write_bytes(b"half a map")
+    d = Daemon(SimBackend("one-room"), state_dir=str(tmp_path))
+    d.start()
+    assert not list(tmp_path.glob(".model-*.tmp"))
+    assert any(e["event"] == "stale_temporary_removed" for e in d.events)
+    d.shutdown()
