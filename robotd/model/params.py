@@ -59,7 +59,10 @@ class PlaceParams:
     # matched landmarks are within 1 degree, 9 % are 10-30 degrees off (a second mode: look-alike snapshots), and
     # those few set P's noise. 10,000-cycle explorations, window 30 / 15 / 10: 705 / 372 / 355 place cells, new
     # poses recognised 94.5 / 98.5 / 98.5 %, the same winner at two headings 55.5 / 75.5 / 75.5 %, P 20 cm away
-    # 0.957 / 0.970 / 0.971 and 50 cm away 0.83 / 0.60 / 0.53 (a place field with a plateau and an edge)
+    # 0.957 / 0.970 / 0.971 and 50 cm away 0.83 / 0.60 / 0.53 (a place field with a plateau and an edge).
+    # The same rule holds in abstract mode, where there are no look-alikes: there it only widens the fields
+    # (Table 1, abstract, 10 x 50,000 cycles: nbp 123 / 212 / 292 with 30 degrees, 83 / 131 / 147 with 15;
+    # nbt/nbp 5.27 / 4.71 / 4.66 -> 6.22 / 6.55 / 8.70, the paper's 5.49 / 5.59 / 5.09), reported as measured
 
 
 @dataclass(frozen=True)
