@@ -57,6 +57,14 @@ def make_backend(cfg):
                            baudrate=b.baudrate, compass=compass, camera=camera, vision=cfg.camera.vision)
 
 
+def fitted(line: str, columns: int | None = None) -> str:
+    """``line`` cut (or padded) to one terminal row: a line wider than the terminal wraps, and then every
+    redraw with a carriage return scrolls instead of overwriting."""
+    cols = shutil.get_terminal_size((200, 24)).columns if columns is None else columns
+    width = max(20, cols - 1)
+    return line[:width].ljust(width)
+
+
 def status_line(state: dict) -> str:
     lp = state["loop"]
     mot = " ".join(f"{k}={v:.2f}" for k, v in state["motivations"].items())
@@ -132,9 +140,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if now - last[0] >= 0.5:
                 last[0] = now
-                # fitted to the terminal: a line wider than it wraps, and every redraw scrolls
-                width = max(20, shutil.get_terminal_size((200, 24)).columns - 1)
-                print("\r" + status_line(state)[:width].ljust(width), end="", flush=True)
+                print("\r" + fitted(status_line(state)), end="", flush=True)
 
         daemon.on_cycle = show
     try:

@@ -487,3 +487,14 @@ def test_a_late_monitor_gets_the_last_state_and_the_start_up_events(bus_daemon):
     assert ok and events[0]["event"] == "started" and len(events) <= 50
     ok, state = ask(session, "robot/t1/state", "")
     assert ok and state["name"] == "t1" and state["cycle"] >= 3
+
+
+def test_live_watch_marks_a_robot_that_went_silent_as_stale(bus_daemon):
+    d, _, port = bus_daemon
+    w = subprocess.Popen([sys.executable, "-m", "robotd", "watch", "--name", "t1", "--connect",
+                          f"tcp/127.0.0.1:{port}", "--duration", "6"], stdout=subprocess.PIPE, text=True)
+    while "place cells" not in w.stdout.readline():  # watch is up and showing live states (however slow to start)
+        pass
+    d.request_stop()  # the robot stops publishing; watch keeps its last state on screen
+    out, _ = w.communicate(timeout=30)
+    assert "STALE" in out

@@ -123,3 +123,11 @@ def test_a_save_killed_half_way_leaves_no_temporary_file_behind(tmp_path):
     assert not list(tmp_path.glob(".model-*.tmp"))
     assert any(e["event"] == "stale_temporary_removed" for e in d.events)
     d.shutdown()
+
+
+def test_the_status_line_fits_the_terminal():
+    line = "cycle 12 explore " + "x" * 300
+    for cols in (40, 80, 132):
+        out = cli.fitted(line, cols)
+        assert len(out) == cols - 1 and "\n" not in out
+    assert cli.fitted("short", 80) == "short".ljust(79)
