@@ -493,8 +493,9 @@ def test_live_watch_marks_a_robot_that_went_silent_as_stale(bus_daemon):
     d, _, port = bus_daemon
     w = subprocess.Popen([sys.executable, "-m", "robotd", "watch", "--name", "t1", "--connect",
                           f"tcp/127.0.0.1:{port}", "--duration", "6"], stdout=subprocess.PIPE, text=True)
-    while "place cells" not in w.stdout.readline():  # watch is up and showing live states (however slow to start)
-        pass
+    for line in w.stdout:  # watch is up and showing live states (however slow it was to start)
+        if "place cells" in line:
+            break
     d.request_stop()  # the robot stops publishing; watch keeps its last state on screen
     out, _ = w.communicate(timeout=30)
     assert "STALE" in out
