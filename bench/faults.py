@@ -77,6 +77,12 @@ class Robot:
         self.backend = HardwareBackend("koala", self.dev.path, compass=compass, **backend_kw)
         self.daemon = Daemon(self.backend, rate_hz=20, state_dir=tmp, joystick_timeout_s=0.5)
 
+    def start_driving(self) -> None:
+        """Start the daemon and drive with the joystick until the wheels turn."""
+        self.daemon.start()
+        self.daemon.submit(Command(mode="joystick", heading_deg=90.0))
+        wait(lambda: (self.daemon.cycle(), self.moving())[1], 5.0)
+
     def moving(self) -> bool:
         return self.dev.firmware.body.speed_units != (0, 0)
 
@@ -126,9 +132,7 @@ def noisy_start(tmp: str) -> Row:
 
 def hung_base(tmp: str) -> Row:
     r = Robot(tmp)
-    r.daemon.start()
-    r.daemon.submit(Command(mode="joystick", heading_deg=90.0))
-    wait(lambda: (r.daemon.cycle(), r.moving())[1], 5.0)
+    r.start_driving()
     r.dev.mute("tx_broken")  # it acts on commands, never answers: the blind stop reaches it
     stopped = wait(lambda: (r.daemon.cycle(), not r.moving())[1], 10.0)
     lost = events(r.daemon, "base_lost")
@@ -334,9 +338,7 @@ def baud_mismatch(tmp: str) -> Row:
 
 def joystick_gone(tmp: str) -> Row:
     r = Robot(tmp)
-    r.daemon.start()
-    r.daemon.submit(Command(mode="joystick", heading_deg=90.0))
-    wait(lambda: (r.daemon.cycle(), r.moving())[1], 5.0)
+    r.start_driving()
     t0 = time.monotonic()  # the operator's client is gone: no more commands
     stopped = wait(lambda: (r.daemon.cycle(), time.sleep(0.04), not r.moving())[2], 5.0)
     r.close()
