@@ -366,7 +366,7 @@ def main() -> int:
         jobs = [
             lambda: noise(tmp("n5"), 0.05), lambda: noise(tmp("n30"), 0.30), lambda: noisy_start(tmp("ns")),
             lambda: hung_base(tmp("hung")), lambda: unplug(tmp("u"), False), lambda: unplug(tmp("ur"), True),
-            lambda: sigkill_and_stop_base(tmp("kill")), lambda: kill_during_saves(tmp("saves"), 5 if q else 30),
+            lambda: sigkill_and_stop_base(tmp("kill")), lambda: kill_during_saves(tmp("saves"), 5 if q else 100),
             lambda: disk_full(tmp("full")), lambda: cut_recordings(tmp("cut"), 50 if q else 300),
             lambda: codec_fuzz(2000 if q else 50_000), lambda: command_fuzz(1000 if q else 10_000),
             lambda: slow_line(tmp("slow")), lambda: baud_mismatch(tmp("baud")), lambda: joystick_gone(tmp("joy")),
