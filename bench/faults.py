@@ -67,7 +67,8 @@ def wait(pred, timeout: float) -> float | None:
 class Robot:
     """A daemon driving the real KoalaBase on the pty firmware, with a streaming compass on a second pty."""
 
-    def __init__(self, tmp: str, faults: Faults | None = None, **backend_kw) -> None:
+    def __init__(self, tmp: str, faults: Faults | None = None, joystick_timeout_s: float = 0.5,
+                 **backend_kw) -> None:
         self.dev = PtyFirmware(link_path=os.path.join(tmp, "tty"), faults=faults or Faults()).start()
         body = self.dev.firmware.body
         self.compass_dev = PtyCompass("hmr3000", heading=body.compass_heading, rate_hz=20,
@@ -75,7 +76,7 @@ class Robot:
         compass = Compass(self.compass_dev.path, "hmr3000", settings=SerialSettings(baudrate=19200, stopbits=1))
         backend_kw.setdefault("deadman_s", 0.5)
         self.backend = HardwareBackend("koala", self.dev.path, compass=compass, **backend_kw)
-        self.daemon = Daemon(self.backend, rate_hz=20, state_dir=tmp, joystick_timeout_s=0.5)
+        self.daemon = Daemon(self.backend, rate_hz=20, state_dir=tmp, joystick_timeout_s=joystick_timeout_s)
 
     def start_driving(self) -> None:
         """Start the daemon and drive with the joystick until the wheels turn."""
@@ -143,7 +144,7 @@ def hung_base(tmp: str) -> Row:
 
 
 def unplug(tmp: str, reboot: bool) -> Row:
-    r = Robot(tmp)
+    r = Robot(tmp, joystick_timeout_s=0)  # (the robot keeps driving through the outage)
     r.daemon.start()
     r.daemon.submit(Command(mode="joystick", heading_deg=90.0))
     r.run(1.0)
@@ -160,8 +161,10 @@ def unplug(tmp: str, reboot: bool) -> Row:
     r.close()
     moved = 0.05 * 1.5  # at most what 1.5 s of outage and joystick could add (m) without a reset
     ok = back is not None and jump < (0.05 if reboot else moved + 0.2)
-    return Row("unplug, power cycle, replug" if reboot else "unplug and replug", back is not None, None,
-               f"pose moved {jump * 100:.1f} cm", said, ok)
+    lost = (f"the outage's motion (pose moved {jump * 100:.1f} cm)" if reboot else
+            f"none (pose moved {jump * 100:.1f} cm, driven in the outage)")
+    return Row("unplug, power cycle, replug" if reboot else "unplug and replug", back is not None, None, lost,
+               said, ok)
 
 
 def sigkill_and_stop_base(tmp: str) -> Row:
