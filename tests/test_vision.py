@@ -112,3 +112,20 @@ def test_snapshots_won_in_one_frame_are_averaged_into_their_prototype():
     v.recognise(np.stack([b, c]), learn=True)
     mean = (a + b + c) / 3
     assert v.uses[0] == 3 and np.allclose(v.prototypes[0], mean / np.linalg.norm(mean), atol=1e-6)
+
+
+def test_a_full_landmark_vocabulary_is_said_once_and_stays_at_its_bound(cam):
+    """max_landmarks bounds memory; reaching it is an event (new views are no longer learned), not silence."""
+    from robotd.model.params import ModelParams, VisionParams
+
+    params = ModelParams(vision=VisionParams(max_landmarks=40))
+    from firmware_protocol.profiles import KOALA
+
+    agent = Agent(body_of(KOALA), params, vision=LandmarkVision(params.vision))
+    said = []
+    for i in range(6):
+        x, y = 0.6 + 0.4 * i, 1.0 + 0.2 * i
+        d = agent.step(Observation(i, 10.0 * i, (100 * i, 100 * i), [0] * 16, frame=cam.render(x, y, 0.3 * i)))
+        said += [e for e in d.events if "landmark neurons full" in e]
+    assert agent.vision.n == 40 and agent.vision.dropped > 0
+    assert len(said) == 1

@@ -145,9 +145,12 @@ class Agent:
 
         # perception -> places -> transitions -> map (sections 3-6)
         dec = Decision((0.0, 0.0), self.mode, goal=active if self.mode == "goal" else None, events=events)
+        full_before = self.vision is not None and self.vision.dropped > 0
         view = self.perceive(obs)
         if view is not None:
             self._recognise(view, obs, dec)
+        if self.vision is not None and self.vision.dropped and not full_before:  # said once: the map stops growing
+            dec.events.append(f"landmark neurons full ({self.vision.n}): new views are no longer learned")
 
         # inputs to the field (section 8)
         inp = self._targets(obs, view, dec)

@@ -60,6 +60,7 @@ class LandmarkVision:
         self._protos = np.zeros((64, p.snapshot * p.snapshot), np.float32)  # grows by doubling
         self._uses = np.zeros(64, np.int64)
         self._n = 0
+        self.dropped = 0  # new views not learned because max_landmarks neurons exist already
 
     @property
     def n(self) -> int:
@@ -206,7 +207,8 @@ class LandmarkVision:
                 self._uses[w] += cnt
             first_new = self._n
             for v in np.nonzero(~known)[0].tolist():  # new landmarks (few, once the world is known)
-                if self.n >= p.max_landmarks:
+                if self.n >= p.max_landmarks:  # full: this view and the frame's other new ones are not learned
+                    self.dropped += int(np.count_nonzero(~known[v:]))
                     break
                 if self._n > first_new:  # a snapshot earlier in this frame may have just taught this very view
                     taught = self._protos[first_new:self._n] @ views[v]
