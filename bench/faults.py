@@ -381,10 +381,10 @@ def main() -> int:
     if a.json:
         print(json.dumps([r.__dict__ for r in rows]))
         return 0 if all(r.ok for r in rows) else 1
-    print(f"{'fault':<44} {'up':<4} {'stopped in':>10}  {'data lost':<34} {'verdict':<7} said")
+    print(f"{'fault':<46} {'up':<4} {'stopped in':>10}  {'data lost':<34} {'verdict':<7} said")
     for r in rows:
         st = "-" if r.stopped_s is None else f"{1e3 * r.stopped_s:.0f} ms"
-        print(f"{r.fault:<44} {'yes' if r.up else 'no':<4} {st:>10}  {r.lost:<34} {'pass' if r.ok else 'FAIL':<7} "
+        print(f"{r.fault:<46} {'yes' if r.up else 'no':<4} {st:>10}  {r.lost:<34} {'pass' if r.ok else 'FAIL':<7} "
               f"{r.said}")
     return 0 if all(r.ok for r in rows) else 1
 
