@@ -134,6 +134,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, daemon.request_stop)
     live = args.status or (args.status is None and sys.stdout.isatty())
     if live:
+        import logging
+
+        # the live line says how it goes; only warnings and errors interrupt it (the journal gets everything)
+        logging.getLogger("robotd").setLevel(logging.WARNING)
         last = [0.0]
 
         def show(state: dict) -> None:
