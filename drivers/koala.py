@@ -9,8 +9,8 @@ Encoders: ``read_encoders`` returns counts that never jump. The ROM's 32-bit
 counters wrap, and restart at 0 when the base is power-cycled; the driver
 accumulates each reading's difference (modulo 2^32), and after a reconnection
 a difference larger than the wheels could have turned during the outage, or
-counters nearer 0 than to where they were, is a restarted counter, not a
-movement (``base_counters_reset`` is emitted, the count carries on from where
+counters back within a few millimetres of 0 from elsewhere, is a restarted
+counter, not a movement (``base_counters_reset`` is emitted, the count carries on from where
 it was).
 
 Safety: a deadman thread sends ``D,0,0`` when no ``set_speed`` came for
@@ -44,6 +44,7 @@ EventListener = Callable[[str, str], None]
 
 class KTeamBase(Base):
     PROFILE: Profile = KOALA
+    RESTART_BAND = 100  # pulses (4.5 mm on a Koala): counters this near 0 after an outage have restarted
 
     def __init__(
         self,
@@ -258,9 +259,10 @@ class KTeamBase(Base):
             if self._lost_at is not None:  # the first reading after an outage
                 outage = self._clock() - self._lost_at
                 most = self.profile.max_speed_mps * 1.5 * (outage + 1.0) / (self.profile.mm_per_pulse / 1000.0)
-                # restarted: a jump no wheel could make in the outage, or counters nearer 0 than where they were
-                # (a rebooted base starts at 0 and stands still; one that kept counting is near its old count)
-                if max(abs(x) for x in d) > most or max(abs(x) for x in raw) < max(abs(x) for x in d):
+                # restarted: a jump no wheel could make in the outage, or counters back at ~0 from elsewhere (a
+                # rebooted base starts at 0 and stands still until told to move: within RESTART_BAND of 0)
+                near_zero = max(abs(x) for x in raw) <= self.RESTART_BAND < max(abs(x) for x in d)
+                if max(abs(x) for x in d) > most or near_zero:
                     self._emit("base_counters_reset", f"counters read {raw} after {self._raw}; "
                                                       f"{outage:.1f} s outage: the count carries on")
                     d = [0, 0]

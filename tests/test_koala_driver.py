@@ -284,3 +284,22 @@ def test_encoder_counters_wrapping_at_32_bits_keep_counting(make_device):
         base.set_speed(0.0, 0.0)
         assert dev.firmware.counters()[0] < 0  # the ROM's counter wrapped ...
         assert seen[-1] > 2**31 and all(b >= a for a, b in zip(seen, seen[1:], strict=False))  # ... ours did not
+
+
+def test_a_robot_that_drove_through_count_zero_in_an_outage_is_not_taken_for_a_reset(make_device):
+    """Counters that kept counting and crossed 0 during the outage are a movement, not a restart."""
+    events = []
+    dev = make_device(room=(20.0, 20.0))
+    with open_base("koala", dev.path, deadman_s=None, listener=lambda e, d: events.append(e)) as base:
+        base.reset_encoders(-3000, -3000)
+        before = base.read_encoders()
+        base.set_speed(0.2, 0.2)  # ~4,400 pulses a second: through 0 and well past it while unplugged
+        dev.unplug()
+        with pytest.raises(LinkLost):
+            base.read_encoders()
+        time.sleep(1.0)
+        dev.replug()
+        assert wait_until(lambda: _try(base.read_encoders), timeout=5.0)
+        after = base.read_encoders()
+        base.set_speed(0.0, 0.0)
+    assert after[0] - before[0] > 3000 and "base_counters_reset" not in events
