@@ -78,11 +78,12 @@ class Robot:
         self.backend = HardwareBackend("koala", self.dev.path, compass=compass, **backend_kw)
         self.daemon = Daemon(self.backend, rate_hz=20, state_dir=tmp, joystick_timeout_s=joystick_timeout_s)
 
-    def start_driving(self) -> None:
-        """Start the daemon and drive with the joystick until the wheels turn."""
+    def start_driving(self) -> bool:
+        """Start the daemon and drive with the joystick until the wheels turn; False if they never did (then
+        a row about stopping them would pass without proving anything)."""
         self.daemon.start()
         self.daemon.submit(Command(mode="joystick", heading_deg=90.0))
-        wait(lambda: (self.daemon.cycle(), self.moving())[1], 5.0)
+        return wait(lambda: (self.daemon.cycle(), self.moving())[1], 5.0) is not None
 
     def moving(self) -> bool:
         return self.dev.firmware.body.speed_units != (0, 0)
@@ -133,22 +134,22 @@ def noisy_start(tmp: str) -> Row:
 
 def hung_base(tmp: str) -> Row:
     r = Robot(tmp)
-    r.start_driving()
+    moved = r.start_driving()
     r.dev.mute("tx_broken")  # it acts on commands, never answers: the blind stop reaches it
     stopped = wait(lambda: (r.daemon.cycle(), not r.moving())[1], 10.0)
     lost = events(r.daemon, "base_lost")
     r.dev.unmute()
     r.close()
     return Row("hung base (replies stop)", True, stopped, "none", lost[0]["reason"] if lost else "no event",
-               stopped is not None and bool(lost))
+               moved and stopped is not None and bool(lost))
 
 
 def unplug(tmp: str, reboot: bool) -> Row:
     r = Robot(tmp, joystick_timeout_s=0)  # (the robot keeps driving through the outage)
-    r.daemon.start()
-    r.daemon.submit(Command(mode="joystick", heading_deg=90.0))
+    moved = r.start_driving()
     r.run(1.0)
     pose = (r.daemon.odometry.x, r.daemon.odometry.y)
+    moved = moved and abs(pose[0]) + abs(pose[1]) > 0.05  # the odometry has counts to lose
     r.dev.unplug()
     r.run(0.5)
     if reboot:
@@ -159,8 +160,8 @@ def unplug(tmp: str, reboot: bool) -> Row:
     said = ", ".join(sorted({e["event"] for e in events(r.daemon, "base_lost", "base_recovered",
                                                            "base_counters_reset")}))
     r.close()
-    moved = 0.05 * 1.5  # at most what 1.5 s of outage and joystick could add (m) without a reset
-    ok = back is not None and jump < (0.05 if reboot else moved + 0.2)
+    most = 0.05 * 1.5  # at most what 1.5 s of outage and joystick could add (m) without a reset
+    ok = moved and back is not None and jump < (0.05 if reboot else most + 0.2)
     lost = (f"the outage's motion (pose moved {jump * 100:.1f} cm)" if reboot else
             f"none (pose moved {jump * 100:.1f} cm, driven in the outage)")
     return Row("unplug, power cycle, replug" if reboot else "unplug and replug", back is not None, None, lost,
@@ -341,13 +342,12 @@ def baud_mismatch(tmp: str) -> Row:
 
 def joystick_gone(tmp: str) -> Row:
     r = Robot(tmp)
-    r.start_driving()
-    t0 = time.monotonic()  # the operator's client is gone: no more commands
+    moved = r.start_driving()  # ... and then the operator's client is gone: no more commands
     stopped = wait(lambda: (r.daemon.cycle(), time.sleep(0.04), not r.moving())[2], 5.0)
     r.close()
     return Row("teleop client gone", True, stopped, "none",
                "joystick_timeout" if events(r.daemon, "joystick_timeout") else "no event",
-               stopped is not None and stopped < 1.0 and time.monotonic() > t0)
+               moved and stopped is not None and stopped < 1.0)
 
 
 def main() -> int:
