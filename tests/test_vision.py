@@ -118,7 +118,7 @@ def test_a_full_landmark_vocabulary_is_said_once_and_stays_at_its_bound(cam):
     """max_landmarks bounds memory; reaching it is an event (new views are no longer learned), not silence."""
     from robotd.model.params import ModelParams, VisionParams
 
-    params = ModelParams(vision=VisionParams(max_landmarks=40))
+    params = ModelParams(vision=VisionParams(max_landmarks=20))
     from firmware_protocol.profiles import KOALA
 
     agent = Agent(body_of(KOALA), params, vision=LandmarkVision(params.vision))
@@ -127,5 +127,5 @@ def test_a_full_landmark_vocabulary_is_said_once_and_stays_at_its_bound(cam):
         x, y = 0.6 + 0.4 * i, 1.0 + 0.2 * i
         d = agent.step(Observation(i, 10.0 * i, (100 * i, 100 * i), [0] * 16, frame=cam.render(x, y, 0.3 * i)))
         said += [e for e in d.events if "landmark neurons full" in e]
-    assert agent.vision.n == 40 and agent.vision.dropped > 0
+    assert agent.vision.n == 20 and agent.vision.dropped > 0
     assert len(said) == 1

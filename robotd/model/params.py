@@ -24,6 +24,23 @@ class VisionParams:
     # real turn, always a fraction of a column, moved every snapshot centre: its own cell fell from 0.93 to 0.17).
     # Section 2: "robust focal points due to the low resolution". Measured on textured frames, a cell's P
     # 20 cm from its spot: sigma (2, 4) 0.953 median / 0.60 10th percentile, (3, 6) 0.962 / 0.80, (4, 8) 0.947 / 0.70
+    pre_blur_px: float = 1.0  # chosen: the panorama is smoothed (Gaussian, this sigma) before its gradient.
+    # The Sobel of raw pixels measures pixel-scale texture and noise, whose sampling phase changes with every
+    # fractional turn (section 2 wants the gradient "at low resolution"). Measured on rendered panoramas, 25 spots,
+    # each turned by a random real angle: focal points found again within 1.5 px 75 % -> 88 % (sigma 0.7, 1 and
+    # 1.5 all 88 %); a cell's landmarks found again after the turn 0.68 -> 0.85 (median)
+    contrast_norm_px: float = 40.0  # chosen: focal points are ranked by their DoG response over the mean gradient
+    # around them (a Gaussian of this sigma, ~10 degrees: the point's surroundings, a snapshot's width and more),
+    # not by the response alone. Light that varies across a room (a lamp, a window) scales every gradient under it,
+    # and a ranking by raw response moved the 32 points into the bright part. Measured with one cell per reference
+    # panorama (30 references a world, fresh landmark neurons, queries at random headings) and a smooth +-40 %
+    # light gradient across the query: at the reference spot P >= RT 77 / 92 / 85 % -> 100 % in all three
+    # worlds, 5-25 cm away the right reference wins 77 / 87 / 90 % -> 86 / 93 / 94 %; without it, over all
+    # conditions, 85 % -> 87 % right. Sigma 20 / 40 / 80: 86.7 / 86.7 / 87.3 % (insensitive). It also favours
+    # corners against plain surroundings (posts, furniture edges) over busy texture: a one-room exploration of
+    # 10,000 cycles learns 402 landmark neurons instead of 961, 207 place cells instead of 321
+    contrast_floor: float = 4.0  # chosen: added to that mean gradient, about twice the gradient of the camera's
+    # noise (sd 2 grey levels: 1.9 after the pre-blur), so that flat dark surroundings do not rank noise first
     min_separation_px: int = 7  # chosen: focal points are at least this far apart (in x or in y); measured with 13,
     # a cell's P 10 cm from its spot fell from 0.826 to 0.687 at the 10th percentile (fewer points where it is busy)
     snapshot_r0_px: float = 2.0  # chosen: the innermost log-polar radius; at 1 px it samples one noisy pixel

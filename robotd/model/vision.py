@@ -2,9 +2,10 @@
 
 frame (640 x 480, circular, from the omnidirectional mirror)
   -> unwrap to the 1500 x 240 panorama (``cv2.remap`` with maps built once)
-  -> gradient image (L1 Sobel magnitude: luminance changes cancel out)
+  -> gradient image (L1 Sobel magnitude of the slightly smoothed panorama: luminance offsets cancel out)
   -> difference of Gaussians: its local maxima are the curvature (focal) points
-  -> the 32 strongest, at least ``min_separation_px`` apart
+  -> the 32 of most contrast against their surroundings (so uneven light does not decide),
+     at least ``min_separation_px`` apart
   -> around each, a 32 x 32 log-polar snapshot (one ``cv2.remap`` for all), binarised
   -> landmark neurons: each snapshot activates every prototype within
      ``soft_margin`` of the best match (a soft competition: several
@@ -90,14 +91,16 @@ class LandmarkVision:
 
     def gradient(self, pano: np.ndarray) -> np.ndarray:
         padded = cv2.copyMakeBorder(pano, 0, 0, self._pad, self._pad, cv2.BORDER_WRAP)
+        if self.p.pre_blur_px > 0:
+            padded = _blur(padded, self.p.pre_blur_px, np.uint8)
         # |gx| + |gy| in 8 bits: the L1 gradient magnitude, luminance offsets cancel out
         gx = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 1, 0, ksize=3), alpha=0.5)
         gy = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 0, 1, ksize=3), alpha=0.5)
         return cv2.add(gx, gy)
 
     def focal_points(self, grad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(columns in the unpadded panorama, rows, DoG responses) of the strongest curvature points,
-        at sub-pixel positions.
+        """(columns in the unpadded panorama, rows, DoG responses) of the curvature points of most
+        contrast against their surroundings (``contrast_norm_px``), at sub-pixel positions.
 
         The DoG runs at full resolution and each peak is refined by a parabola through its neighbours:
         a robot that turns by a fraction of a column sees the same points moved by that fraction, so
@@ -120,8 +123,15 @@ class LandmarkVision:
         peaks[:, : self._pad], peaks[:, self._pad + w:] = False, False  # the padding repeats the other end
         rows, cols = np.divmod(np.flatnonzero(peaks), peaks.shape[1])  # (flat indices: ten times np.nonzero's speed)
         resp = dog[rows, cols]
+        rank: np.ndarray = resp
+        if p.contrast_norm_px > 0 and len(resp):
+            # ranked by contrast against their surroundings: the mean gradient around each point (a wide
+            # Gaussian, computed at 1/8 resolution down the pyramid, sampled bilinearly at the peak)
+            eighth = cv2.pyrDown(cv2.pyrDown(small))
+            local = _blur(eighth, p.contrast_norm_px / 8)
+            rank = resp / (_bilinear(local, rows / 8.0, cols / 8.0) + p.contrast_floor)
         if len(resp) > p.n_focal:
-            top = np.argpartition(-resp, p.n_focal)[: p.n_focal]
+            top = np.argpartition(-rank, p.n_focal)[: p.n_focal]
             rows, cols, resp = rows[top], cols[top], resp[top]
         # sub-pixel: the vertex of the parabola through the peak and its two neighbours, per axis
         m = dog[rows, cols]
@@ -271,11 +281,22 @@ def _grey(img: np.ndarray) -> np.ndarray:
     return img[..., 0] if code is None else cv2.cvtColor(img, code)
 
 
-def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
+def _blur(img: np.ndarray, sigma: float, dtype=np.float32) -> np.ndarray:
     """A Gaussian blur truncated at 3 sigma (OpenCV's default for float images is 4 sigma: a third more
     taps for weights below 0.3 %)."""
     k = 2 * math.ceil(3.0 * sigma) + 1
-    return np.asarray(cv2.GaussianBlur(img, (k, k), sigma), np.float32)
+    return np.asarray(cv2.GaussianBlur(img, (k, k), sigma), dtype)
+
+
+def _bilinear(img: np.ndarray, y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``img`` sampled at real-valued (y, x), clamped to its edges."""
+    h, w = img.shape
+    y, x = np.clip(y, 0, h - 1), np.clip(x, 0, w - 1)
+    y0, x0 = np.minimum(y.astype(np.int64), h - 2), np.minimum(x.astype(np.int64), w - 2)
+    fy, fx = y - y0, x - x0
+    top = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
+    bottom = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
+    return top * (1 - fy) + bottom * fy
 
 
 def _vertex(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
