@@ -95,9 +95,13 @@ class PanoramicCamera:
         flicker: float = 0.03,
         gain_jitter: float = 0.0,
         post_miss: float = 0.0,
+        lamp: tuple[float, float] | None = None,
     ) -> None:
         """``gain_jitter``: the exposure of each frame varies by up to this fraction (robustness tests);
-        ``post_miss``: each landmark post is missing from a frame with this probability."""
+        ``post_miss``: each landmark post is missing from a frame with this probability; ``lamp``:
+        (direction, amplitude), light from one side of the room (a lamp, a window) on top of the room's own:
+        everything seen towards ``direction`` (radians, counter-clockwise from east) is brighter by
+        ``amplitude``, the other way darker, smoothly in between."""
         if style not in ("photo", "flat"):
             raise ValueError(f"camera style {style!r} is not 'photo' or 'flat'")
         self.style, self.gain, self.blur_sigma, self.flicker = style, gain, blur_sigma, flicker
@@ -127,6 +131,9 @@ class PanoramicCamera:
         self._flicker = 1.0 + flicker * rng.uniform(-1.0, 1.0, max(1, noise_frames))
         self._jitter = 1.0 + gain_jitter * rng.uniform(-1.0, 1.0, 101)  # 101 frames before it repeats
         self.post_miss, self.seed = post_miss, seed
+        if lamp is not None and not (len(lamp) == 2 and 0.0 <= lamp[1] < 1.0):
+            raise ValueError(f"camera lamp {lamp!r} is not (direction, amplitude in [0, 1))")
+        self.lamp = lamp
         mx, my = g.wrap_maps()
         self._wrap = (mx, my)
         n_photos = len(textures.PHOTOS)
@@ -195,6 +202,8 @@ class PanoramicCamera:
                               (w.wall_height - z) * TEXELS_PER_M)
         pano[wi, wj] = tex * (light[wj] * self._wall_shade[sj])
         self._draw_posts(pano, x, y, theta, d, light, frame)
+        if self.lamp is not None:
+            pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]
         if occluder is not None:
             self._occlude(pano, theta, *occluder)
         return pano

@@ -80,6 +80,21 @@ def test_the_place_survives_lighting_noise_and_occlusion(world, what):
     assert pc.activity(L, t)[k] >= RT
 
 
+def test_the_place_survives_light_from_one_side(world):
+    """A lamp or a window brightens one side of the view and darkens the other (+-50 %), from any direction:
+    the curvature points are ranked by contrast against their surroundings, so they stay where they were
+    (ranked by raw DoG response, 6 of these 12 views fell below RT, down to P = 0.26)."""
+    cam = PanoramicCamera(world, seed=4)
+    ps = []
+    for x, y, th in ((2.1, 1.6, 0.4), (5.5, 2.5, 1.0)):
+        v, pc, k = learned(world, cam, x, y, th, seed=3)
+        for i in range(6):
+            lit = PanoramicCamera(world, seed=4, lamp=(i * math.pi / 3, 0.5))
+            L, t = v.process(lit.render(x, y, th - 0.5 * i, frame=500 + i), heading(th - 0.5 * i), learn=False)
+            ps.append(float(pc.activity(L, t)[k]))
+    assert min(ps) >= RT, ps
+
+
 def test_place_activity_falls_off_with_distance(world):
     cam = PanoramicCamera(world, seed=5)
     x, y, th = 2.0, 2.0, 0.0
