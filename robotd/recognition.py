@@ -38,7 +38,9 @@ from .model.params import ModelParams
 class Perturbation:
     """Degraded sensing. Vision: ``miss`` hides each landmark post from a frame with this probability,
     ``gain`` varies each frame's exposure by up to this fraction, ``sensor_sd`` is the camera noise
-    (grey levels), ``occluder`` puts a person beside the robot (moving to a new side every 100 cycles).
+    (grey levels), ``occluder`` puts a person beside the robot (moving to a new side every 100 cycles),
+    ``lamp`` lights the room from one side, this much brighter there and darker opposite (the side changes
+    every 500 cycles: the light of another time of day).
     Abstract: ``miss`` is the chance a visible landmark is not recognised, ``azimuth_deg`` the noise
     on its azimuth."""
 
@@ -47,6 +49,7 @@ class Perturbation:
     sensor_sd: float = 2.0
     occluder: bool = False
     azimuth_deg: float = 0.0
+    lamp: float = 0.0
 
     @property
     def clean(self) -> bool:
@@ -54,7 +57,7 @@ class Perturbation:
 
     @classmethod
     def parse(cls, text: str | None) -> Perturbation:
-        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2`` (any subset)."""
+        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4`` (any subset)."""
         from .errors import UsageError
 
         if not text:
@@ -70,7 +73,7 @@ class Perturbation:
             except ValueError:
                 raise UsageError(f"--noise: {key}={val!r} is not a number") from None
             limits = {"miss": (0.0, 0.99), "gain": (0.0, 0.9), "sensor_sd": (0.0, 100.0), "occluder": (0.0, 1.0),
-                      "azimuth_deg": (0.0, 180.0)}[key]
+                      "azimuth_deg": (0.0, 180.0), "lamp": (0.0, 0.9)}[key]
             if not limits[0] <= x <= limits[1]:
                 raise UsageError(f"--noise: {key}={x:g} is outside [{limits[0]:g}, {limits[1]:g}]")
             values[key] = bool(x) if key == "occluder" else x
@@ -103,6 +106,8 @@ def explore(world: str, vision: bool, cycles: int, seed: int, noise: Perturbatio
     for c in range(cycles):
         if noise.occluder and cam is not None and c % 100 == 0:
             cam.occluder = (float(rng.uniform(0, 2 * math.pi)), math.radians(20.0))
+        if noise.lamp and vision and c % 500 == 0:
+            rig.sim.camera_model().lamp = (float(rng.uniform(0, 2 * math.pi)), noise.lamp)
         before, here = int(places.count[0]), rig.sim.animats.pose[0, :2].copy()  # sensed here, this cycle
         rig.step()
         rig.recruited_at += [here] * (int(places.count[0]) - before)

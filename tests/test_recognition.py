@@ -131,3 +131,16 @@ def test_abstract_landmarks_missed_ten_percent_of_the_time_do_not_multiply_cells
     noisy, _, _ = explore("one-room", False, 4000, seed=3, noise=Perturbation(miss=0.1))
     n0, n1 = clean.kernels[0].agent.places.count[0], noisy.kernels[0].agent.places.count[0]
     assert n1 <= 1.5 * n0, (n0, n1)
+
+
+def test_the_lamp_perturbation_lights_the_room_from_a_side():
+    from robotd.errors import UsageError
+    from robotd.recognition import Perturbation, explore
+
+    p = Perturbation.parse("lamp=0.4,occluder=1")
+    assert p.lamp == 0.4 and p.occluder and not p.clean
+    with pytest.raises(UsageError, match="lamp=2 is outside"):
+        Perturbation.parse("lamp=2")
+    rig, _, _ = explore("one-room", True, 1, seed=1, noise=Perturbation(lamp=0.4))
+    direction, amplitude = rig.sim.camera_model().lamp
+    assert amplitude == 0.4 and 0.0 <= direction < 2 * math.pi
