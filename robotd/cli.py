@@ -309,7 +309,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         return 0
     if args.experiment == "goals":
         res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
-                       landmarks=args.landmarks)
+                       landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout)
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "figures":
@@ -438,11 +438,15 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     t1.add_argument("--json", action="store_true")
     t1.set_defaults(func=cmd_experiment)
-    go = exp_sub.add_parser("goals", help="goal reaching after exploration; soft vs strict competition")
+    go = exp_sub.add_parser("goals", help="goal reaching after exploration: soft vs strict competition, beside a "
+                                          "random-walk control")
     go.add_argument("--world", default="one-room")
     go.add_argument("--cycles", type=int, default=30_000, help="exploration cycles before the trials")
-    go.add_argument("--trials", type=int, default=10, help="random starts per motivation")
+    go.add_argument("--trials", type=_at_least(1), default=10, help="random starts per motivation")
     go.add_argument("--seed", type=int, default=1)
+    go.add_argument("--seeds", type=_at_least(1), default=1,
+                    help="repeat exploration and trials for this many seeds (from --seed), pooled")
+    go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
     go.add_argument("--json", action="store_true")
     go.set_defaults(func=cmd_experiment)
     fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6 and 8")

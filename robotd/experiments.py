@@ -282,83 +282,155 @@ def _best_direction(grid, cell, x, y) -> float | None:
     return float(np.mod(np.arctan2(arg[0], arg[1]), 2 * np.pi))
 
 
+MODES = ("soft", "strict", "random")  # the paper's two competitions, and the control with planning removed
+
+
 def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
-          timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None, landmarks: str = "vision") -> dict:
-    """Explore, then for each motivation reach its source from random starts, soft then strict competition."""
+          timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None, landmarks: str = "vision",
+          seeds: int = 1) -> dict:
+    """Explore, then for each motivation reach its source from random starts: soft competition, strict
+    competition, and a random-walk control (the same learned agent, planning removed: it explores until it
+    happens on the source, where it stops like the others). ``seeds`` repeats the whole (exploration and
+    trials) with seeds ``seed .. seed + seeds - 1``; the trials of every seed are pooled.
+
+    Per motivation and mode: success with a 95 % (Wilson) interval, the median and interquartile range of
+    path length over the geodesic distance (reached runs), the median heading error (the field's target
+    against the steepest descent of the geodesic distance, every goal-mode cycle) and collisions per run."""
+    from scipy.stats import binomtest
+
+    vision = landmarks == "vision"
+    t0 = time.perf_counter()
+    runs: dict = {}
+    place_cells = []
+    for s in range(seed, seed + seeds):
+        learned, w = _explored(world, s, cycles, params, vision, out)
+        place_cells.append(learned.summary()["place_cells"])
+        for kind, mode, rec in _goal_trials(learned, w, world, s, trials, timeout, vision, out):
+            runs.setdefault(kind, {}).setdefault(mode, []).append(rec)
+    results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
+                     "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "motivations": {}}
+    for kind, by_mode in runs.items():
+        row = {}
+        for mode, recs in by_mode.items():
+            n, ok = len(recs), sum(r["reached"] for r in recs)
+            ratios = [r["path_over_geodesic"] for r in recs if r["reached"]]
+            errors = [e for r in recs for e in r["heading_errors"]]
+            ci = binomtest(ok, n).proportion_ci(method="wilson") if n else None
+            row[mode] = {
+                "runs": n, "reached": ok, "success_rate": ok / max(1, n),
+                "success_ci95": [float(ci.low), float(ci.high)] if ci is not None else None,
+                "path_over_geodesic_median": float(np.median(ratios)) if ratios else None,
+                "path_over_geodesic_iqr": [float(q) for q in np.percentile(ratios, [25, 75])] if ratios else None,
+                "heading_error_deg_median": float(np.median(errors)) if errors else None,
+                "collisions_median": float(np.median([r["collisions"] for r in recs])) if recs else None,
+            }
+        results["motivations"][kind] = row
+    results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
+    results["seconds"] = time.perf_counter() - t0
+    results["place_cells"] = place_cells[0] if seeds == 1 else place_cells
+    return results
+
+
+def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out):
+    import copy
+
+    run = SimRun(world, seed=seed, params=params, vision=vision)
+    for c in range(0, cycles, 5000):
+        run.run(min(5000, cycles - c))
+        print(f"  seed {seed}, exploring: {min(c + 5000, cycles)}/{cycles} cycles, "
+              f"{run.agent.summary()['place_cells']} places", file=out, flush=True)
+    return copy.deepcopy(run.agent), run.sim.world
+
+
+def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out):
+    """(motivation, mode, record) for every trial: the same starts for every mode."""
     import copy
 
     from firmware_protocol.profiles import KOALA
 
-    vision = landmarks == "vision"
-    run = SimRun(world, seed=seed, params=params, vision=vision)
-    t0 = time.perf_counter()
-    for c in range(0, cycles, 5000):
-        run.run(min(5000, cycles - c))
-        print(f"  exploring: {min(c + 5000, cycles)}/{cycles} cycles, {run.agent.summary()['place_cells']} places",
-              file=out, flush=True)
-    learned = copy.deepcopy(run.agent)
-    w = run.sim.world
     rng = np.random.default_rng(seed + 1)
     free = w.free_cells(0.2)
-    results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
-                     "motivations": {}}
     for kind in learned.motivation.kinds:
         src = next(s for s in w.sources if s.kind == kind)
         grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
         starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
                   and _lookup(grid, cell, *s) > 1.0][:trials]
-        row = {}
-        for mode in ("soft", "strict"):
-            ok, ratios, errors = 0, [], []
-            for k, (x, y) in enumerate(starts):
+        headings = rng.uniform(-np.pi, np.pi, len(starts))
+        for mode in MODES:
+            ok = 0
+            for k, ((x, y), th) in enumerate(zip(starts, headings, strict=True)):
                 agent = copy.deepcopy(learned)
+                agent.relocated()  # put down at the start: no transition from where the exploration ended
                 agent.strict = mode == "strict"
+                agent.planning = mode != "random"
                 agent.learning = False
                 agent.motivation.level[:] = 1.0
                 agent.motivation.level[agent.motivation.index(kind)] = 0.05
-                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, rng.uniform(-np.pi, np.pi)), agent=agent,
-                               vision=vision)
-                length, prev = 0.0, (x, y)
-                best = _lookup(grid, cell, x, y)
-                reached = False
-                for _ in range(timeout):
-                    obs, d = trial.step()
-                    px, py, _ = trial.sim.animats.pose[0]
-                    length += float(np.hypot(px - prev[0], py - prev[1]))
-                    prev = (px, py)
-                    if d.mode == "goal" and d.candidates:
-                        opt = _best_direction(grid, cell, px, py)
-                        if opt is not None and d.target_deg is not None:
-                            errors.append(abs((d.target_deg - np.degrees(opt) + 180) % 360 - 180))
-                    if obs.on_source == kind:
-                        reached = True
-                        break
-                ok += reached
-                if reached:
-                    ratios.append(length / best)
-            row[mode] = {"success_rate": ok / max(1, len(starts)),
-                         "path_over_geodesic_median": float(np.median(ratios)) if ratios else None,
-                         "heading_error_deg_median": float(np.median(errors)) if errors else None,
-                         "heading_error_deg_mean": float(np.mean(errors)) if errors else None}
-            print(f"  {kind} {mode}: {ok}/{len(starts)} reached", file=out, flush=True)
-        results["motivations"][kind] = row
-    results["seconds"] = time.perf_counter() - t0
-    results["place_cells"] = learned.summary()["place_cells"]
-    return results
+                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, th), agent=agent, vision=vision)
+                rec = _one_trial(trial, kind, grid, cell, timeout)
+                ok += rec["reached"]
+                yield kind, mode, rec
+            print(f"  seed {seed}, {kind} {mode}: {ok}/{len(starts)} reached", file=out, flush=True)
+
+
+def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
+    x, y, _ = trial.sim.animats.pose[0]
+    length, prev, best = 0.0, (x, y), float(_lookup(grid, cell, x, y))
+    errors: list[float] = []
+    reached = False
+    for _ in range(timeout):
+        obs, d = trial.step()
+        px, py, _ = trial.sim.animats.pose[0]
+        length += float(np.hypot(px - prev[0], py - prev[1]))
+        prev = (px, py)
+        if d.mode == "goal" and d.target_deg is not None:
+            opt = _best_direction(grid, cell, px, py)
+            if opt is not None:
+                errors.append(abs((d.target_deg - np.degrees(opt) + 180) % 360 - 180))
+        if obs.on_source == kind:
+            reached = True
+            break
+    return {"reached": reached, "path_over_geodesic": length / best if reached else None,
+            "heading_errors": errors, "collisions": int(trial.sim.animats.collisions[0])}
+
+
+def _soft_vs_strict(motivations: dict) -> dict:
+    """The paper's claim (section 7: soft competition gives a more accurate direction than strict), as
+    measured: per motivation, which succeeded more often and which took the shorter paths."""
+    out = {}
+    for kind, row in motivations.items():
+        soft, strict = row.get("soft"), row.get("strict")
+        if soft is None or strict is None:
+            continue
+        ps, pt = soft["path_over_geodesic_median"], strict["path_over_geodesic_median"]
+        out[kind] = {"success": "soft" if soft["success_rate"] > strict["success_rate"] else
+                     "strict" if strict["success_rate"] > soft["success_rate"] else "equal",
+                     "shorter_path": None if ps is None or pt is None else "soft" if ps < pt else
+                     "strict" if pt < ps else "equal"}
+    return out
 
 
 def format_goals(res: dict) -> str:
+    seeds = res.get("seeds", [1])
     lines = [f"goal reaching in {res['world']} ({res.get('landmarks', 'abstract')} landmarks) after "
-             f"{res['exploration_cycles']} exploration cycles "
-             f"({res['place_cells']} place cells), {res['trials']} random starts per motivation, "
-             f"{res['seconds']:.0f} s",
-             f"{'motivation':<10} {'competition':<8} {'success':>8} {'path/geodesic':>14} {'heading err (median)':>22}"]
+             f"{res['exploration_cycles']} exploration cycles ({res['place_cells']} place cells), "
+             f"{res['trials']} random starts per motivation x {len(seeds)} seed(s), timeout "
+             f"{res.get('timeout_cycles', 3000)} cycles, {res['seconds']:.0f} s",
+             "random = the same learned agent with planning removed (a random walk that stops on the source)",
+             f"{'motivation':<10} {'mode':<7} {'success':>8} {'95% interval':>14} {'path/geodesic':>14} "
+             f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11}"]
     for kind, row in res["motivations"].items():
         for mode, r in row.items():
-            pg = r["path_over_geodesic_median"]
-            he = r["heading_error_deg_median"]
-            lines.append(f"{kind:<10} {mode:<8} {100 * r['success_rate']:>7.0f}% "
-                         f"{'-' if pg is None else f'{pg:.2f}':>14} {'-' if he is None else f'{he:.1f} deg':>22}")
+            pg, iqr, he, ci = (r["path_over_geodesic_median"], r.get("path_over_geodesic_iqr"),
+                               r["heading_error_deg_median"], r.get("success_ci95"))
+            lines.append(
+                f"{kind:<10} {mode:<7} {100 * r['success_rate']:>7.0f}% "
+                f"{'' if ci is None else f'{100 * ci[0]:.0f}-{100 * ci[1]:.0f}%':>14} "
+                f"{'-' if pg is None else f'{pg:.2f}':>14} "
+                f"{'' if iqr is None else f'{iqr[0]:.2f}-{iqr[1]:.2f}':>13} "
+                f"{'-' if he is None else f'{he:.0f} deg':>12} {r.get('collisions_median', 0):>11.0f}")
+    for kind, v in res.get("soft_vs_strict", {}).items():
+        lines.append(f"soft vs strict, {kind}: more successes: {v['success']}, shorter paths: {v['shorter_path']}")
     return "\n".join(lines)
 
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import cv2
+import numpy as np
 
 from robotd.experiments import PAPER_TABLE1, ExplorationRun, format_table1, table1
 
@@ -46,10 +47,43 @@ def test_experiment_cli_table1_json_and_figures(tmp_path):
 def test_goals_experiment_small():
     from robotd.experiments import format_goals, goals
 
-    res = goals(cycles=3000, trials=1, timeout=400, landmarks="abstract")
+    res = goals(cycles=3000, trials=2, timeout=400, landmarks="abstract", seeds=2)
     assert set(res["motivations"]) == {"eat", "drink", "rest"}
-    assert all(set(r) == {"soft", "strict"} for r in res["motivations"].values())
-    assert "path/geodesic" in format_goals(res)
+    assert res["seeds"] == [1, 2]
+    for row in res["motivations"].values():
+        assert set(row) == {"soft", "strict", "random"}
+        for r in row.values():
+            assert r["runs"] == 4  # 2 starts x 2 seeds, pooled
+            lo, hi = r["success_ci95"]
+            assert 0.0 <= lo <= r["success_rate"] <= hi <= 1.0 and hi - lo > 0.3  # 4 runs: a wide interval
+            if r["reached"]:
+                q1, q3 = r["path_over_geodesic_iqr"]
+                assert q1 <= r["path_over_geodesic_median"] <= q3
+    assert set(res["soft_vs_strict"]) == {"eat", "drink", "rest"}
+    text = format_goals(res)
+    assert "path/geodesic" in text and "random" in text and "95% interval" in text
+
+
+def test_the_random_walk_control_plans_nothing():
+    """The goals experiment's control: the learned agent in goal mode with planning removed proposes no
+    transition (it explores), and it still stops on its source."""
+    import copy
+
+    from robotd.experiments import SimRun
+
+    run = SimRun("one-room", seed=3)
+    run.run(2000)
+    seen = {}
+    for planning in (True, False):
+        agent = copy.deepcopy(run.agent)
+        agent.relocated()
+        agent.planning = planning
+        agent.learning = False
+        agent.set_mode("goal", goal="eat")
+        trial = SimRun("one-room", seed=4, pose=(2.0, 2.0, 0.0), agent=agent)
+        seen[planning] = sum(bool(trial.step()[1].candidates) for _ in range(200))
+        assert agent.mode == "goal"
+    assert seen[True] > 100 and seen[False] == 0  # the map knows the source; the control does not use it
 
 
 def test_table1_from_images_runs_frames_through_the_daemons_vision():
@@ -72,3 +106,27 @@ def test_recognition_experiment_cli_reports_every_figure():
     assert 0.0 <= res["recognised"] <= 1.0 and res["place_cells"] > 5
     # the control: the winner is a cell learned near the query, far nearer than a cell taken at random
     assert res["winner_learned_m_median"] < 0.5 * res["chance_learned_m_median"]
+
+
+def test_a_relocated_robot_links_nothing_to_where_it_was():
+    """Carried across the room, the robot's first place is no transition from its last one, and the carry is
+    no movement (its encoders are a new baseline)."""
+    import copy
+
+    from robotd.experiments import SimRun
+
+    run = SimRun("one-room", seed=3, pose=(0.6, 0.6, 0.0))
+    run.run(300)
+    for relocate in (False, True):
+        agent = copy.deepcopy(run.agent)
+        if relocate:
+            agent.relocated()
+        before = int(agent.transitions.count[0])
+        trial = SimRun("one-room", seed=4, pose=(3.4, 3.4, 2.0), agent=agent)
+        _, d = trial.step()
+        assert d.place >= 0 and d.place != run.agent.place
+        if relocate:
+            assert d.transition == -1 and int(agent.transitions.count[0]) == before
+            assert np.hypot(*agent.motor.iv) < 0.05
+        else:
+            assert d.new_transition  # without it: a transition from the far corner, learned from a carry

@@ -96,6 +96,7 @@ class Agent:
         self.field = NeuralField(p.field_)
         self.mode = "explore"
         self.learning = True
+        self.planning = True  # False: goal mode without the map (the goals experiment's random-walk control)
         self.joystick_deg = 0.0
         self.place = -1
         self._last_enc: tuple[int, int] | None = None
@@ -117,6 +118,15 @@ class Agent:
         if mode == "goal":
             self.motivation.force(goal)
         self.mode = mode
+
+    def relocated(self) -> None:
+        """The robot was carried somewhere else (a new trial; picked up and put down): what it knew of where
+        it was no longer holds. Forgets the current place (the next one starts no transition), the encoder
+        baseline and the integrated vector (the carry is no movement of a transition), and the field's state."""
+        self.place = -1
+        self._last_enc = None
+        self.motor.reset()
+        self.field.reset()
 
     # -- the cycle ---------------------------------------------------------------------------------
     def step(self, obs: Observation) -> Decision:
@@ -211,7 +221,7 @@ class Agent:
         f = self.field
         if self.mode == "joystick":
             return f.target_input([math.radians(self.joystick_deg)], [1.0])
-        if self.mode == "goal" and view is not None:
+        if self.mode == "goal" and view is not None and self.planning:
             cands = self._plan(view, obs.cycle, dec.goal)
             dec.candidates = cands
             if cands:
