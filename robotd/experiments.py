@@ -271,10 +271,15 @@ def _best_direction(grid, cell, x, y) -> float | None:
     """Azimuth (radians from north) of the steepest descent of the geodesic distance."""
     i, j = int(x / cell), int(y / cell)
     here, best, arg = _lookup(grid, cell, x, y), 0.0, None
+    if not np.isfinite(here):  # off the free space of the grid: no descent to compare with
+        return None
     for di in (-2, -1, 0, 1, 2):
         for dj in (-2, -1, 0, 1, 2):
             if (di or dj) and 0 <= i + di < grid.shape[0] and 0 <= j + dj < grid.shape[1]:
-                slope = (grid[i + di, j + dj] - here) / np.hypot(di, dj)  # most negative: steepest descent
+                there = grid[i + di, j + dj]
+                if not np.isfinite(there):  # a wall or an obstacle: no way through
+                    continue
+                slope = (there - here) / np.hypot(di, dj)  # most negative: steepest descent
                 if slope < best:
                     best, arg = slope, (di, dj)
     if arg is None:
