@@ -99,7 +99,7 @@ class PanoramicCamera:
     ) -> None:
         """``gain_jitter``: the exposure of each frame varies by up to this fraction (robustness tests);
         ``post_miss``: each landmark post is missing from a frame with this probability; ``lamp``:
-        (direction, amplitude), light from one side of the room (a lamp, a window) on top of the room's own:
+        (direction, amplitude), photo style: light from one side of the room (a lamp, a window) on top of its own:
         everything seen towards ``direction`` (radians, counter-clockwise from east) is brighter by
         ``amplitude``, the other way darker, smoothly in between."""
         if style not in ("photo", "flat"):
