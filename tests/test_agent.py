@@ -124,3 +124,70 @@ def test_goal_directed_behaviour_reaches_the_source():
     agent.motivation.level[agent.motivation.index("drink")] = 0.1  # thirsty
     reached = run.run(2500, until=lambda obs, d: obs.on_source == "drink")
     assert reached
+
+
+def _pinned(agent, cycles: int, wobble: int = 0, on_source=None, start: int = 0):
+    """A robot that makes no net progress: its encoders stand still (or wobble back and forth by ``wobble``
+    pulses), its compass reads north, a wall is in front of its IR."""
+    from firmware_protocol.profiles import KOALA
+
+    ir = [0] * len(KOALA.ir_angles_deg)
+    ir[0] = 900
+    out = []
+    for c in range(start, start + cycles):
+        e = wobble * (c % 2)
+        out.append(agent.step(Observation(c, 0.0, (e, e), ir, on_source=on_source)))
+    return out
+
+
+@pytest.mark.parametrize("wobble", [0, 200])
+def test_a_robot_that_makes_no_progress_explores_its_way_out(wobble):
+    """Standing or spinning on the spot (odometry wobbling ~9 cm) for stuck_cycles: a bout of random exploration,
+    away from where it faced (north: the wall), said as an event; then planning resumes."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+
+    agent = Agent(BodyGeometry.of(KOALA), rng=np.random.default_rng(5))
+    ep = agent.params.explore
+    ds = _pinned(agent, ep.stuck_cycles + 2, wobble=wobble)
+    said = [i for i, d in enumerate(ds) if any(e.startswith("stuck: exploring") for e in d.events)]
+    assert said == [ep.stuck_cycles]  # once, when the window without progress is full
+    assert abs((agent._explore_dir - math.pi + math.pi) % (2 * math.pi) - math.pi) < math.radians(3 * ep.turn_sd_deg)
+    more = _pinned(agent, ep.detour_cycles[1] + ep.stuck_cycles, wobble=wobble, start=len(ds))
+    assert sum(any(e.startswith("stuck") for e in d.events) for d in more) <= 2  # not every cycle
+
+
+def test_a_robot_resting_on_its_source_is_not_stuck():
+    """Standing still on the source until sated is on purpose (a need that fills slowly: longer than the window)."""
+    from dataclasses import replace
+
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams, MotivationParams
+
+    params = ModelParams(motivation=replace(MotivationParams(), rise=0.002))
+    agent = Agent(BodyGeometry.of(KOALA), params, rng=np.random.default_rng(5))
+    agent.set_mode("goal", goal="eat")
+    agent.motivation.level[agent.motivation.index("eat")] = 0.05  # hungry: 450 cycles to sated at this rise
+    ds = _pinned(agent, 3 * agent.params.explore.stuck_cycles, on_source="eat")
+    assert all(d.mode == "goal" for d in ds)
+    assert not any(e.startswith("stuck") for d in ds for e in d.events)
+
+
+def test_going_round_without_nearing_the_goal_is_a_dead_end_too():
+    """Goal mode: a robot that moves (odometry sees progress) but reaches no place of higher goal activity
+    within goal_stuck_cycles is in a loop; nearing the goal, resting on the source or a new goal restart the clock."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+
+    agent = Agent(BodyGeometry.of(KOALA), rng=np.random.default_rng(5))
+    n = agent.params.explore.goal_stuck_cycles
+    loop = [agent._no_nearer(c, "eat", 0.5, False) for c in range(n + 1)]
+    assert not any(loop[:n]) and loop[n]
+    agent._goal_track = None
+    nearing = [agent._no_nearer(c, "eat", 0.5 + 1e-3 * (c // 20), False) for c in range(3 * n)]
+    assert not any(nearing)  # a nearer place every 20 cycles
+    resting = [agent._no_nearer(c, "eat", 0.5, c % 100 == 0) for c in range(3 * n)]
+    assert not any(resting)
+    other = [agent._no_nearer(c, ("eat", "drink")[(c // 100) % 2], 0.5, False) for c in range(3 * n)]
+    assert not any(other)

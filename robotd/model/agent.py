@@ -104,6 +104,10 @@ class Agent:
         self._heading = 0.0
         self._explore_dir = float(self.rng.uniform(0, 2 * math.pi))
         self._explore_until = 0
+        self._odo = np.zeros(2)  # integrated odometry (east, north), metres: progress, for being stuck
+        self._anchor = (0, np.zeros(2))  # (cycle, odometry) when the robot last made progress
+        self._detour_until = -1  # exploring out of a dead end until this cycle
+        self._goal_track: tuple[str | None, float, int] | None = None  # (goal, best goal activity, since cycle)
         self._plan_cache: tuple | None = None
         self.strict = p.plan.strict
 
@@ -127,6 +131,9 @@ class Agent:
         self._last_enc = None
         self.motor.reset()
         self.field.reset()
+        self._anchor = (-1, self._odo.copy())
+        self._detour_until = -1
+        self._goal_track = None
 
     # -- the cycle ---------------------------------------------------------------------------------
     def step(self, obs: Observation) -> Decision:
@@ -174,8 +181,46 @@ class Agent:
     def _odometry(self, enc: tuple[int, int], heading: float) -> None:
         if self._last_enc is not None:
             dl, dr = enc[0] - self._last_enc[0], enc[1] - self._last_enc[1]
-            self.motor.integrate((dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0, heading)
+            dist = (dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0
+            self.motor.integrate(dist, heading)
+            self._odo += dist * np.array([math.sin(heading), math.cos(heading)])
         self._last_enc = (int(enc[0]), int(enc[1]))
+
+    def _stuck(self, cycle: int, dec: Decision, resting: bool) -> bool:
+        """True while a detour out of a dead end lasts; starts one after ``stuck_cycles`` without progress
+        (ExploreParams: why these values). ``resting``: standing still on purpose (on the goal's source)."""
+        ep = self.params.explore
+        if cycle < self._detour_until:
+            return True
+        since, where = self._anchor
+        if resting or since < 0 or float(np.hypot(*(self._odo - where))) >= ep.stuck_progress_m:
+            self._anchor = (cycle, self._odo.copy())
+            return False
+        if cycle - since < ep.stuck_cycles:
+            return False
+        self._detour(cycle, dec, "stuck")
+        return True
+
+    def _no_nearer(self, cycle: int, goal: str | None, value: float, resting: bool) -> bool:
+        """Goal mode: True after ``goal_stuck_cycles`` in which no place with a higher goal activity was reached
+        (going round in a loop: moving, so odometry sees progress, but never nearer the goal)."""
+        track = self._goal_track
+        if resting or track is None or track[0] != goal or value > track[1] + 1e-9:
+            self._goal_track = (goal, value, cycle)
+            return False
+        return cycle - track[2] >= self.params.explore.goal_stuck_cycles
+
+    def _detour(self, cycle: int, dec: Decision, why: str) -> None:
+        ep = self.params.explore
+        lo, hi = ep.detour_cycles
+        self._detour_until = cycle + int(self.rng.integers(lo, hi + 1))
+        self._explore_until = self._detour_until
+        # away from where it faced: the wall, or the corner, is ahead
+        away = self._heading + math.pi + self.rng.normal(0.0, math.radians(ep.turn_sd_deg))
+        self._explore_dir = float(away % (2 * math.pi))
+        self._anchor = (self._detour_until, self._odo.copy())
+        self._goal_track = None
+        dec.events.append(f"{why}: exploring for {self._detour_until - cycle} cycles")
 
     def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
         """Section 2: the observation's landmarks as (L, theta) per landmark neuron, padded to the place
@@ -221,9 +266,16 @@ class Agent:
         f = self.field
         if self.mode == "joystick":
             return f.target_input([math.radians(self.joystick_deg)], [1.0])
+        resting = self.mode == "goal" and obs.on_source is not None and obs.on_source == dec.goal
+        if self.mode in ("explore", "goal") and self._stuck(obs.cycle, dec, resting):
+            return f.target_input([self._explore_dir], [1.0])
         if self.mode == "goal" and view is not None and self.planning:
             cands = self._plan(view, obs.cycle, dec.goal)
             dec.candidates = cands
+            if cands and self._no_nearer(obs.cycle, dec.goal, max(c.goal for c in cands), resting):
+                self._detour(obs.cycle, dec, "no nearer the goal")
+                dec.candidates = []
+                return f.target_input([self._explore_dir], [1.0])
             if cands:
                 az = self.motor.direction(np.array([c.node for c in cands], dtype=np.int64))
                 return f.target_input(az, [c.weight for c in cands])

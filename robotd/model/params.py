@@ -140,6 +140,23 @@ class FieldParams:
 class ExploreParams:
     hold_cycles: tuple[int, int] = (10, 40)  # chosen: how long one random exploration direction is kept
     turn_sd_deg: float = 60.0  # chosen: spread of the next random direction around the current heading
+    # Being stuck: a goal behind a wall (the target and the obstacle reflex cancel: the robot turns on the spot
+    # or stands facing the wall), a corner in exploration. Measured (two rooms, abstract, a failed goal run): the
+    # robot spun on the spot for 2,600 cycles, its odometry wobbling by 8 cm, never leaving one place. Stuck:
+    # less than ``stuck_progress_m`` of net travel (odometry) within ``stuck_cycles``: 5 s at the exploration
+    # speed is 1.25 m of intended travel, and a fifth of it is no progress; a turn in place towards any new
+    # direction takes under 1.3 s (pi at 2.5 rad/s). The way out is the model's own: a bout of random
+    # exploration (section 4), away from where it faced, long enough (``detour_cycles``, 3-8 s: 0.75-2 m) to
+    # leave the place and its neighbours, then planning again from where it got to.
+    stuck_cycles: int = 50
+    stuck_progress_m: float = 0.25
+    goal_stuck_cycles: int = 150  # goal mode: going round without nearing the goal (measured: a one-room run
+    # circled a spot for 500 cycles, so odometry saw progress). 15 s is 3.75 m of travel, several place fields
+    # (~0.5 m): every place entered on the way to the goal has a higher goal activity (section 7).
+    # Measured with both (robotd experiment goals --landmarks abstract, 10 starts x 3 needs, seed 1), soft + strict
+    # successes before -> after: one room 18 -> 60 of 60, two rooms 9 -> 34, four rooms 3 -> 24; the paths are
+    # long (path/geodesic medians 1.5-7 in one room): the way out is found, the way is not yet short
+    detour_cycles: tuple[int, int] = (30, 80)
 
 
 @dataclass(frozen=True)
