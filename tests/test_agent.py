@@ -191,3 +191,20 @@ def test_going_round_without_nearing_the_goal_is_a_dead_end_too():
     assert not any(resting)
     other = [agent._no_nearer(c, ("eat", "drink")[(c // 100) % 2], 0.5, False) for c in range(3 * n)]
     assert not any(other)
+
+
+def test_standing_still_on_command_is_not_being_stuck():
+    """Stopped by the operator (or holding for the compass), the robot does not move on purpose: when exploring
+    resumes, the clock without progress starts again instead of calling the pause a dead end."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+
+    agent = Agent(BodyGeometry.of(KOALA), rng=np.random.default_rng(5))
+    n = agent.params.explore.stuck_cycles
+    _pinned(agent, n // 2)
+    agent.set_mode("stop")
+    _pinned(agent, 3 * n, start=n // 2)
+    agent.set_mode("explore")
+    ds = _pinned(agent, n + 1, start=n // 2 + 3 * n)
+    said = [i for i, d in enumerate(ds) if any(e.startswith("stuck") for e in d.events)]
+    assert said == [n]  # a full window after resuming, not at once

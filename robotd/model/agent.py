@@ -107,6 +107,7 @@ class Agent:
         self._odo = np.zeros(2)  # integrated odometry (east, north), metres: progress, for being stuck
         self._anchor = (0, np.zeros(2))  # (cycle, odometry) when the robot last made progress
         self._detour_until = -1  # exploring out of a dead end until this cycle
+        self._stuck_last = -2  # the last cycle the dead-end clock ran (it runs in explore and goal modes only)
         self._goal_track: tuple[str | None, float, int] | None = None  # (goal, best goal activity, since cycle)
         self._plan_cache: tuple | None = None
         self.strict = p.plan.strict
@@ -190,6 +191,9 @@ class Agent:
         """True while a detour out of a dead end lasts; starts one after ``stuck_cycles`` without progress
         (ExploreParams: why these values). ``resting``: standing still on purpose (on the goal's source)."""
         ep = self.params.explore
+        if cycle != self._stuck_last + 1:  # back from stop, joystick or a lost compass: the clock starts now
+            self._anchor, self._goal_track = (cycle, self._odo.copy()), None
+        self._stuck_last = cycle
         if cycle < self._detour_until:
             return True
         since, where = self._anchor
