@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.ndimage import map_coordinates
 
 from .params import VisionParams
 
@@ -129,7 +130,8 @@ class LandmarkVision:
             # Gaussian, computed at 1/8 resolution down the pyramid, sampled bilinearly at the peak)
             eighth = cv2.pyrDown(cv2.pyrDown(small))
             local = _blur(eighth, p.contrast_norm_px / 8)
-            rank = resp / (_bilinear(local, rows / 8.0, cols / 8.0) + p.contrast_floor)
+            around = map_coordinates(local, [rows / 8.0, cols / 8.0], order=1, mode="nearest")
+            rank = resp / (around + p.contrast_floor)
         if len(resp) > p.n_focal:
             top = np.argpartition(-rank, p.n_focal)[: p.n_focal]
             rows, cols, resp = rows[top], cols[top], resp[top]
@@ -286,17 +288,6 @@ def _blur(img: np.ndarray, sigma: float, dtype=np.float32) -> np.ndarray:
     taps for weights below 0.3 %)."""
     k = 2 * math.ceil(3.0 * sigma) + 1
     return np.asarray(cv2.GaussianBlur(img, (k, k), sigma), dtype)
-
-
-def _bilinear(img: np.ndarray, y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``img`` sampled at real-valued (y, x), clamped to its edges."""
-    h, w = img.shape
-    y, x = np.clip(y, 0, h - 1), np.clip(x, 0, w - 1)
-    y0, x0 = np.minimum(y.astype(np.int64), h - 2), np.minimum(x.astype(np.int64), w - 2)
-    fy, fx = y - y0, x - x0
-    top = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
-    bottom = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
-    return top * (1 - fy) + bottom * fy
 
 
 def _vertex(left: np.ndarray, mid: np.ndarray, right: np.ndarray) -> np.ndarray:
