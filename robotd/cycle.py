@@ -119,6 +119,11 @@ class Cycle:
         self.joystick_timeout = joystick_timeout
         self._joystick_at = 0  # the cycle of the last joystick command
 
+    @staticmethod
+    def cycles_for(seconds: float, rate_hz: float) -> int:
+        """A timeout in seconds as the kernel counts it: whole cycles at ``rate_hz``, rounded up (0: none)."""
+        return math.ceil(seconds * rate_hz) if seconds > 0 else 0
+
     @classmethod
     def create(cls, body: BodyGeometry, *, seed: int, vision: bool, params: ModelParams | None = None,
                joystick_timeout: int = 0) -> Cycle:

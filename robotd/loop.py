@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import os
 import queue
 import threading
@@ -94,7 +93,7 @@ class Daemon:
         self.period = 1.0 / rate_hz
         prof = backend.profile
         body = BodyGeometry.of(prof)
-        joystick = math.ceil(joystick_timeout_s * rate_hz) if joystick_timeout_s > 0 else 0
+        joystick = Cycle.cycles_for(joystick_timeout_s, rate_hz)
         if agent is not None:
             self.kernel = Cycle(agent, prof.mm_per_pulse, joystick)
         else:

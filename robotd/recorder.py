@@ -20,7 +20,6 @@ from __future__ import annotations
 import base64
 import contextlib
 import json
-import math
 import os
 import struct
 import time
@@ -176,7 +175,7 @@ def replay(path: str, progress=None) -> dict:
     # the joystick timeout as the recorded daemon counted it (absent before robotd had one: none)
     jt, rate = cfg["robot"].get("joystick_timeout_s", 0.0), cfg["robot"]["rate_hz"]
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          joystick_timeout=math.ceil(jt * rate) if jt > 0 else 0)
+                          joystick_timeout=Cycle.cycles_for(jt, rate))
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:
             tmp.write(model)
