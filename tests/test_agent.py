@@ -140,10 +140,10 @@ def _pinned(agent, cycles: int, wobble: int = 0, on_source=None, start: int = 0)
     return out
 
 
-@pytest.mark.parametrize("wobble", [0, 200])
+@pytest.mark.parametrize("wobble", [0, 2000])
 def test_a_robot_that_makes_no_progress_explores_its_way_out(wobble):
-    """Standing or spinning on the spot (odometry wobbling ~9 cm) for stuck_cycles: a bout of random exploration,
-    away from where it faced (north: the wall), said as an event; then planning resumes."""
+    """Standing or spinning on the spot (odometry wobbling by 9 cm: 2,000 pulses) for stuck_cycles: a bout of
+    random exploration, said once as an event; then planning resumes."""
     from firmware_protocol.profiles import KOALA
     from robotd.model.agent import Agent, BodyGeometry
 
@@ -152,9 +152,22 @@ def test_a_robot_that_makes_no_progress_explores_its_way_out(wobble):
     ds = _pinned(agent, ep.stuck_cycles + 2, wobble=wobble)
     said = [i for i, d in enumerate(ds) if any(e.startswith("stuck: exploring") for e in d.events)]
     assert said == [ep.stuck_cycles]  # once, when the window without progress is full
-    assert abs((agent._explore_dir - math.pi + math.pi) % (2 * math.pi) - math.pi) < math.radians(3 * ep.turn_sd_deg)
     more = _pinned(agent, ep.detour_cycles[1] + ep.stuck_cycles, wobble=wobble, start=len(ds))
     assert sum(any(e.startswith("stuck") for e in d.events) for d in more) <= 2  # not every cycle
+
+
+def test_the_way_out_leads_away_from_where_the_robot_faced():
+    """The detour's direction is drawn around the robot's back (it faced north, the wall): of 40 seeds, most
+    point south of east-west (86.6 % expected with a 60-degree spread; around the heading it would be 13 %)."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+
+    back = 0
+    for seed in range(40):
+        agent = Agent(BodyGeometry.of(KOALA), rng=np.random.default_rng(seed))
+        _pinned(agent, agent.params.explore.stuck_cycles + 1)
+        back += math.cos(agent._explore_dir) < 0  # azimuth from north: cos < 0 is the southern half
+    assert back >= 30
 
 
 def test_a_robot_resting_on_its_source_is_not_stuck():
