@@ -332,7 +332,7 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
         results["motivations"][kind] = row
     results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
     results["seconds"] = time.perf_counter() - t0
-    results["place_cells"] = place_cells[0] if seeds == 1 else place_cells
+    results["place_cells"] = place_cells  # one count per seed
     return results
 
 
@@ -418,7 +418,8 @@ def _soft_vs_strict(motivations: dict) -> dict:
 def format_goals(res: dict) -> str:
     seeds = res.get("seeds", [1])
     lines = [f"goal reaching in {res['world']} ({res.get('landmarks', 'abstract')} landmarks) after "
-             f"{res['exploration_cycles']} exploration cycles ({res['place_cells']} place cells), "
+             f"{res['exploration_cycles']} exploration cycles "
+             f"({', '.join(map(str, res['place_cells']))} place cells), "
              f"{res['trials']} random starts per motivation x {len(seeds)} seed(s), timeout "
              f"{res.get('timeout_cycles', 3000)} cycles, {res['seconds']:.0f} s",
              "random = the same learned agent with planning removed (a random walk that stops on the source)",

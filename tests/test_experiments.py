@@ -49,7 +49,7 @@ def test_goals_experiment_small():
 
     res = goals(cycles=3000, trials=2, timeout=400, landmarks="abstract", seeds=2)
     assert set(res["motivations"]) == {"eat", "drink", "rest"}
-    assert res["seeds"] == [1, 2]
+    assert res["seeds"] == [1, 2] and len(res["place_cells"]) == 2
     for row in res["motivations"].values():
         assert set(row) == {"soft", "strict", "random"}
         for r in row.values():
