@@ -2,7 +2,8 @@
 
 - perception per frame (OpenCV on 1 thread) vs cv2.SIFT_create(nfeatures=32).detectAndCompute on the same
   panorama (goal: <= 4 ms and >= 15x faster than SIFT);
-- place-cell recognition for 2,000 cells: the pruned winner search vs Eq. 1 evaluated for every cell;
+- place-cell recognition for 2,000 and 5,000 cells: ours (the index of learned (landmark, azimuth) pairs) vs the
+  same rule evaluated densely, every cell x every landmark seen now, in numpy;
 - planning on maps of 3,389 and 33,890 transitions: our exact diffusion vs scipy dijkstra alone on the same
   graph (goal <= 1.2x) vs the literal iterative diffusion;
 - the neural field: one control cycle (settle_steps updates) of 360 neurons;
@@ -69,6 +70,18 @@ def bench_perception(repeats: int) -> dict:
             "landmark_neurons": vision.n}
 
 
+def dense_rule(pc: PlaceCells, L: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """The peer: the place-cell rule of places.py on the dense (landmark x cell) matrices, every cell."""
+    k, p = int(pc.count[0]), pc.p
+    act = np.nonzero(L > 0)[0]
+    w, t = pc.omega[0, :k][:, act], pc.theta[0, :k][:, act]
+    x = np.abs(t - th[act].astype(np.float32))
+    x = np.minimum(x, np.float32(2 * np.pi) - x)
+    found = w & (x <= np.float32(np.radians(p.window_deg)))
+    num = np.where(found, np.maximum(1.0 - x / (p.d * np.pi), 0.0), 0.0) @ L[act]
+    return num / np.maximum(np.maximum(found.sum(axis=1), p.quorum * pc.length[0, :k]), 1.0)
+
+
 def bench_places(repeats: int, n_cells: int = 2000) -> dict:
     world = World.load("four-rooms")
     a = Animats(world, __import__("firmware_protocol.profiles", fromlist=["KOALA"]).KOALA, 1)
@@ -82,10 +95,11 @@ def bench_places(repeats: int, n_cells: int = 2000) -> dict:
     a.pose[0, :2] = free[rng.integers(len(free))]
     seen, az = a.landmark_sightings_rad()
     L, th = seen.astype(float), az
+    assert np.allclose(pc.activity(L[0], th[0]), dense_rule(pc, L[0], th[0]))
     ours = timed(lambda: pc.recognise(L, th, learn=False), repeats, 50)
-    full = timed(lambda: pc.activity(L[0], th[0]), repeats, 50)
-    return {"cells": int(pc.count[0]), "recognise_us": 1e6 * ours, "peer_eq1_all_cells_us": 1e6 * full,
-            "full_over_pruned": full / ours}
+    full = timed(lambda: dense_rule(pc, L[0], th[0]), repeats, 50)
+    return {"cells": int(pc.count[0]), "recognise_us": 1e6 * ours, "peer_dense_us": 1e6 * full,
+            "dense_over_ours": full / ours}
 
 
 def random_map(n_transitions: int, seed: int = 0):
@@ -184,7 +198,8 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
     L, th = agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0]))
     perc = timed(lambda: agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0])), repeats, 5)
     places = timed(lambda: pc.recognise(L[None], th[None], learn=False), repeats, 5)
-    return {"cells": int(pc.count[0]), "landmark_neurons": agent.vision.n,
+    dense = timed(lambda: dense_rule(pc, L, th), repeats, 5)
+    return {"cells": int(pc.count[0]), "landmark_neurons": agent.vision.n, "place_cells_dense_ms": 1e3 * dense,
             "step_ms_median": 1e3 * statistics.median(steps), "perception_ms": 1e3 * perc,
             "place_cells_ms": 1e3 * places}
 
@@ -263,8 +278,8 @@ def main() -> int:
     print(f"    peer: SIFT, 32 features           {p['peer_sift32_ms']:8.2f} ms   SIFT/ours {p['sift_over_ours']:.1f}x "
           f"(goal >= 15x); {p['landmark_neurons']} landmark neurons")
     print(f"  place cells, {pc['cells']} cells: recognise {pc['recognise_us']:8.1f} us")
-    print(f"    peer: Eq. 1 for every cell        {pc['peer_eq1_all_cells_us']:8.1f} us   "
-          f"ratio {pc['full_over_pruned']:.1f}x")
+    print(f"    peer: the rule on dense matrices  {pc['peer_dense_us']:8.1f} us   "
+          f"dense/ours {pc['dense_over_ours']:.1f}x")
     for r in res["planning"].values():
         print(f"  planning, {r['transitions']:>5} transitions, {r['links']} links: ours {r['ours_ms']:8.2f} ms")
         print(f"    peer: scipy dijkstra alone        {r['peer_scipy_dijkstra_ms']:8.2f} ms   ours/dijkstra "
@@ -276,7 +291,8 @@ def main() -> int:
     ms, rc = res["model_step"], res["recognition"]
     print(f"  model step, vision, {ms['cells']} place cells, {ms['landmark_neurons']} landmark neurons: "
           f"{ms['step_ms_median']:6.2f} ms median (goal <= 5 ms); perception {ms['perception_ms']:.2f} ms, "
-          f"place cells {ms['place_cells_ms']:.2f} ms")
+          f"place cells {ms['place_cells_ms']:.2f} ms (peer: the rule on dense matrices "
+          f"{ms['place_cells_dense_ms']:.2f} ms)")
     print(f"  place recognition, {rc['references']} reference panoramas, {rc['queries']} queries 5-25 cm away, "
           f"random headings:")
     print(f"    ours: {100 * rc['ours_accuracy']:5.1f}% right, {rc['ours_ms']:6.2f} ms a query")

@@ -77,6 +77,40 @@ def test_missed_landmarks_count_only_below_the_quorum():
     assert literal.activity(np.ones(4), off)[0] == pytest.approx((g10 + 2.0 + 1.0 - 40.0 / 180.0) / 4.0)
 
 
+def _windowed_rule(pc, L, th):
+    """The place-cell rule of places.py written out cell by cell (the oracle for its index)."""
+    out = []
+    for k in range(int(pc.count[0])):
+        w, t = pc.omega[0, k], pc.theta[0, k].astype(float)
+        x = np.abs(t - th)
+        x = np.minimum(x, 2 * math.pi - x)
+        found = w & (L > 0) & (x <= math.radians(pc.p.window_deg) + 1e-6)
+        num = (np.maximum(1 - x / (pc.p.d * math.pi), 0) * L)[found].sum()
+        out.append(num / max(found.sum(), pc.p.quorum * w.sum(), 1.0))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("window", [5.0, 15.0, 100.0, 180.0])
+def test_the_pair_index_gives_every_cell_its_windowed_rule(window):
+    rng = np.random.default_rng(int(window))
+    nl = 120
+    pc = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0))
+    for k in range(700):  # the index is built at the first query, then cells pile up beyond it, then rebuilt
+        pc.learn_cell((rng.random(nl) < 0.15).astype(float), rng.uniform(0, 2 * math.pi, nl))
+        if k in (5, 300, 699):
+            L, th = (rng.random(nl) < 0.4).astype(float), rng.uniform(0, 2 * math.pi, nl)
+            got = pc.activity(L, th)
+            assert got == pytest.approx(_windowed_rule(pc, L, th), abs=1e-6)  # (azimuths in float32)
+            # a cell learned from this very view is found whole, wherever its azimuths sit by the bins
+            k_new = pc.learn_cell(L, th)
+            assert pc.activity(L, th)[k_new] == pytest.approx(1.0)
+    # the same cells indexed at once (as after loading a saved model) give the same values to the last bit
+    fresh = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0))
+    fresh.load_state(pc.state())
+    L, th = (rng.random(nl) < 0.4).astype(float), rng.uniform(0, 2 * math.pi, nl)
+    assert np.array_equal(fresh.activity(L, th), pc.activity(L, th))
+
+
 def test_ten_percent_missed_landmarks_do_not_recruit():
     rng = np.random.default_rng(5)
     az = rng.uniform(0, 2 * np.pi, 30)
@@ -98,7 +132,7 @@ def test_winner_take_all_among_cells_above_rt():
     assert act[0] == pytest.approx(pc.activity(np.ones(3), np.array([0.09, 1.09, 2.09])).max())
 
 
-def test_pruned_recognition_equals_exhaustive_eq1():
+def test_batched_recognition_picks_each_agents_most_active_cell():  # (each agent its own pair index)
     rng = np.random.default_rng(3)
     for d in (0.3, 1.0, 2.0):
         pc = PlaceCells(25, PlaceParams(rt=0.9, d=d), batch=4)

@@ -300,7 +300,7 @@ class Agent:
             self._plan_cache = (key, activity_from_costs(self.map.reversed_costs(cycle), goals))
         activity = self._plan_cache[1]
         L, th = view
-        pact = self.places.activity(L, th, floor=self.params.plan.near_place)
+        pact = self.places.activity(L, th)
         near = np.nonzero(pact >= self.params.plan.near_place)[0]
         if self.place >= 0 and self.place not in near:
             near = np.append(near, self.place)

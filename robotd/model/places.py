@@ -24,8 +24,14 @@ reason for taking "a greater number" of landmarks, section 2), down to
 ``quorum`` of them; below that P falls in proportion. With ``quorum = 1`` and
 ``window_deg = 180`` this is Eq. 1 exactly (tests check both).
 
-Cost: only the landmark neurons active now enter (a few dozen columns of the
-cell x landmark matrices), so one evaluation is O(cells x active landmarks).
+Cost: P_k depends only on the cell's landmarks found within the window of
+where it learned them. An index of the learned (landmark, azimuth) pairs,
+sorted by landmark and azimuth bin (one bin >= the window wide), gives exactly
+those pairs for the landmarks seen now: each active landmark reads its own bin
+and the two beside it, so one evaluation costs the pairs near the current
+azimuths, not cells x active landmarks. Cells recruited since the index was
+built (a few; it is rebuilt when they reach an eighth of the indexed ones) are
+evaluated on the dense matrices.
 
 The ``batch`` axis holds independent agents (each its own cells).
 """
@@ -49,6 +55,43 @@ def g_d(x: np.ndarray, d: float) -> np.ndarray:
 
 def angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.mod(a - b + math.pi, 2 * math.pi) - math.pi
+
+
+class _PairIndex:
+    """The learned (landmark, azimuth) pairs of cells ``0 .. cells - 1`` of one agent, sorted by
+    ``landmark * bins + azimuth bin``; ``indptr`` delimits each (landmark, bin)."""
+
+    def __init__(self, w: np.ndarray, t: np.ndarray, cells: int, window: float) -> None:
+        self.cells, self.n_landmarks = cells, w.shape[0]
+        # bins at least the window wide (and a little more, against rounding at a bin's edge): a pair within
+        # the window of an azimuth is in that azimuth's bin or one of its two neighbours
+        self.bins = max(1, int(2 * math.pi / (window * 1.001)))
+        self.width = 2 * math.pi / self.bins
+        j, c = np.nonzero(w[:, :cells])  # landmark-major storage: already sorted by landmark, then cell
+        th = t[j, c]
+        key = j * self.bins + np.minimum((th / self.width).astype(np.int64), self.bins - 1)
+        order = np.argsort(key, kind="stable")
+        self.cell, self.theta = c[order].astype(np.int64), th[order]
+        self.indptr = np.zeros(self.n_landmarks * self.bins + 1, np.int64)
+        np.cumsum(np.bincount(key, minlength=self.n_landmarks * self.bins), out=self.indptr[1:])
+
+    def pairs(self, act: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For landmarks ``act`` seen at ``th``: (row in ``act``, cell, learned azimuth) of every indexed
+        pair in the bins that can hold one within the window."""
+        act = np.asarray(act)
+        keep = act < self.n_landmarks  # landmarks learned after the index was built are in no indexed cell
+        rows = np.nonzero(keep)[0]
+        b0 = np.minimum((th[act[rows]] / self.width).astype(np.int64), self.bins - 1)
+        near = np.arange(-1, 2) if self.bins >= 3 else np.arange(self.bins)
+        base = 1 if self.bins >= 3 else 0  # (fewer than three bins: every bin of the landmark, once)
+        keys = (act[rows, None] * self.bins + np.mod(b0[:, None] * base + near[None, :], self.bins)).reshape(-1)
+        start, stop = self.indptr[keys], self.indptr[keys + 1]
+        lens = stop - start
+        total = int(lens.sum())
+        # the concatenation of the ranges start[i] .. stop[i]
+        idx = np.arange(total) + np.repeat(start - np.cumsum(lens) + lens, lens)
+        row = np.repeat(np.repeat(rows, len(near)), lens)
+        return row, self.cell[idx], self.theta[idx]
 
 
 class PlaceCells:
@@ -83,6 +126,7 @@ class PlaceCells:
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
+        self._index: list[_PairIndex | None] = [None] * batch  # per agent, rebuilt as cells are added
         self._alloc(capacity, n_landmarks)
 
     def _alloc(self, cap: int, nl: int) -> None:
@@ -110,37 +154,43 @@ class PlaceCells:
             L, th = np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
         return f_s(L, self.p.s), th
 
-    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray, floor: float = 0.0) -> np.ndarray:
-        """P_k of every cell of agent ``b`` for the view (f_s(L), theta): (count,). Cells that cannot reach
-        ``floor`` are left at 0 without being evaluated: P_k <= min(1, n_k / (quorum l_k)), where n_k counts
-        the cell's landmarks active now (one boolean gather); usually few cells pass."""
+    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray) -> np.ndarray:
+        """P_k of every cell of agent ``b`` for the view (f_s(L), theta): (count,), each exactly."""
         k = int(self.count[b])
         act = np.nonzero(fl > 0)[0]
         out = np.zeros(k)
         if k == 0 or len(act) == 0:
             return out
-        w = self._w[b, act, :k]  # (active, k) bool: one contiguous run per active landmark
-        n = np.count_nonzero(w, axis=0)
-        cand = np.nonzero(n >= max(floor, 1e-9) * self.p.quorum * self.length[b, :k] - 1e-6)[0]
-        if len(cand) == 0:
-            return out
-        w = w[:, cand]
+        window = np.float32(math.radians(self.p.window_deg))
+        index = self._index[b]
+        if index is None or k - index.cells > max(64, index.cells // 8):
+            index = self._index[b] = _PairIndex(self._w[b], self._t[b], k, math.radians(self.p.window_deg))
+        row, cell, learned = index.pairs(act, th)
+        # the cells recruited since the index was built, from the dense matrices
+        lo = index.cells
+        if lo < k:
+            w = self._w[b, act, lo:k]
+            r, c = np.nonzero(w)
+            row = np.concatenate([row, r])
+            cell = np.concatenate([cell, c + lo])
+            learned = np.concatenate([learned, self._t[b, act[r], c + lo]])
         # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off
-        x = np.abs(self._t[b, act][:, cand] - th[act].astype(np.float32)[:, None])
+        x = np.abs(learned - th[act[row]].astype(np.float32))
         x = np.minimum(x, np.float32(2 * math.pi) - x)  # azimuths are in [0, 2 pi): the wrapped |difference|
-        found = w & (x <= np.float32(math.radians(self.p.window_deg)))
+        found = x <= window
+        row, cell, x = row[found], cell[found], x[found]
+        # each cell's pairs come in landmark order on both paths (a cell is indexed or pending, not both), so
+        # its sum is the same to the last bit whichever path it took
         g = np.maximum(1.0 - x.astype(float) / (self.p.d * math.pi), 0.0)
-        num = (np.where(found, g, 0.0) * fl[act][:, None]).sum(axis=0)
+        num = np.bincount(cell, g * fl[act[row]], minlength=k)
+        n_found = np.bincount(cell, minlength=k)
         # (never below 1: a cell learned from no landmark at all, by learn_cell, reads 0, not NaN)
-        out[cand] = num / np.maximum(np.maximum(found.sum(axis=0), self.p.quorum * self.length[b, cand]), 1.0)
-        return out
+        return num / np.maximum(np.maximum(n_found, self.p.quorum * self.length[b, :k]), 1.0)
 
-    def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0, floor: float = 0.0) -> np.ndarray:
-        """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter.
-        ``floor``: cells that cannot reach it are not evaluated and read 0 (a speed-up for callers that only
-        look at the most active cells)."""
+    def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> np.ndarray:
+        """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter."""
         fl, th = self._view(L, theta)
-        return self._scores(b, fl, th, floor)
+        return self._scores(b, fl, th)
 
     def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
@@ -159,7 +209,7 @@ class PlaceCells:
             views.append((fl, th))
             if np.count_nonzero(fl > 0) < self.p.min_landmarks:
                 continue
-            p = self._scores(b, fl, th, floor=self.p.rt)
+            p = self._scores(b, fl, th)
             if len(p) and p.max() >= self.p.rt:
                 winner[b] = int(np.argmax(p))  # the most active cell at or above RT (first on a tie)
                 best[b] = float(p[winner[b]])
@@ -204,3 +254,4 @@ class PlaceCells:
         self._alloc(cap, max(nl, self.n_landmarks))
         self.omega[b, :k, :nl], self.theta[b, :k, :nl], self.length[b, :k] = st["omega"], st["theta"], st["length"]
         self.count[b] = k
+        self._index[b] = None
