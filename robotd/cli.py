@@ -75,6 +75,17 @@ def status_line(state: dict) -> str:
             f"late {1e3 * lp['lateness']:5.1f} ms overruns {lp['overruns']}{faults}")
 
 
+def _angle(text: str) -> float:
+    """An argparse type: degrees in (0, 180]."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < x <= 180:
+        raise argparse.ArgumentTypeError(f"{text} must be an angle in (0, 180] degrees")
+    return x
+
+
 def _positive(text: str) -> float:
     """An argparse type: a finite number > 0."""
     try:
@@ -329,6 +340,16 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                                                         file=sys.stderr, flush=True))
         print(json.dumps(res, default=float) if args.json else R.format_recognition(res))
         return 0
+    if args.experiment == "field":
+        from . import field_sweep as F
+
+        res = F.field_sweep(sweep=F.Sweep(max_separation_deg=args.max, step_deg=args.step))
+        if args.out:
+            F.draw_field_sweep(res, args.out)
+        print(json.dumps(res) if args.json else F.format_field_sweep(res))
+        if args.out and not args.json:
+            print(f"wrote {args.out}")
+        return 0
     raise AssertionError(f"argparse let through experiment {args.experiment!r}")
 
 
@@ -466,6 +487,13 @@ def build_parser() -> argparse.ArgumentParser:
                          "(any subset); the clean run is made too and compared")
     rc.add_argument("--json", action="store_true")
     rc.set_defaults(func=cmd_experiment)
+    fs = exp_sub.add_parser("field", help="the neural field's merge, bifurcation and hysteresis for two inputs "
+                                          "(Fig. 7), swept both ways")
+    fs.add_argument("--max", type=_angle, default=120.0, help="largest separation of the inputs, degrees")
+    fs.add_argument("--step", type=_angle, default=5.0, help="separation step, degrees")
+    fs.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
+    fs.add_argument("--json", action="store_true")
+    fs.set_defaults(func=cmd_experiment)
     for sp in (t1, go, fg, rc):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "
