@@ -112,54 +112,24 @@ def format_field_sweep(r: dict) -> str:
 
 def draw_field_sweep(r: dict, path: str) -> str:
     """Fig. 7 as measured: the peak's azimuth against the separation, both sweeps, the inputs and their mean."""
-    import cv2
+    from .plot import Plot
 
-    w, h, left, top, bottom = 760, 500, 70, 72, 70
-    img = np.full((h, w, 3), 255, np.uint8)
     seps = np.array(r["separations_deg"])
-    smax = float(seps.max()) if len(seps) else 1.0
-    lo, hi = -20.0, smax + 20.0
-    pw, ph = w - left - 20, h - top - bottom
-
-    def px(s: float, a: float) -> tuple[int, int]:
-        return int(left + s / smax * pw), int(top + (hi - a) / (hi - lo) * ph)
-
-    black, grey = (0, 0, 0), (170, 170, 170)
-    cv2.rectangle(img, px(0, hi), px(smax, lo), grey, 1)
-    for a in range(0, int(hi) + 1, 20):  # azimuth axis
-        cv2.line(img, px(0, a), (px(0, a)[0] - 5, px(0, a)[1]), black, 1)
-        cv2.putText(img, f"{a}", (8, px(0, a)[1] + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, black, 1, cv2.LINE_AA)
-    for s in range(0, int(smax) + 1, 20):  # separation axis
-        x, y = px(s, lo)
-        cv2.line(img, (x, y), (x, y + 5), black, 1)
-        cv2.putText(img, f"{s}", (x - 8, y + 18), cv2.FONT_HERSHEY_SIMPLEX, 0.4, black, 1, cv2.LINE_AA)
-    cv2.putText(img, "separation of the two inputs (deg)", (left + pw // 2 - 120, h - 22),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.45, black, 1, cv2.LINE_AA)
-    cv2.putText(img, "peak (deg)", (4, top - 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, black, 1, cv2.LINE_AA)
-    weaker = r["params"]["weaker"]
-    for line, colour in (((0.0, 0.0), (120, 120, 120)), ((1.0, 1.0), (120, 120, 120)),
-                         ((weaker / (1 + weaker), weaker / (1 + weaker)), (200, 200, 200))):
-        cv2.line(img, px(0, 0), px(smax, smax * line[1]), colour, 1, cv2.LINE_AA)
+    smax = float(seps.max()) if len(seps) and seps.max() > 0 else 1.0
+    hy, merged = r["hysteresis_deg"], r["merged_up_to_deg"]
+    caption = ("no merged peak" if merged is None else
+               f"one peak at the mean up to {merged:.0f} deg, then on an input; "
+               + (f"hysteresis {hy[0]:.0f}-{hy[1]:.0f} deg" if hy else "no hysteresis"))
+    plot = Plot((0.0, smax), (-20.0, smax + 20.0),
+                "Fig. 7 (measured): where the neural field's peak settles for two inputs", caption,
+                "separation of the two inputs (deg)", "peak (deg)")
+    plot.ticks(range(0, int(smax) + 1, 20), range(0, int(smax) + 21, 20))
+    mean = r["params"]["weaker"] / (1 + r["params"]["weaker"])
+    plot.line([0, smax], [0, 0], (120, 120, 120), "A (0), B (separation), weighted mean")
+    plot.line([0, smax], [0, smax], (120, 120, 120)).line([0, smax], [0, smax * mean], (200, 200, 200))
     # (the sweeps often agree: "up" is drawn as rings around the others' dots)
-    for key, colour, radius, fill in (("rest", (0, 150, 0), 2, -1), ("down", (0, 0, 210), 3, -1),
-                                      ("up", (200, 80, 0), 6, 1)):
-        pts = [px(s, d["peak_deg"]) for s, d in zip(seps, r[key], strict=True)]
-        for p in pts:
-            cv2.circle(img, p, radius, colour, fill, cv2.LINE_AA)
-        cv2.polylines(img, [np.array(pts, np.int32).reshape(-1, 1, 2)], False, colour, 1, cv2.LINE_AA)
-    legend = [("separation growing", (200, 80, 0)), ("shrinking, started on B", (0, 0, 210)),
-              ("each from rest", (0, 150, 0)), ("A (0), B (separation), weighted mean", (120, 120, 120))]
-    for i, (text, colour) in enumerate(legend):
-        y = top + 14 + 18 * i
-        cv2.line(img, (left + 12, y - 4), (left + 34, y - 4), colour, 2)
-        cv2.putText(img, text, (left + 40, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, black, 1, cv2.LINE_AA)
-    cv2.putText(img, "Fig. 7 (measured): where the neural field's peak settles for two inputs", (left, 20),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.5, black, 1, cv2.LINE_AA)
-    hy = r["hysteresis_deg"]
-    caption = (f"one peak at the mean up to {r['merged_up_to_deg']:.0f} deg, then on an input; "
-               + (f"hysteresis {hy[0]:.0f}-{hy[1]:.0f} deg" if hy else "no hysteresis")
-               if r["merged_up_to_deg"] is not None else "no merged peak")
-    cv2.putText(img, caption, (left, 38), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (60, 60, 60), 1, cv2.LINE_AA)
-    if not cv2.imwrite(path, img):
-        raise OSError(f"could not write {path}")
-    return path
+    peaks = {k: [d["peak_deg"] for d in r[k]] for k in ("up", "down", "rest")}
+    plot.line(seps, peaks["rest"], (0, 150, 0), "each from rest", marker=2)
+    plot.line(seps, peaks["down"], (0, 0, 210), "shrinking, started on B", marker=3)
+    plot.line(seps, peaks["up"], (200, 80, 0), "separation growing", marker=6, filled=False)
+    return plot.save(path)
