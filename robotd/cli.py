@@ -350,6 +350,17 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         if args.out and not args.json:
             print(f"wrote {args.out}")
         return 0
+    if args.experiment == "placefield":
+        from . import place_field as PF
+
+        res = PF.place_field(world=args.world, landmarks=args.landmarks, cycles=args.cycles, seed=args.seed,
+                             spots=args.spots)
+        if args.out:
+            PF.draw_place_field(res, args.out)
+        print(json.dumps(res) if args.json else PF.format_place_field(res))
+        if args.out and not args.json:
+            print(f"wrote {args.out}")
+        return 0
     raise AssertionError(f"argparse let through experiment {args.experiment!r}")
 
 
@@ -494,7 +505,16 @@ def build_parser() -> argparse.ArgumentParser:
     fs.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
     fs.add_argument("--json", action="store_true")
     fs.set_defaults(func=cmd_experiment)
-    for sp in (t1, go, fg, rc):
+    pf = exp_sub.add_parser("placefield", help="a place cell's activity against the distance to where it was "
+                                               "learned (Fig. 2), beside the same cells read from far away")
+    pf.add_argument("--world", default="one-room")
+    pf.add_argument("--cycles", type=_at_least(1), default=5000, help="exploration cycles before the cells")
+    pf.add_argument("--seed", type=int, default=1)
+    pf.add_argument("--spots", type=_at_least(1), default=10, help="cells learned, each at a random place")
+    pf.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
+    pf.add_argument("--json", action="store_true")
+    pf.set_defaults(func=cmd_experiment)
+    for sp in (t1, go, fg, rc, pf):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "
                              "(the simulator's exact landmark ids: fast, experimental)")
