@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import sys
@@ -361,6 +362,23 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         if args.out and not args.json:
             print(f"wrote {args.out}")
         return 0
+    if args.experiment == "joystick":
+        from . import joystick_run as J
+
+        try:
+            start = tuple(float(v) for v in args.start.split(","))
+        except ValueError:
+            start = ()
+        if len(start) != 2 or not all(math.isfinite(v) for v in start):
+            raise UsageError(f"--start {args.start!r}: expected X,Y in metres")
+        res = J.joystick_run(world=args.world, start=(start[0], start[1]), heading_deg=args.heading,
+                             cycles=args.cycles, seed=args.seed)
+        if args.out:
+            J.draw_joystick_run(res, args.out)
+        print(json.dumps(res) if args.json else J.format_joystick_run(res))
+        if args.out and not args.json:
+            print(f"wrote {args.out}")
+        return 0
     raise AssertionError(f"argparse let through experiment {args.experiment!r}")
 
 
@@ -514,6 +532,16 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
     pf.add_argument("--json", action="store_true")
     pf.set_defaults(func=cmd_experiment)
+    js = exp_sub.add_parser("joystick", help="Fig. 8: a joystick says 'go straight' towards an obstacle; the "
+                                             "trajectory and the neural field where it is free and where it turns")
+    js.add_argument("--world", default="one-room")
+    js.add_argument("--start", default="0.5,1.25", metavar="X,Y", help="start position, metres")
+    js.add_argument("--heading", type=float, default=90.0, help="the joystick's heading, degrees from north")
+    js.add_argument("--cycles", type=_at_least(2), default=160)
+    js.add_argument("--seed", type=int, default=1)
+    js.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
+    js.add_argument("--json", action="store_true")
+    js.set_defaults(func=cmd_experiment)
     for sp in (t1, go, fg, rc, pf):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "

@@ -467,7 +467,6 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
 
     from sim_backend.render import Canvas
 
-    from .model.field import NeuralField
     from .model.planner import goal_activity
 
     os.makedirs(out_dir, exist_ok=True)
@@ -526,25 +525,11 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
     canvas.save(path)
     written.append(path)
 
-    # Fig. 8: field activity without and with an obstacle (goal straight ahead, north)
-    img = np.full((300, 720, 3), 255, np.uint8)
-    for obstacle, colour in ((False, (200, 60, 0)), (True, (0, 0, 220))):
-        f = NeuralField(agent.params.field_)
-        inp = f.target_input([0.0], [1.0])
-        if obstacle:
-            inp = inp + f.obstacle_input(0.0, [0, 0, 400], [30.0, 0.0, -30.0])
-        for _ in range(300):
-            f.step(inp, 1)
-        u = np.roll(f.u, 180)  # -180 .. 180 degrees, north in the middle
-        ys = (150 - u * 12).astype(np.int32)
-        cv2.polylines(img, [np.column_stack([np.arange(360) * 2, ys]).reshape(-1, 1, 2)], False, colour, 2,
-                      cv2.LINE_AA)
-    cv2.line(img, (360, 0), (360, 299), (150, 150, 150), 1)
-    cv2.line(img, (0, 150), (719, 150), (150, 150, 150), 1)
-    cv2.putText(img, "field activity vs azimuth (-180..180); blue: free, red: obstacle on the right", (10, 20),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-    path = os.path.join(out_dir, "fig8_field.png")
-    if not cv2.imwrite(path, img):
-        raise OSError(f"could not write {path}")
-    written.append(path)
+    # Fig. 7: the field's merge and bifurcation for two inputs; Fig. 8: the joystick run beside the field
+    from .field_sweep import draw_field_sweep, field_sweep
+    from .joystick_run import draw_joystick_run, joystick_run
+
+    written.append(draw_field_sweep(field_sweep(agent.params.field_), os.path.join(out_dir, "fig7_field_sweep.png")))
+    if world == "one-room":  # (its start and heading are chosen for this room's obstacle)
+        written.append(draw_joystick_run(joystick_run(world, seed=seed), os.path.join(out_dir, "fig8_joystick.png")))
     return written

@@ -69,13 +69,17 @@ class Plot:
             self._legend.append((label, colour))
         return self
 
-    def save(self, path: str, legend: str = "upper left") -> str:
-        """Write the PNG; the legend in the plot's ``upper left`` or ``lower left`` corner."""
+    def finish(self, legend: str = "upper left") -> np.ndarray:
+        """The image with its legend, in the plot's ``upper left`` or ``lower left`` corner."""
         first = self.top + 14 if legend == "upper left" else self.h - self.bottom - 10 - 18 * (len(self._legend) - 1)
         for i, (text, colour) in enumerate(self._legend):
             y = first + 18 * i
             cv2.line(self.img, (self.left + 12, y - 4), (self.left + 34, y - 4), colour, 2)
             self._text(text, (self.left + 40, y), 0.42, BLACK)
-        if not cv2.imwrite(path, self.img):
+        self._legend = []
+        return self.img
+
+    def save(self, path: str, legend: str = "upper left") -> str:
+        if not cv2.imwrite(path, self.finish(legend)):
             raise OSError(f"could not write {path}")
         return path

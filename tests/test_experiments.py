@@ -39,7 +39,7 @@ def test_experiment_cli_table1_json_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "figures", "--out", str(tmp_path),
                         "--cycles", "1500", "--landmarks", "abstract"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    for name in ("fig3_place_regions", "fig5_cognitive_map", "fig6_diffusion", "fig8_field"):
+    for name in ("fig3_place_regions", "fig5_cognitive_map", "fig6_diffusion", "fig7_field_sweep", "fig8_joystick"):
         img = cv2.imread(str(tmp_path / f"{name}.png"))
         assert img is not None and img.std() > 5  # something was drawn
 
