@@ -379,6 +379,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         if args.out and not args.json:
             print(f"wrote {args.out}")
         return 0
+    if args.experiment == "latent":
+        from . import latent as LL
+
+        res = LL.latent_learning(world=args.world, cycles=args.cycles, trials=args.trials, seed=args.seed,
+                                 timeout=args.timeout, landmarks=args.landmarks)
+        print(json.dumps(res) if args.json else LL.format_latent(res))
+        return 0
     raise AssertionError(f"argparse let through experiment {args.experiment!r}")
 
 
@@ -542,7 +549,16 @@ def build_parser() -> argparse.ArgumentParser:
     js.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
     js.add_argument("--json", action="store_true")
     js.set_defaults(func=cmd_experiment)
-    for sp in (t1, go, fg, rc, pf):
+    lt = exp_sub.add_parser("latent", help="latent learning: explore with needs off, then reach each source, "
+                                           "beside a robot that never explored")
+    lt.add_argument("--world", default="one-room")
+    lt.add_argument("--cycles", type=_at_least(1), default=20_000, help="exploration cycles (needs off)")
+    lt.add_argument("--trials", type=_at_least(1), default=10, help="starts per need")
+    lt.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
+    lt.add_argument("--seed", type=int, default=1)
+    lt.add_argument("--json", action="store_true")
+    lt.set_defaults(func=cmd_experiment)
+    for sp in (t1, go, fg, rc, pf, lt):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "
                              "(the simulator's exact landmark ids: fast, experimental)")

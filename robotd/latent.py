@@ -1,0 +1,99 @@
+"""Latent learning (paper section 5), as an experiment: a robot that explored with no needs at all still
+learns where the sources are (the transitions that led onto them), and uses that map when a need appears.
+
+- ``latent``: the robot explores for ``cycles`` with its needs off (satisfaction never falls, so no
+  motivation ever drives it; it only passes over the sources), then, learning off, each need in turn is set
+  and the robot starts from random places: does it reach the source, and by how long a path?
+- ``naive``, the control: a robot that never explored (no map, no goal transitions) set down at the same
+  starts with the same need: it can only explore until it happens on the source (and learns as it goes).
+
+Per need: how many goal transitions the needs-off exploration learned, and for both conditions success
+with a 95 % (Wilson) interval and the median path over the geodesic distance (reached runs).
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+import time
+
+import numpy as np
+
+from .model.params import ModelParams
+
+
+def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int = 10, seed: int = 1,
+                    timeout: int = 3000, landmarks: str = "abstract", params: ModelParams | None = None,
+                    out=sys.stderr) -> dict:
+    from scipy.stats import binomtest
+
+    from firmware_protocol.profiles import KOALA
+
+    from .experiments import SimRun, _lookup, _one_trial, exploring, geodesic
+
+    t0 = time.perf_counter()
+    vision = landmarks == "vision"
+    mp = params or ModelParams()
+    run = SimRun(world, seed=seed, params=exploring(mp), vision=vision)
+    for c in range(0, cycles, 5000):
+        run.run(min(5000, cycles - c))
+        print(f"  exploring with needs off: {min(c + 5000, cycles)}/{cycles} cycles, "
+              f"{run.agent.summary()['place_cells']} places", file=out, flush=True)
+    learned, w = copy.deepcopy(run.agent), run.sim.world
+    # the trials run with the ordinary needs (the need set below falls as usual; the others stay sated)
+    learned.params = mp
+    learned.motivation.p = mp.motivation
+    rng = np.random.default_rng(seed + 1)
+    free = w.free_cells(0.2)
+    res: dict = {"experiment": "latent", "world": world, "landmarks": landmarks, "exploration_cycles": cycles,
+                 "trials": trials, "seed": seed, "timeout_cycles": timeout,
+                 "place_cells": int(learned.places.count[0]), "needs": {}}
+    for kind in learned.motivation.kinds:
+        src = next(s for s in w.sources if s.kind == kind)
+        grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
+        starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
+                  and _lookup(grid, cell, *s) > 1.0][:trials]
+        headings = rng.uniform(-np.pi, np.pi, len(starts))
+        row: dict = {"goal_transitions_learned": len(learned.motivation.goal_nodes[kind])}
+        for cond in ("latent", "naive"):
+            recs = []
+            for k, ((x, y), th) in enumerate(zip(starts, headings, strict=True)):
+                if cond == "latent":
+                    agent = copy.deepcopy(learned)
+                    agent.relocated()
+                    agent.learning = False
+                else:
+                    agent = SimRun(world, seed=seed + 100 + k, params=mp, vision=vision).agent  # never explored
+                agent.motivation.level[:] = 1.0
+                agent.motivation.level[agent.motivation.index(kind)] = 0.05
+                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, th), agent=agent, vision=vision)
+                recs.append(_one_trial(trial, kind, grid, cell, timeout))
+            n, ok = len(recs), sum(r["reached"] for r in recs)
+            ratios = [r["path_over_geodesic"] for r in recs if r["reached"]]
+            ci = binomtest(ok, n).proportion_ci(method="wilson") if n else None
+            row[cond] = {"runs": n, "reached": ok, "success_rate": ok / max(1, n),
+                         "success_ci95": [float(ci.low), float(ci.high)] if ci is not None else None,
+                         "path_over_geodesic_median": float(np.median(ratios)) if ratios else None}
+            print(f"  {kind} {cond}: {ok}/{n} reached", file=out, flush=True)
+        res["needs"][kind] = row
+    res["seconds"] = time.perf_counter() - t0
+    return res
+
+
+def format_latent(r: dict) -> str:
+    lines = [f"latent learning in {r['world']} ({r['landmarks']} landmarks): {r['exploration_cycles']} cycles "
+             f"of exploration with needs off ({r['place_cells']} places), then {r['trials']} starts a need, "
+             f"{r['timeout_cycles']} cycles at most; {r['seconds']:.0f} s",
+             "  need    goal transitions   after exploring: reached [95 %]   path/geodesic   "
+             "never explored: reached [95 %]   path/geodesic"]
+
+    def cell(c: dict) -> str:
+        lo, hi = c["success_ci95"] or (0.0, 0.0)
+        p = c["path_over_geodesic_median"]
+        path = "-" if p is None else f"{p:5.2f}"
+        return f"{c['reached']:3d}/{c['runs']:<3d} [{100 * lo:3.0f}-{100 * hi:3.0f} %]   {path:>7}"
+
+    for kind, row in r["needs"].items():
+        lines.append(f"  {kind:6s}  {row['goal_transitions_learned']:10d}          {cell(row['latent'])}"
+                     f"                {cell(row['naive'])}")
+    return "\n".join(lines)
