@@ -386,6 +386,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                                  timeout=args.timeout, landmarks=args.landmarks)
         print(json.dumps(res) if args.json else LL.format_latent(res))
         return 0
+    if args.experiment == "links":
+        from . import links as LK
+
+        res = LK.link_effect(world=args.world, cycles=args.cycles, trials=args.trials, seed=args.seed,
+                             timeout=args.timeout, landmarks=args.landmarks)
+        print(json.dumps(res) if args.json else LK.format_link_effect(res))
+        return 0
     raise AssertionError(f"argparse let through experiment {args.experiment!r}")
 
 
@@ -558,7 +565,16 @@ def build_parser() -> argparse.ArgumentParser:
     lt.add_argument("--seed", type=int, default=1)
     lt.add_argument("--json", action="store_true")
     lt.set_defaults(func=cmd_experiment)
-    for sp in (t1, go, fg, rc, pf, lt):
+    lk = exp_sub.add_parser("links", help="link reinforcement and decay (section 5) against fixed links: "
+                                          "their effect on the paths to the goals")
+    lk.add_argument("--world", default="one-room")
+    lk.add_argument("--cycles", type=_at_least(1), default=20_000, help="exploration cycles")
+    lk.add_argument("--trials", type=_at_least(1), default=10, help="starts per need")
+    lk.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
+    lk.add_argument("--seed", type=int, default=1)
+    lk.add_argument("--json", action="store_true")
+    lk.set_defaults(func=cmd_experiment)
+    for sp in (t1, go, fg, rc, pf, lt, lk):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "
                              "(the simulator's exact landmark ids: fast, experimental)")

@@ -301,8 +301,6 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     Per motivation and mode: success with a 95 % (Wilson) interval, the median and interquartile range of
     path length over the geodesic distance (reached runs), the median heading error (the field's target
     against the steepest descent of the geodesic distance, every goal-mode cycle) and collisions per run."""
-    from scipy.stats import binomtest
-
     vision = landmarks == "vision"
     t0 = time.perf_counter()
     runs: dict = {}
@@ -315,25 +313,30 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
                      "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "motivations": {}}
     for kind, by_mode in runs.items():
-        row = {}
-        for mode, recs in by_mode.items():
-            n, ok = len(recs), sum(r["reached"] for r in recs)
-            ratios = [r["path_over_geodesic"] for r in recs if r["reached"]]
-            errors = [e for r in recs for e in r["heading_errors"]]
-            ci = binomtest(ok, n).proportion_ci(method="wilson") if n else None
-            row[mode] = {
-                "runs": n, "reached": ok, "success_rate": ok / max(1, n),
-                "success_ci95": [float(ci.low), float(ci.high)] if ci is not None else None,
-                "path_over_geodesic_median": float(np.median(ratios)) if ratios else None,
-                "path_over_geodesic_iqr": [float(q) for q in np.percentile(ratios, [25, 75])] if ratios else None,
-                "heading_error_deg_median": float(np.median(errors)) if errors else None,
-                "collisions_median": float(np.median([r["collisions"] for r in recs])) if recs else None,
-            }
-        results["motivations"][kind] = row
+        results["motivations"][kind] = {mode: summarise_trials(recs) for mode, recs in by_mode.items()}
     results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
     results["seconds"] = time.perf_counter() - t0
     results["place_cells"] = place_cells  # one count per seed
     return results
+
+
+def summarise_trials(recs: list[dict]) -> dict:
+    """Goal trials of one need and mode: success with a 95 % (Wilson) interval, path over the geodesic distance
+    (median and IQR of the reached runs), the median heading error and collisions per run."""
+    from scipy.stats import binomtest
+
+    n, ok = len(recs), sum(r["reached"] for r in recs)
+    ratios = [r["path_over_geodesic"] for r in recs if r["reached"]]
+    errors = [e for r in recs for e in r["heading_errors"]]
+    ci = binomtest(ok, n).proportion_ci(method="wilson") if n else None
+    return {
+        "runs": n, "reached": ok, "success_rate": ok / max(1, n),
+        "success_ci95": [float(ci.low), float(ci.high)] if ci is not None else None,
+        "path_over_geodesic_median": float(np.median(ratios)) if ratios else None,
+        "path_over_geodesic_iqr": [float(q) for q in np.percentile(ratios, [25, 75])] if ratios else None,
+        "heading_error_deg_median": float(np.median(errors)) if errors else None,
+        "collisions_median": float(np.median([r["collisions"] for r in recs])) if recs else None,
+    }
 
 
 def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out):
@@ -347,7 +350,8 @@ def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vi
     return copy.deepcopy(run.agent), run.sim.world
 
 
-def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out):
+def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out,
+                 modes: tuple[str, ...] = MODES):
     """(motivation, mode, record) for every trial: the same starts for every mode."""
     import copy
 
@@ -361,7 +365,7 @@ def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, v
         starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
                   and _lookup(grid, cell, *s) > 1.0][:trials]
         headings = rng.uniform(-np.pi, np.pi, len(starts))
-        for mode in MODES:
+        for mode in modes:
             ok = 0
             for k, ((x, y), th) in enumerate(zip(starts, headings, strict=True)):
                 agent = copy.deepcopy(learned)

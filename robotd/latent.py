@@ -25,11 +25,9 @@ from .model.params import ModelParams
 def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int = 10, seed: int = 1,
                     timeout: int = 3000, landmarks: str = "abstract", params: ModelParams | None = None,
                     out=sys.stderr) -> dict:
-    from scipy.stats import binomtest
-
     from firmware_protocol.profiles import KOALA
 
-    from .experiments import SimRun, _lookup, _one_trial, exploring, geodesic
+    from .experiments import SimRun, _lookup, _one_trial, exploring, geodesic, summarise_trials
 
     t0 = time.perf_counter()
     vision = landmarks == "vision"
@@ -68,13 +66,8 @@ def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int =
                 agent.motivation.level[agent.motivation.index(kind)] = 0.05
                 trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, th), agent=agent, vision=vision)
                 recs.append(_one_trial(trial, kind, grid, cell, timeout))
-            n, ok = len(recs), sum(r["reached"] for r in recs)
-            ratios = [r["path_over_geodesic"] for r in recs if r["reached"]]
-            ci = binomtest(ok, n).proportion_ci(method="wilson") if n else None
-            row[cond] = {"runs": n, "reached": ok, "success_rate": ok / max(1, n),
-                         "success_ci95": [float(ci.low), float(ci.high)] if ci is not None else None,
-                         "path_over_geodesic_median": float(np.median(ratios)) if ratios else None}
-            print(f"  {kind} {cond}: {ok}/{n} reached", file=out, flush=True)
+            row[cond] = summarise_trials(recs)
+            print(f"  {kind} {cond}: {row[cond]['reached']}/{len(recs)} reached", file=out, flush=True)
         res["needs"][kind] = row
     res["seconds"] = time.perf_counter() - t0
     return res
