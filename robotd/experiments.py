@@ -466,36 +466,45 @@ def _place_regions(run, cell: float):
 
 
 def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: int = 1,
-            landmarks: str = "vision") -> list[str]:
+            landmarks: str = "vision", out=sys.stderr) -> list[str]:
     import cv2
 
     from sim_backend.render import Canvas
 
     from .model.planner import goal_activity
+    from .plot import titled, write_png
 
     os.makedirs(out_dir, exist_ok=True)
     run = SimRun(world, seed=seed, vision=landmarks == "vision")
     node_xy: dict[int, list] = {}
-    for _ in range(cycles):
+    for c in range(cycles):
         _, d = run.step()
         if d.transition >= 0:
             node_xy.setdefault(d.transition, []).append(run.sim.animats.pose[0, :2].copy())
+        if (c + 1) % 5000 == 0 or c + 1 == cycles:
+            print(f"  exploring {world}: {c + 1}/{cycles} cycles, {run.agent.summary()['place_cells']} places",
+                  file=out, flush=True)
     agent, w = run.agent, run.sim.world
     written = []
+    where = f"{world}, {landmarks} landmarks, after {cycles} exploration cycles (seed {seed})"
 
     # Fig. 3: the place cells' winning regions tile the world
     regions, cell = _place_regions(run, 0.04 if landmarks == "abstract" else 0.1)
     canvas = Canvas(w)
-    colours = np.random.default_rng(0).integers(60, 255, (max(1, int(agent.places.count[0])), 3))
+    n_cells = int(agent.places.count[0])
+    colours = np.random.default_rng(0).integers(60, 255, (max(1, n_cells), 3))
     for (i, j), k in np.ndenumerate(regions):
         if k >= 0:
             a = canvas.px([i * cell, (j + 1) * cell])
             b = canvas.px([(i + 1) * cell, j * cell])
             canvas.image[a[1]:b[1], a[0]:b[0]] = colours[k]
-    canvas.draw_world()
-    path = os.path.join(out_dir, "fig3_place_regions.png")
-    canvas.save(path)
-    written.append(path)
+    canvas.draw_world().draw_scale_bar()
+    unknown = float(np.mean(regions < 0)) if regions.size else 1.0
+    written.append(write_png(os.path.join(out_dir, "fig3_place_regions.png"), titled(
+        canvas.image, "Fig. 3: where each place cell wins (one colour a cell)",
+        f"{where}: {n_cells} cells; white: no cell reaches RT ({100 * unknown:.0f} % of the grid)",
+        [("walls, obstacles", (0, 0, 0)), ("landmark posts", (200, 40, 0))])))
+    print(f"  wrote fig3 ({n_cells} place cells)", file=out, flush=True)
 
     # Fig. 5: the cognitive map over the world, with a trajectory to a goal
     pos = {n: np.mean(v, axis=0) for n, v in node_xy.items()}
@@ -505,15 +514,23 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
             cv2.line(canvas.image, tuple(map(int, canvas.px(pos[a]))), tuple(map(int, canvas.px(pos[b]))),
                      (80, 80, 230), 1, cv2.LINE_AA)
     kind = next((k for k in agent.motivation.kinds if agent.motivation.goal_nodes[k]), None)
+    outcome = "no source learned yet: no goal run"
     if kind is not None:
         agent.motivation.level[:] = 1.0
         agent.motivation.level[agent.motivation.index(kind)] = 0.05
         start = len(run.trajectory)
-        run.run(3000, until=lambda obs, d: obs.on_source == kind)
-        canvas.draw_trajectory(np.array(run.trajectory[start:]), colour=(0, 140, 0), thickness=2)
-    path = os.path.join(out_dir, "fig5_cognitive_map.png")
-    canvas.save(path)
-    written.append(path)
+        reached = run.run(3000, until=lambda obs, d: obs.on_source == kind)
+        traj = np.array(run.trajectory[start:])
+        metres = float(np.hypot(*np.diff(traj[:, :2], axis=0).T).sum()) if len(traj) > 1 else 0.0
+        canvas.draw_trajectory(traj, colour=(0, 140, 0), thickness=2)
+        outcome = (f"goal run to {kind}: " + ("reached" if reached else "FAILED (not reached)")
+                   + f" in {len(traj)} cycles, {metres:.1f} m")
+    canvas.draw_scale_bar()
+    written.append(write_png(os.path.join(out_dir, "fig5_cognitive_map.png"), titled(
+        canvas.image, "Fig. 5: the cognitive map (links between transitions, at where they were used)",
+        f"{where}: {agent.map.n_nodes} transitions, {agent.map.n_links} links; {outcome}",
+        [("links", (80, 80, 230)), ("goal run", (0, 140, 0))])))
+    print(f"  wrote fig5 ({outcome})", file=out, flush=True)
 
     # Fig. 6: goal activity diffused through the map
     canvas = Canvas(w).draw_world()
@@ -525,9 +542,14 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
         for n, xy in pos.items():
             if n < len(act):
                 cv2.circle(canvas.image, tuple(map(int, canvas.px(xy))), 4, tuple(int(c) for c in cmap[n]), -1)
-    path = os.path.join(out_dir, "fig6_diffusion.png")
-    canvas.save(path)
-    written.append(path)
+    canvas.draw_scale_bar()
+    jet = cv2.applyColorMap(np.array([[0], [128], [255]], np.uint8), cv2.COLORMAP_JET).reshape(-1, 3)
+    written.append(write_png(os.path.join(out_dir, "fig6_diffusion.png"), titled(
+        canvas.image, f"Fig. 6: the goal's activity diffused through the map ({kind or 'no goal'})",
+        f"{where}: each transition at where it was used, coloured by its goal activity",
+        [("lowest", tuple(int(c) for c in jet[0])), ("middle", tuple(int(c) for c in jet[1])),
+         ("the goal's own transitions", tuple(int(c) for c in jet[2]))])))
+    print("  wrote fig6", file=out, flush=True)
 
     # Fig. 7: the field's merge and bifurcation for two inputs; Fig. 8: the joystick run beside the field
     from .field_sweep import draw_field_sweep, field_sweep
@@ -536,4 +558,7 @@ def figures(out_dir: str, world: str = "one-room", cycles: int = 20_000, seed: i
     written.append(draw_field_sweep(field_sweep(agent.params.field_), os.path.join(out_dir, "fig7_field_sweep.png")))
     if world == "one-room":  # (its start and heading are chosen for this room's obstacle)
         written.append(draw_joystick_run(joystick_run(world, seed=seed), os.path.join(out_dir, "fig8_joystick.png")))
+    else:
+        print("  fig8: the joystick run is set for one-room's obstacle (robotd experiment joystick --world W "
+              "--start X,Y --heading DEG for another)", file=out, flush=True)
     return written

@@ -115,11 +115,7 @@ def draw_joystick_run(r: dict, path: str) -> str:
             cv2.circle(canvas.image, c, 6, colour, 2, cv2.LINE_AA)
             cv2.putText(canvas.image, name, (c[0] + 8, c[1] - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2,
                         cv2.LINE_AA)
-    k = canvas.k
-    cv2.line(canvas.image, (canvas.margin, canvas.height - 6), (canvas.margin + int(k), canvas.height - 6),
-             (0, 0, 0), 2)
-    cv2.putText(canvas.image, "1 m", (canvas.margin + int(k) + 6, canvas.height - 2), cv2.FONT_HERSHEY_SIMPLEX,
-                0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    canvas.draw_scale_bar()
     us = [np.array(r[n]["field"]) for n in ("A", "B") if r[n] is not None]
     lo = math.floor(min([u.min() for u in us] + [-4.0])) - 1
     hi = math.ceil(max([u.max() for u in us] + [2.0])) + 1

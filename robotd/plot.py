@@ -83,3 +83,29 @@ class Plot:
         if not cv2.imwrite(path, self.finish(legend)):
             raise OSError(f"could not write {path}")
         return path
+
+
+def titled(image: np.ndarray, title: str, caption: str,
+           legend: Sequence[tuple[str, tuple[int, ...]]] = ()) -> np.ndarray:
+    """``image`` under a band with a title, a one-line caption and a legend (coloured swatches); the image is
+    widened with white where the text needs it."""
+    need = max(cv2.getTextSize(title, _FONT, 0.5, 1)[0][0], cv2.getTextSize(caption, _FONT, 0.42, 1)[0][0],
+               sum(30 + 8 * len(t) for t, _ in legend)) + 20
+    if need > image.shape[1]:
+        image = cv2.copyMakeBorder(image, 0, 0, 0, need - image.shape[1], cv2.BORDER_CONSTANT, value=(255, 255, 255))
+    rows = 2 + (1 if legend else 0)
+    band = np.full((18 * rows + 14, image.shape[1], 3), 255, np.uint8)
+    cv2.putText(band, title, (10, 18), _FONT, 0.5, BLACK, 1, cv2.LINE_AA)
+    cv2.putText(band, caption, (10, 36), _FONT, 0.42, (60, 60, 60), 1, cv2.LINE_AA)
+    x = 10
+    for text, colour in legend:
+        cv2.rectangle(band, (x, 44), (x + 14, 56), tuple(int(c) for c in colour), -1)
+        cv2.putText(band, text, (x + 20, 55), _FONT, 0.42, BLACK, 1, cv2.LINE_AA)
+        x += 30 + 8 * len(text)
+    return np.vstack([band, image])
+
+
+def write_png(path: str, image: np.ndarray) -> str:
+    if not cv2.imwrite(path, image):
+        raise OSError(f"could not write {path}")
+    return path

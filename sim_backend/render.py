@@ -60,6 +60,15 @@ class Canvas:
         cv2.polylines(self.image, [pts], False, colour, thickness, cv2.LINE_AA)
         return self
 
+    def draw_scale_bar(self, metres: float = 1.0) -> Canvas:
+        """A bar of ``metres`` under the world's bottom-left corner, labelled."""
+        y = self.height - max(4, self.margin // 3)
+        x0, x1 = self.margin, self.margin + int(round(metres * self.k))
+        cv2.line(self.image, (x0, y), (x1, y), (0, 0, 0), 2)
+        cv2.putText(self.image, f"{metres:g} m", (x1 + 6, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1,
+                    cv2.LINE_AA)
+        return self
+
     def save(self, path: str) -> None:
         if not cv2.imwrite(path, self.image):
             raise OSError(f"could not write {path!r} (is the suffix .png?)")

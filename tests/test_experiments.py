@@ -1,6 +1,7 @@
 """The experiment commands run end to end (small sizes; the full Table 1 is a benchmark, not a test)."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -39,6 +40,10 @@ def test_experiment_cli_table1_json_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "figures", "--out", str(tmp_path),
                         "--cycles", "1500", "--landmarks", "abstract"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+    # each figure says what it shows and how the run went (progress on stderr)
+    assert "exploring one-room: 1500/1500 cycles" in r.stderr
+    outcome = r"goal run to \w+: (reached|FAILED \(not reached\)) in \d+ cycles, [\d.]+ m|no source learned"
+    assert re.search(r"wrote fig5 \((" + outcome + ")", r.stderr)
     for name in ("fig3_place_regions", "fig5_cognitive_map", "fig6_diffusion", "fig7_field_sweep", "fig8_joystick"):
         img = cv2.imread(str(tmp_path / f"{name}.png"))
         assert img is not None and img.std() > 5  # something was drawn
