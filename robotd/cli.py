@@ -76,6 +76,17 @@ def status_line(state: dict) -> str:
             f"late {1e3 * lp['lateness']:5.1f} ms overruns {lp['overruns']}{faults}")
 
 
+def _thresholds(text: str) -> list[float]:
+    """An argparse type: one or more recognition thresholds in (0, 1), comma separated."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+    if not values or not all(0 < v < 1 for v in values):
+        raise argparse.ArgumentTypeError(f"{text}: a recognition threshold is in (0, 1)")
+    return values
+
+
 def _angle(text: str) -> float:
     """An argparse type: degrees in (0, 180]."""
     try:
@@ -315,9 +326,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
     if args.experiment == "table1":
-        res = ex.table1(animats=args.animats, cycles=args.cycles, rt=args.rt, seed=args.seed,
-                        workers=args.workers, run=ex.ExplorationRun(landmarks=args.landmarks))
-        print(ex.table1_json(res) if args.json else ex.format_table1(res))
+        every = args.curve_every if args.curve else 0
+        results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed, workers=args.workers,
+                             run=ex.ExplorationRun(landmarks=args.landmarks), curve_every=every) for rt in args.rt]
+        if args.json:
+            print(ex.table1_json(results[0] if len(results) == 1 else {"rt_sweep": results}))
+        else:
+            print("\n\n".join(ex.format_table1(r) for r in results))
         return 0
     if args.experiment == "goals":
         res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
@@ -497,7 +512,10 @@ def build_parser() -> argparse.ArgumentParser:
     t1 = exp_sub.add_parser("table1", help="Table 1: place and transition cells in 1/2/4 rooms, beside the paper's")
     t1.add_argument("--animats", type=int, default=10)
     t1.add_argument("--cycles", type=int, default=50_000)
-    t1.add_argument("--rt", type=float, default=0.97, help="recognition threshold")
+    t1.add_argument("--rt", type=_thresholds, default=[0.97], metavar="RT[,RT...]",
+                    help="recognition threshold; several (0.95,0.97,0.98) run the table for each")
+    t1.add_argument("--curve", action="store_true", help="also nbp, nbt and the ratio every --curve-every cycles")
+    t1.add_argument("--curve-every", type=_at_least(1), default=10_000)
     t1.add_argument("--seed", type=int, default=1)
     t1.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     t1.add_argument("--json", action="store_true")

@@ -87,8 +87,10 @@ class SimRig:
 
 
 def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams, seed: int,
-                  run: ExplorationRun = ExplorationRun(), progress=None, params: ModelParams | None = None) -> dict:
-    """Place and transition cells recruited by ``animats`` exploring ``world_name`` for ``cycles``."""
+                  run: ExplorationRun = ExplorationRun(), progress=None, params: ModelParams | None = None,
+                  curve_every: int = 0) -> dict:
+    """Place and transition cells recruited by ``animats`` exploring ``world_name`` for ``cycles``; with
+    ``curve_every``, also the counts every that many cycles (``curve``: cycles, nbp, nbt per animat)."""
     from sim_backend.body import BodyNoise
     from sim_backend.world import World
 
@@ -101,14 +103,18 @@ def explore_world(world_name: str, animats: int, cycles: int, place: PlaceParams
     rig = SimRig(world, animats, seed=seed, params=mp, poses=poses, dt_s=run.dt_s, vision=run.landmarks == "vision",
                  noise=BodyNoise(azimuth_noise_deg=run.azimuth_noise_deg))
     t0 = time.perf_counter()
+    curve = []
     for c in range(cycles):
         rig.step()
         if progress is not None and (c + 1) % 5000 == 0:
             progress(world_name, c + 1)
+        if curve_every and (c + 1) % curve_every == 0:
+            curve.append({"cycles": c + 1, "nbp": [float(k.agent.places.count[0]) for k in rig.kernels],
+                          "nbt": [float(k.agent.transitions.count[0]) for k in rig.kernels]})
     nbp = np.array([k.agent.places.count[0] for k in rig.kernels], float)
     nbt = np.array([k.agent.transitions.count[0] for k in rig.kernels], float)
     return {"world": world_name, "nbp": nbp.tolist(), "nbt": nbt.tolist(), "ratio": (nbt / nbp).tolist(),
-            "seconds": time.perf_counter() - t0}
+            "seconds": time.perf_counter() - t0, "curve": curve}
 
 
 def _job(args):
@@ -116,7 +122,7 @@ def _job(args):
         if cycle % 10_000 == 0:
             print(f"  {world} ({args[1]} animats): {cycle}/{args[2]} cycles", file=sys.stderr, flush=True)
 
-    return explore_world(*args, progress=progress)
+    return explore_world(*args[:6], progress=progress, curve_every=args[6])
 
 
 _COST = {"four-rooms": 3, "two-rooms": 2, "one-room": 1}  # rough relative run times: longest first
@@ -124,7 +130,11 @@ _COST = {"four-rooms": 3, "two-rooms": 2, "one-room": 1}  # rough relative run t
 
 def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int = 1,
            worlds=("one-room", "two-rooms", "four-rooms"), workers: int | None = None,
-           params: ModelParams | None = None, run: ExplorationRun = ExplorationRun(), out=sys.stderr) -> dict:
+           params: ModelParams | None = None, run: ExplorationRun = ExplorationRun(), out=sys.stderr,
+           curve_every: int = 0) -> dict:
+    """Table 1: ``animats`` robots a world explore for ``cycles`` (the agent's own random exploration, through
+    the daemon's cycle kernel); nbp, nbt and their ratio per world (mean and std over the animats) beside the
+    paper's. With ``curve_every``, the same every that many cycles (``curve``: the convergence of the ratio)."""
     place = replace((params or ModelParams()).place, rt=rt)
     workers = workers or min(len(worlds), os.cpu_count() or 1)
     t0 = time.perf_counter()
@@ -133,12 +143,14 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
     # better than three (the largest world alone would otherwise set the wall-clock time).
     split = 2 if workers > 1 and animats >= 4 else 1
     chunks = [animats // split + (1 if i < animats % split else 0) for i in range(split)]
-    jobs = [(w, n, cycles, place, seed + 100 * i + j, run) for i, w in enumerate(worlds) for j, n in enumerate(chunks)]
+    jobs = [(w, n, cycles, place, seed + 100 * i + j, run, curve_every)
+            for i, w in enumerate(worlds) for j, n in enumerate(chunks)]
     jobs.sort(key=lambda j: -_COST.get(j[0], 2) * j[1])
     parts: dict[str, list[dict]] = {w: [] for w in worlds}
     if workers == 1:
         for j in jobs:
-            parts[j[0]].append(explore_world(*j, progress=lambda w, c: print(f"  {w}: {c}/{cycles}", file=out)))
+            parts[j[0]].append(explore_world(*j[:6], progress=lambda w, c: print(f"  {w}: {c}/{cycles}", file=out),
+                                             curve_every=curve_every))
     else:
         with ProcessPoolExecutor(workers) as pool:
             futures = [pool.submit(_job, j) for j in jobs]
@@ -162,6 +174,15 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
             pr = PAPER_TABLE1[w]
             rows[w]["paper"] = {"nbp": pr[0], "nbt": pr[2], "ratio": pr[4]}
             rows[w]["ratio_vs_paper"] = rows[w]["ratio"] / pr[4] - 1.0
+        if curve_every:  # the animats of every part, point by point
+            points = []
+            for i, first in enumerate(parts[w][0]["curve"]):
+                nbp = np.concatenate([p["curve"][i]["nbp"] for p in parts[w]])
+                nbt = np.concatenate([p["curve"][i]["nbt"] for p in parts[w]])
+                points.append({"cycles": first["cycles"], "nbp": float(nbp.mean()), "nbp_std": float(nbp.std()),
+                               "nbt": float(nbt.mean()), "ratio": float((nbt / nbp).mean()),
+                               "ratio_std": float((nbt / nbp).std())})
+            rows[w]["curve"] = points
     ratios = [rows[w]["ratio"] for w in worlds]
     return {"animats": animats, "cycles": cycles, "rt": rt, "seed": seed, "workers": workers,
             "run": run.__dict__, "place": place.__dict__, "worlds": rows,
@@ -182,6 +203,10 @@ def format_table1(res: dict) -> str:
             f"{r['ratio']:>7.2f} ({r['ratio_std']:4.2f}) {pp.get('ratio', float('nan')):>6.2f} "
             f"{100 * r.get('ratio_vs_paper', float('nan')):>+8.1f}%")
     lines.append(f"ratio max/min across worlds: {res['ratio_max_over_min']:.3f} (paper: {5.59 / 5.09:.3f})")
+    for w, r in res["worlds"].items():
+        if r.get("curve"):
+            lines.append(f"convergence, {w}: " + "  ".join(
+                f"{p['cycles'] // 1000}k {p['nbp']:.0f}/{p['ratio']:.2f}" for p in r["curve"]) + "  (nbp/ratio)")
     return "\n".join(lines)
 
 

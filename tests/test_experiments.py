@@ -135,3 +135,19 @@ def test_a_relocated_robot_links_nothing_to_where_it_was():
             assert np.hypot(*agent.motor.iv) < 0.05
         else:
             assert d.new_transition  # without it: a transition from the far corner, learned from a carry
+
+
+def test_table1_curve_and_rt_sweep(capsys):
+    from robotd.cli import main
+
+    assert main(["experiment", "table1", "--landmarks", "abstract", "--animats", "2", "--cycles", "600",
+                 "--workers", "1", "--curve", "--curve-every", "200", "--rt", "0.95,0.98", "--json"]) == 0
+    sweep = json.loads(capsys.readouterr().out)["rt_sweep"]
+    assert [r["rt"] for r in sweep] == [0.95, 0.98]
+    for r in sweep:
+        for row in r["worlds"].values():
+            assert [p["cycles"] for p in row["curve"]] == [200, 400, 600]
+            assert row["curve"][-1]["nbp"] == row["nbp"]  # the last point is the table's own count
+            assert all(a["nbp"] <= b["nbp"] for a, b in zip(row["curve"], row["curve"][1:], strict=False))
+    # a higher threshold recruits more places (section 3: "the higher the threshold, the more places")
+    assert sum(w["nbp"] for w in sweep[1]["worlds"].values()) > sum(w["nbp"] for w in sweep[0]["worlds"].values())
