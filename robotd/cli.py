@@ -87,12 +87,16 @@ def _thresholds(text: str) -> list[float]:
     return values
 
 
-def _angle(text: str) -> float:
-    """An argparse type: degrees in (0, 180]."""
+def _number(text: str) -> float:
     try:
-        x = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _angle(text: str) -> float:
+    """An argparse type: degrees in (0, 180]."""
+    x = _number(text)
     if not 0 < x <= 180:
         raise argparse.ArgumentTypeError(f"{text} must be an angle in (0, 180] degrees")
     return x
@@ -100,10 +104,7 @@ def _angle(text: str) -> float:
 
 def _positive(text: str) -> float:
     """An argparse type: a finite number > 0."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    x = _number(text)
     if not (x > 0 and x < float("inf")):
         raise argparse.ArgumentTypeError(f"{text} must be a number of seconds > 0")
     return x
@@ -576,22 +577,16 @@ def build_parser() -> argparse.ArgumentParser:
     js.set_defaults(func=cmd_experiment)
     lt = exp_sub.add_parser("latent", help="latent learning: explore with needs off, then reach each source, "
                                            "beside a robot that never explored")
-    lt.add_argument("--world", default="one-room")
-    lt.add_argument("--cycles", type=_at_least(1), default=20_000, help="exploration cycles (needs off)")
-    lt.add_argument("--trials", type=_at_least(1), default=10, help="starts per need")
-    lt.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
-    lt.add_argument("--seed", type=int, default=1)
-    lt.add_argument("--json", action="store_true")
-    lt.set_defaults(func=cmd_experiment)
     lk = exp_sub.add_parser("links", help="link reinforcement and decay (section 5) against fixed links: "
                                           "their effect on the paths to the goals")
-    lk.add_argument("--world", default="one-room")
-    lk.add_argument("--cycles", type=_at_least(1), default=20_000, help="exploration cycles")
-    lk.add_argument("--trials", type=_at_least(1), default=10, help="starts per need")
-    lk.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
-    lk.add_argument("--seed", type=int, default=1)
-    lk.add_argument("--json", action="store_true")
-    lk.set_defaults(func=cmd_experiment)
+    for sp in (lt, lk):  # an exploration, then goal trials
+        sp.add_argument("--world", default="one-room")
+        sp.add_argument("--cycles", type=_at_least(1), default=20_000, help="exploration cycles")
+        sp.add_argument("--trials", type=_at_least(1), default=10, help="starts per need")
+        sp.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
+        sp.add_argument("--seed", type=int, default=1)
+        sp.add_argument("--json", action="store_true")
+        sp.set_defaults(func=cmd_experiment)
     for sp in (t1, go, fg, rc, pf, lt, lk):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "

@@ -375,21 +375,28 @@ def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vi
     return copy.deepcopy(run.agent), run.sim.world
 
 
+def goal_starts(w, kind: str, trials: int, rng: np.random.Generator):
+    """The geodesic distance grid to ``kind``'s source (grid, cell) and ``trials`` random starts in free space
+    that can reach it, more than 1 m away, with random headings."""
+    from firmware_protocol.profiles import KOALA
+
+    src = next(s for s in w.sources if s.kind == kind)
+    grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
+    free = w.free_cells(0.2)
+    starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
+              and _lookup(grid, cell, *s) > 1.0][:trials]
+    return grid, cell, starts, rng.uniform(-np.pi, np.pi, len(starts))
+
+
 def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out,
                  modes: tuple[str, ...] = MODES):
     """(motivation, mode, record) for every trial: the same starts for every mode."""
     import copy
 
-    from firmware_protocol.profiles import KOALA
 
     rng = np.random.default_rng(seed + 1)
-    free = w.free_cells(0.2)
     for kind in learned.motivation.kinds:
-        src = next(s for s in w.sources if s.kind == kind)
-        grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
-        starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
-                  and _lookup(grid, cell, *s) > 1.0][:trials]
-        headings = rng.uniform(-np.pi, np.pi, len(starts))
+        grid, cell, starts, headings = goal_starts(w, kind, trials, rng)
         for mode in modes:
             ok = 0
             for k, ((x, y), th) in enumerate(zip(starts, headings, strict=True)):

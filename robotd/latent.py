@@ -25,9 +25,7 @@ from .model.params import ModelParams
 def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int = 10, seed: int = 1,
                     timeout: int = 3000, landmarks: str = "abstract", params: ModelParams | None = None,
                     out=sys.stderr) -> dict:
-    from firmware_protocol.profiles import KOALA
-
-    from .experiments import SimRun, _lookup, _one_trial, exploring, geodesic, summarise_trials
+    from .experiments import SimRun, _one_trial, exploring, goal_starts, summarise_trials
 
     t0 = time.perf_counter()
     vision = landmarks == "vision"
@@ -42,16 +40,11 @@ def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int =
     learned.params = mp
     learned.motivation.p = mp.motivation
     rng = np.random.default_rng(seed + 1)
-    free = w.free_cells(0.2)
     res: dict = {"experiment": "latent", "world": world, "landmarks": landmarks, "exploration_cycles": cycles,
                  "trials": trials, "seed": seed, "timeout_cycles": timeout,
                  "place_cells": int(learned.places.count[0]), "needs": {}}
     for kind in learned.motivation.kinds:
-        src = next(s for s in w.sources if s.kind == kind)
-        grid, cell = geodesic(w, (src.x, src.y, src.radius), KOALA.body_radius_m)
-        starts = [s for s in free[rng.permutation(len(free))] if np.isfinite(_lookup(grid, cell, *s))
-                  and _lookup(grid, cell, *s) > 1.0][:trials]
-        headings = rng.uniform(-np.pi, np.pi, len(starts))
+        grid, cell, starts, headings = goal_starts(w, kind, trials, rng)
         row: dict = {"goal_transitions_learned": len(learned.motivation.goal_nodes[kind])}
         for cond in ("latent", "naive"):
             recs = []
