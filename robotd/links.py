@@ -2,7 +2,8 @@
 the paths the robot takes to its goals, as an experiment.
 
 Three settings of :class:`robotd.model.params.MapParams`, each a whole run (exploration, then goal trials with
-the soft competition from the same starts):
+the soft competition from the same starts). The explorations start alike and part once a need first drives
+the robot (after ~3,500 cycles), since the links then steer it:
 
 - ``ours``: the defaults (a used link moves 10 % of the way to 1, an unused one relaxes to the floor over
   ~10^5 cycles);
