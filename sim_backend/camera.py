@@ -131,8 +131,8 @@ class PanoramicCamera:
         self._flicker = 1.0 + flicker * rng.uniform(-1.0, 1.0, max(1, noise_frames))
         self._jitter = 1.0 + gain_jitter * rng.uniform(-1.0, 1.0, 101)  # 101 frames before it repeats
         self.post_miss, self.seed = post_miss, seed
-        if lamp is not None and not (len(lamp) == 2 and 0.0 <= lamp[1] < 1.0):
-            raise ValueError(f"camera lamp {lamp!r} is not (direction, amplitude in [0, 1))")
+        if lamp is not None and not (len(lamp) == 2 and math.isfinite(lamp[0]) and 0.0 <= lamp[1] < 1.0):
+            raise ValueError(f"camera lamp {lamp!r} is not (a finite direction in radians, amplitude in [0, 1))")
         self.lamp = lamp
         mx, my = g.wrap_maps()
         self._wrap = (mx, my)

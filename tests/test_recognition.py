@@ -144,3 +144,8 @@ def test_the_lamp_perturbation_lights_the_room_from_a_side():
     rig, _, _ = explore("one-room", True, 1, seed=1, noise=Perturbation(lamp=0.4))
     direction, amplitude = rig.sim.camera_model().lamp
     assert amplitude == 0.4 and 0.0 <= direction < 2 * math.pi
+    from sim_backend.camera import PanoramicCamera
+
+    for bad in ((math.nan, 0.4), (0.0, 1.0), (1.0,)):
+        with pytest.raises(ValueError, match="camera lamp"):
+            PanoramicCamera(rig.sim.world, lamp=bad)
