@@ -327,9 +327,15 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
     if args.experiment == "table1":
+        if args.out and not args.curve:
+            raise UsageError("table1: --out draws the convergence curve: add --curve")
         every = args.curve_every if args.curve else 0
         results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed, workers=args.workers,
                              run=ex.ExplorationRun(landmarks=args.landmarks), curve_every=every) for rt in args.rt]
+        if args.out:
+            base, ext = os.path.splitext(args.out)
+            for r in results:
+                ex.draw_table1_curve(r, args.out if len(results) == 1 else f"{base}_rt{r['rt']}{ext}")
         if args.json:
             print(ex.table1_json(results[0] if len(results) == 1 else {"rt_sweep": results}))
         else:
@@ -517,6 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="recognition threshold; several (0.95,0.97,0.98) run the table for each")
     t1.add_argument("--curve", action="store_true", help="also nbp, nbt and the ratio every --curve-every cycles")
     t1.add_argument("--curve-every", type=_at_least(1), default=10_000)
+    t1.add_argument("--out", default=None, metavar="FILE.png", help="with --curve: draw it")
     t1.add_argument("--seed", type=int, default=1)
     t1.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     t1.add_argument("--json", action="store_true")

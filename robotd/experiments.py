@@ -210,6 +210,37 @@ def format_table1(res: dict) -> str:
     return "\n".join(lines)
 
 
+def draw_table1_curve(res: dict, path: str) -> str:
+    """The convergence of Table 1: nbp and nbt/nbp against the exploration's cycles, per world, beside the
+    paper's values (dashed: the paper's 50,000-cycle figures)."""
+    from .plot import Plot, write_png
+
+    colours = {"one-room": (200, 80, 0), "two-rooms": (0, 150, 0), "four-rooms": (0, 0, 210)}
+    worlds = {w: r for w, r in res["worlds"].items() if r.get("curve")}
+    if not worlds:
+        raise ValueError("table1: no curve to draw (run with --curve)")
+    xmax = max(p["cycles"] for r in worlds.values() for p in r["curve"]) / 1000
+    panels = []
+    for key, label, paper_i in (("nbp", "place cells (nbp)", 0), ("ratio", "transitions / places (nbt/nbp)", 4)):
+        top = max([p[key] for r in worlds.values() for p in r["curve"]]
+                  + [PAPER_TABLE1[w][paper_i] for w in worlds if w in PAPER_TABLE1]) * 1.1
+        step = 10 ** max(0, len(str(int(top))) - 1) if top > 20 else 2
+        plot = Plot((0.0, xmax), (0.0, top), f"Table 1's convergence: {label}",
+                    f"{res['run']['landmarks']} landmarks, {res['animats']} animats, RT {res['rt']}; dashed: the "
+                    "paper's", "exploration cycles (thousands)", label, size=(620, 440))
+        plot.ticks([x for x in range(0, int(xmax) + 1, max(10, int(xmax) // 10))],
+                   list(range(0, int(top) + 1, step)))
+        for w, r in worlds.items():
+            xs = [p["cycles"] / 1000 for p in r["curve"]]
+            plot.line(xs, [p[key] for p in r["curve"]], colours.get(w, (90, 90, 90)), w, thickness=2, marker=2)
+            if w in PAPER_TABLE1:
+                v = PAPER_TABLE1[w][paper_i]
+                for x0 in np.arange(0, xmax, xmax / 40)[::2]:  # dashes
+                    plot.line([x0, min(xmax, x0 + xmax / 40)], [v, v], colours.get(w, (90, 90, 90)))
+        panels.append(plot.finish())
+    return write_png(path, np.hstack(panels))
+
+
 def table1_json(res: dict) -> str:
     return json.dumps(res, default=float)
 

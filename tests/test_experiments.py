@@ -137,12 +137,16 @@ def test_a_relocated_robot_links_nothing_to_where_it_was():
             assert d.new_transition  # without it: a transition from the far corner, learned from a carry
 
 
-def test_table1_curve_and_rt_sweep(capsys):
+def test_table1_curve_and_rt_sweep(capsys, tmp_path):
     from robotd.cli import main
 
     assert main(["experiment", "table1", "--landmarks", "abstract", "--animats", "2", "--cycles", "600",
-                 "--workers", "1", "--curve", "--curve-every", "200", "--rt", "0.95,0.98", "--json"]) == 0
+                 "--workers", "1", "--curve", "--curve-every", "200", "--rt", "0.95,0.98", "--json",
+                 "--out", str(tmp_path / "curve.png")]) == 0
     sweep = json.loads(capsys.readouterr().out)["rt_sweep"]
+    for rt in ("0.95", "0.98"):  # one figure a threshold
+        img = cv2.imread(str(tmp_path / f"curve_rt{rt}.png"))
+        assert img is not None and img.shape[1] > 1000
     assert [r["rt"] for r in sweep] == [0.95, 0.98]
     for r in sweep:
         for row in r["worlds"].values():
