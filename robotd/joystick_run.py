@@ -104,7 +104,7 @@ def draw_joystick_run(r: dict, path: str) -> str:
     from sim_backend.render import Canvas
     from sim_backend.world import World
 
-    from .plot import Plot
+    from .plot import Plot, write_png
 
     canvas = Canvas(World.load(r["world"]), px_per_m=110).draw_world()
     canvas.draw_trajectory(np.array(r["trajectory"]), colour=(0, 140, 0), thickness=2)
@@ -125,7 +125,8 @@ def draw_joystick_run(r: dict, path: str) -> str:
                 f"trajectory (green) on the left, field activity at A and B on the right",
                 "azimuth relative to the joystick direction (deg)", "field activity u", size=(760, 440))
     plot.ticks(range(-180, 181, 60), range(lo - lo % 4, hi + 1, 4))
-    az = np.arange(360)
+    n = len(us[0]) if us else 360
+    az = np.arange(n) * 360.0 / n  # the field's neurons: azimuths from north
     rel = (az - r["joystick_deg"] + 180.0) % 360.0 - 180.0
     order = np.argsort(rel)
     plot.line([-180, 180], [0, 0], (170, 170, 170))
@@ -140,7 +141,4 @@ def draw_joystick_run(r: dict, path: str) -> str:
     h = max(left.shape[0], right.shape[0])
     pad = lambda im: cv2.copyMakeBorder(im, 0, h - im.shape[0], 0, 0, cv2.BORDER_CONSTANT,  # noqa: E731
                                         value=(255, 255, 255))
-    out = np.hstack([pad(left), pad(right)])
-    if not cv2.imwrite(path, out):
-        raise OSError(f"could not write {path}")
-    return path
+    return write_png(path, np.hstack([pad(left), pad(right)]))
