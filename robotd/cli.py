@@ -323,6 +323,16 @@ def cmd_stop_base(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace, res: dict, fmt, draw) -> int:
+    """An experiment's result: its figure when ``--out`` is given, then JSON (``--json``) or its table."""
+    if args.out:
+        draw(res, args.out)
+    print(json.dumps(res) if args.json else fmt(res))
+    if args.out and not args.json:
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
@@ -367,23 +377,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         from . import field_sweep as F
 
         res = F.field_sweep(sweep=F.Sweep(max_separation_deg=args.max, step_deg=args.step))
-        if args.out:
-            F.draw_field_sweep(res, args.out)
-        print(json.dumps(res) if args.json else F.format_field_sweep(res))
-        if args.out and not args.json:
-            print(f"wrote {args.out}")
-        return 0
+        return _report(args, res, F.format_field_sweep, F.draw_field_sweep)
     if args.experiment == "placefield":
         from . import place_field as PF
 
         res = PF.place_field(world=args.world, landmarks=args.landmarks, cycles=args.cycles, seed=args.seed,
                              spots=args.spots)
-        if args.out:
-            PF.draw_place_field(res, args.out)
-        print(json.dumps(res) if args.json else PF.format_place_field(res))
-        if args.out and not args.json:
-            print(f"wrote {args.out}")
-        return 0
+        return _report(args, res, PF.format_place_field, PF.draw_place_field)
     if args.experiment == "joystick":
         from . import joystick_run as J
 
@@ -395,12 +395,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"--start {args.start!r}: expected X,Y in metres")
         res = J.joystick_run(world=args.world, start=(start[0], start[1]), heading_deg=args.heading,
                              cycles=args.cycles, seed=args.seed)
-        if args.out:
-            J.draw_joystick_run(res, args.out)
-        print(json.dumps(res) if args.json else J.format_joystick_run(res))
-        if args.out and not args.json:
-            print(f"wrote {args.out}")
-        return 0
+        return _report(args, res, J.format_joystick_run, J.draw_joystick_run)
     if args.experiment == "latent":
         from . import latent as LL
 
@@ -539,7 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
     go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
     go.add_argument("--json", action="store_true")
     go.set_defaults(func=cmd_experiment)
-    fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6 and 8")
+    fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6, 7 and 8")
     fg.add_argument("--out", required=True, help="directory to write into")
     fg.add_argument("--world", default="one-room")
     fg.add_argument("--cycles", type=int, default=20_000)
