@@ -395,15 +395,22 @@ def summarise_trials(recs: list[dict]) -> dict:
     }
 
 
-def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out):
+def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out,
+              needs: bool = True):
+    """A copy of the agent after ``cycles`` of exploration, and the world. ``needs=False``: its satisfaction
+    never falls while it explores (no need drives it: the path does not depend on the map's links), and the
+    copy gets the ordinary needs back for what follows."""
     import copy
 
-    run = SimRun(world, seed=seed, params=params, vision=vision)
+    mp = params or ModelParams()
+    run = SimRun(world, seed=seed, params=mp if needs else exploring(mp), vision=vision)
     for c in range(0, cycles, 5000):
         run.run(min(5000, cycles - c))
-        print(f"  seed {seed}, exploring: {min(c + 5000, cycles)}/{cycles} cycles, "
-              f"{run.agent.summary()['place_cells']} places", file=out, flush=True)
-    return copy.deepcopy(run.agent), run.sim.world
+        print(f"  seed {seed}, exploring{'' if needs else ' with needs off'}: {min(c + 5000, cycles)}/{cycles} "
+              f"cycles, {run.agent.summary()['place_cells']} places", file=out, flush=True)
+    learned = copy.deepcopy(run.agent)
+    learned.params, learned.motivation.p = mp, mp.motivation
+    return learned, run.sim.world
 
 
 def goal_starts(w, kind: str, trials: int, rng: np.random.Generator):
@@ -423,7 +430,6 @@ def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, v
                  modes: tuple[str, ...] = MODES):
     """(motivation, mode, record) for every trial: the same starts for every mode."""
     import copy
-
 
     rng = np.random.default_rng(seed + 1)
     for kind in learned.motivation.kinds:

@@ -25,20 +25,12 @@ from .model.params import ModelParams
 def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int = 10, seed: int = 1,
                     timeout: int = 3000, landmarks: str = "abstract", params: ModelParams | None = None,
                     out=sys.stderr) -> dict:
-    from .experiments import SimRun, _one_trial, exploring, goal_starts, summarise_trials
+    from .experiments import SimRun, _explored, _one_trial, goal_starts, summarise_trials
 
     t0 = time.perf_counter()
     vision = landmarks == "vision"
     mp = params or ModelParams()
-    run = SimRun(world, seed=seed, params=exploring(mp), vision=vision)
-    for c in range(0, cycles, 5000):
-        run.run(min(5000, cycles - c))
-        print(f"  exploring with needs off: {min(c + 5000, cycles)}/{cycles} cycles, "
-              f"{run.agent.summary()['place_cells']} places", file=out, flush=True)
-    learned, w = copy.deepcopy(run.agent), run.sim.world
-    # the trials run with the ordinary needs (the need set below falls as usual; the others stay sated)
-    learned.params = mp
-    learned.motivation.p = mp.motivation
+    learned, w = _explored(world, seed, cycles, mp, vision, out, needs=False)
     rng = np.random.default_rng(seed + 1)
     res: dict = {"experiment": "latent", "world": world, "landmarks": landmarks, "exploration_cycles": cycles,
                  "trials": trials, "seed": seed, "timeout_cycles": timeout,

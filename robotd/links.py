@@ -1,9 +1,10 @@
 """The cognitive map's links, reinforced by use and decaying without it (paper section 5): their effect on
 the paths the robot takes to its goals, as an experiment.
 
-Three settings of :class:`robotd.model.params.MapParams`, each a whole run (exploration, then goal trials with
-the soft competition from the same starts). The explorations start alike and part once a need first drives
-the robot (after ~3,500 cycles), since the links then steer it:
+Three settings of :class:`robotd.model.params.MapParams`, each a whole run: an exploration with the needs off
+(no need drives the robot, so the links do not steer it: every setting walks the same path and learns the same
+places and transitions, only the links' values differ), then goal trials with the soft competition from the
+same starts:
 
 - ``ours``: the defaults (a used link moves 10 % of the way to 1, an unused one relaxes to the floor over
   ~10^5 cycles);
@@ -43,7 +44,7 @@ def link_effect(world: str = "one-room", cycles: int = 20_000, trials: int = 10,
     for name, change in SETTINGS.items():
         mp = ModelParams(map=replace(MapParams(), **change))  # type: ignore[arg-type]  # (float fields only)
         print(f"  {name}: {change or 'the defaults'}", file=out, flush=True)
-        learned, w = _explored(world, seed, cycles, mp, vision, out)
+        learned, w = _explored(world, seed, cycles, mp, vision, out, needs=False)
         links = learned.map.weights(float(cycles)) if learned.map.n_links else np.zeros(0)
         row: dict = {"map": {**{k: getattr(mp.map, k) for k in ("link_init", "reinforce", "decay", "link_floor")}},
                      "links": int(len(links)),

@@ -10,7 +10,7 @@ def test_reinforcement_and_decay_shape_the_links_and_the_outcome_is_reported(cap
                  "--timeout", "800", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)["settings"]
     ours, fixed, fast = r["ours"], r["fixed"], r["fast_decay"]
-    assert min(ours["links"], fixed["links"], fast["links"]) > 0
+    assert ours["links"] == fixed["links"] == fast["links"] > 0  # one path: the needs are off while exploring
     assert abs(fixed["link_mean"] - 0.9) < 1e-9 and fixed["links_above_init"] == 0.0  # every link as created
     assert ours["links_above_init"] > 0.0  # used links were reinforced past their initial value
     assert fast["link_mean"] < ours["link_mean"] - 0.05  # unused links relaxed towards the floor
