@@ -94,6 +94,14 @@ def _number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
+def _finite(text: str) -> float:
+    """An argparse type: a finite number."""
+    x = _number(text)
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+    return x
+
+
 def _angle(text: str) -> float:
     """An argparse type: degrees in (0, 180]."""
     x = _number(text)
@@ -336,9 +344,20 @@ def _report(args: argparse.Namespace, res: dict, fmt, draw) -> int:
 def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
+    out = getattr(args, "out", None)
+    if out and args.experiment == "figures":
+        _check_writable_dir(out, f"--out {out}")
+    elif out:  # a figure file: refused before a long run, not after it
+        if os.path.splitext(out)[1].lower() != ".png":
+            raise UsageError(f"--out {out}: the figure is written as PNG: give a name ending in .png")
+        _check_writable_dir(os.path.dirname(os.path.abspath(out)), f"--out {out}")
+
     if args.experiment == "table1":
         if args.out and not args.curve:
             raise UsageError("table1: --out draws the convergence curve: add --curve")
+        if args.curve and args.curve_every > args.cycles:
+            raise UsageError(f"table1: --curve-every {args.curve_every} is more than --cycles {args.cycles}: "
+                             "the curve would have no point")
         every = args.curve_every if args.curve else 0
         results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed, workers=args.workers,
                              run=ex.ExplorationRun(landmarks=args.landmarks), curve_every=every) for rt in args.rt]
@@ -571,7 +590,7 @@ def build_parser() -> argparse.ArgumentParser:
                                              "trajectory and the neural field where it is free and where it turns")
     js.add_argument("--world", default="one-room")
     js.add_argument("--start", default="0.5,1.25", metavar="X,Y", help="start position, metres")
-    js.add_argument("--heading", type=float, default=90.0, help="the joystick's heading, degrees from north")
+    js.add_argument("--heading", type=_finite, default=90.0, help="the joystick's heading, degrees from north")
     js.add_argument("--cycles", type=_at_least(2), default=160)
     js.add_argument("--seed", type=int, default=1)
     js.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")

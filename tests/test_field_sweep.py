@@ -48,3 +48,12 @@ def test_the_command_prints_json_and_draws_the_figure(tmp_path, capsys):
     assert r["separations_deg"] == [0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0]
     img = cv2.imread(str(out))
     assert img is not None and img.shape[0] > 300 and (img < 128).any()
+
+
+def test_a_figure_that_could_not_be_written_is_refused_before_the_run(tmp_path, capsys):
+    assert main(["experiment", "field", "--out", str(tmp_path / "fig7.jpgg")]) == 2
+    assert "ending in .png" in capsys.readouterr().err
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    assert main(["experiment", "field", "--out", str(blocked / "fig7.png")]) == 2
+    assert "not a writable directory" in capsys.readouterr().err

@@ -5,6 +5,7 @@ import dataclasses
 import json
 
 import cv2
+import pytest
 
 from robotd.cli import main
 from robotd.joystick_run import joystick_run
@@ -35,3 +36,9 @@ def test_without_the_obstacle_reflex_the_robot_stays_blocked():
 def test_a_start_outside_the_free_space_is_refused(capsys):
     assert main(["experiment", "joystick", "--start", "2.8,1.2"]) == 2
     assert "not free space" in capsys.readouterr().err
+
+
+def test_a_heading_that_is_no_number_is_refused(capsys):
+    with pytest.raises(SystemExit):
+        main(["experiment", "joystick", "--heading", "nan"])
+    assert "not a finite number" in capsys.readouterr().err
