@@ -317,6 +317,30 @@ def test_turn_rate_follows_the_slope_and_vanishes_at_the_peak():
     assert f.turn_rate(math.radians(60.0)) > 0.3 > -0.3 > f.turn_rate(math.radians(120.0))
 
 
+def test_the_map_keeps_its_own_time_when_the_cycle_count_starts_again():
+    # A restarted daemon (its saved model loaded) and a goal trial on a copy of an explored agent count
+    # cycles from 0 again; links last used at cycle ~1,000 must not read as used in the future (the closed
+    # form would grow them past one, to no cost at all)
+    m = CognitiveMap(MapParams(link_init=0.8, reinforce=0.5, decay=0.01, link_floor=0.5))
+    for c, node in enumerate([0, 1, 2, 0, 1, 3, 2, 0] * 5):
+        m.use(node, t=100 + 25 * c)
+    last = 100 + 25 * 39
+    w_then, cost_then = m.weights(last).copy(), m.reversed_costs(last).toarray()
+    assert (w_then < 1).all()
+    np.testing.assert_allclose(m.weights(0), w_then)  # the counter restarted: the map's time goes on
+    np.testing.assert_allclose(m.reversed_costs(0).toarray(), cost_then)
+    w_later = m.weights(50)  # 50 cycles on from the restart: 50 cycles of decay
+    np.testing.assert_allclose(w_later, 0.5 + (w_then - 0.5) * math.exp(-0.01 * 50))
+    fresh = CognitiveMap(m.p)  # and through the saved state: the time goes on from where it was saved
+    fresh.load_state({k: np.array(v) for k, v in m.state().items()})
+    np.testing.assert_allclose(fresh.weights(0), w_later)
+    np.testing.assert_allclose(fresh.reversed_costs(7).toarray(), m.reversed_costs(57).toarray())
+    old = {k: v for k, v in m.state().items() if k != "clock"}  # a file from before the clock was kept
+    older = CognitiveMap(m.p)
+    older.load_state(old)
+    np.testing.assert_allclose(older.weights(0), w_then)  # its time resumes at the latest use's
+
+
 def test_reversed_costs_follow_reinforcement_and_decay():
     m = CognitiveMap(MapParams(link_init=0.8, reinforce=0.5, decay=0.01, link_floor=0.5))
     for node in (0, 1, 2, 0, 1):
