@@ -329,12 +329,14 @@ def test_the_map_keeps_its_own_time_when_the_cycle_count_starts_again():
     assert (w_then < 1).all()
     np.testing.assert_allclose(m.weights(0), w_then)  # the counter restarted: the map's time goes on
     np.testing.assert_allclose(m.reversed_costs(0).toarray(), cost_then)
-    w_later = m.weights(50)  # 50 cycles on from the restart: 50 cycles of decay
+    m.reversed_costs(50)  # 50 cycles on from the restart: 50 cycles of decay
+    w_later = m.weights(50)
     np.testing.assert_allclose(w_later, 0.5 + (w_then - 0.5) * math.exp(-0.01 * 50))
     fresh = CognitiveMap(m.p)  # and through the saved state: the time goes on from where it was saved
     fresh.load_state({k: np.array(v) for k, v in m.state().items()})
     np.testing.assert_allclose(fresh.weights(0), w_later)
-    np.testing.assert_allclose(fresh.reversed_costs(7).toarray(), m.reversed_costs(57).toarray())
+    np.testing.assert_allclose(fresh.reversed_costs(7).toarray(), m.reversed_costs(50).toarray())  # its first cycle
+    np.testing.assert_allclose(fresh.reversed_costs(14).toarray(), m.reversed_costs(57).toarray())  # 7 on
     old = {k: v for k, v in m.state().items() if k != "clock"}  # a file from before the clock was kept
     older = CognitiveMap(m.p)
     older.load_state(old)

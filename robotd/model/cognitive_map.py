@@ -53,6 +53,12 @@ class CognitiveMap:
         self._seen = float(cycle)
         return self._clock
 
+    def _peek(self, cycle: float) -> float:
+        """The map's time at ``cycle`` without moving it on (an inspection, perhaps from another thread)."""
+        if self._clock is None:
+            return float(cycle)
+        return self._clock + (max(cycle - self._seen, 0.0) if self._seen is not None else 0.0)
+
     @property
     def n_links(self) -> int:
         return len(self.src)
@@ -61,8 +67,8 @@ class CognitiveMap:
         self.n_nodes = max(self.n_nodes, node + 1)
 
     def weights(self, t: float) -> np.ndarray:
-        """Every link's value at cycle ``t``."""
-        t = self.now(t)
+        """Every link's value at cycle ``t`` (a read: the map's time moves on only as the robot uses it)."""
+        t = self._peek(t)
         f = self.p.link_floor
         return f + (self.w_used - f) * np.exp(-self.p.decay * np.maximum(t - self.t_used, 0.0))
 
@@ -133,7 +139,7 @@ class CognitiveMap:
     def state(self) -> dict[str, np.ndarray]:
         return {"src": self.src, "dst": self.dst, "w_used": self.w_used, "t_used": self.t_used,
                 "n_nodes": np.array([self.n_nodes]), "last_node": np.array([self.last_node]),
-                "clock": np.array([self.now(self._seen) if self._seen is not None else 0.0])}
+                "clock": np.array([self._clock or 0.0])}
 
     def load_state(self, st: dict[str, np.ndarray]) -> None:
         self.src, self.dst = st["src"].astype(np.int64), st["dst"].astype(np.int64)
