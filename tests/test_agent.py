@@ -221,3 +221,20 @@ def test_standing_still_on_command_is_not_being_stuck():
     ds = _pinned(agent, n + 1, start=n // 2 + 3 * n)
     said = [i for i, d in enumerate(ds) if any(e.startswith("stuck") for e in d.events)]
     assert said == [n]  # a full window after resuming, not at once
+
+
+def test_learning_off_leaves_the_goal_links_as_they_are(explored):
+    # A robot sent to its goals with learning off (goal trials, a replay) must not relearn its map's links to
+    # the sources from what it does then; with learning on, the same run links more transitions to the source
+    agent = explored.agent
+    agent.motivation.level[:] = 1.0
+    agent.motivation.level[agent.motivation.index("drink")] = 0.1
+    before = {k: v.copy() for k, v in agent.motivation.state().items() if k.startswith("goal")}
+    learner = copy.deepcopy(explored)
+    agent.learning = False
+    explored.run(800)
+    after = {k: v for k, v in agent.motivation.state().items() if k.startswith("goal")}
+    assert before.keys() == after.keys() and all(np.array_equal(before[k], after[k]) for k in before)
+    learner.run(800)
+    counted = {k: v for k, v in learner.agent.motivation.state().items() if k.startswith("goal")}
+    assert any(not np.array_equal(before[k], counted[k]) for k in before)

@@ -259,7 +259,7 @@ class Agent:
             if t >= 0:
                 self.map.use(t, obs.cycle)
                 self.motor.arrive(t)
-                if self.motivation.learn(t, obs.on_source):
+                if self.learning and self.motivation.learn(t, obs.on_source):
                     dec.events.append(f"learned {obs.on_source} at transition {t}")
                 dec.transition, dec.new_transition = t, created
         else:
