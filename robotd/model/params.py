@@ -104,9 +104,14 @@ class MotivationParams:
 class PlanParams:
     soft_margin: float = 0.3  # chosen: candidates within this fraction of the best goal activity compete softly
     max_candidates: int = 6  # chosen
-    near_place: float = 0.93  # chosen: places at least this active count as "the current place(s)"; section 7
-    # wants "places really close to the current one" (measured: at 0.8, soft competition mixes in far
-    # transitions and fails more often than strict; at 0.93 it reaches the goal by shorter paths)
+    near_place: float = 0.97  # chosen: the recognition threshold RT. Section 7 takes the transitions "starting
+    # only from places really close to the current one": the places the robot is recognised to be in. Lower, the
+    # far side of a place field counts: in abstract mode P falls slowly (about 0.955 still 1 m away), so at 0.93
+    # places a metre off were "current", and their transitions (the way from there) won: at the door of two
+    # rooms the strict choice started at the winning place in 3 % of the goal cycles, and the robot turned into
+    # the wall beside the door. Measured (robotd experiment goals, abstract, 30,000 exploration cycles, 10 starts
+    # x 3 needs, soft + strict, seeds 1-3, successes of 180): 0.93 -> 0.97: two rooms 111 -> 132, four rooms
+    # 84 -> 110 (one room: see the README). (At 0.8, earlier: soft competition mixed in far transitions.)
     strict: bool = False  # True: strict competition (argmax only), for comparison
 
 
