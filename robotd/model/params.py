@@ -111,7 +111,7 @@ class PlanParams:
     # rooms the strict choice started at the winning place in 3 % of the goal cycles, and the robot turned into
     # the wall beside the door. Measured (robotd experiment goals, abstract, 30,000 exploration cycles, 10 starts
     # x 3 needs, soft + strict, seeds 1-3, successes of 180): 0.93 -> 0.97: two rooms 111 -> 132, four rooms
-    # 84 -> 110 (one room: see the README). (At 0.8, earlier: soft competition mixed in far transitions.)
+    # 84 -> 110, one room 152 -> 177. (At 0.8, earlier: soft competition mixed in far transitions.)
     strict: bool = False  # True: strict competition (argmax only), for comparison
 
 
