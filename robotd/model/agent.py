@@ -301,7 +301,8 @@ class Agent:
         activity = self._plan_cache[1]
         L, th = view
         pact = self.places.activity(L, th)
-        near = np.nonzero(pact >= self.params.plan.near_place)[0]
+        near_place = self.params.plan.near_place
+        near = np.nonzero(pact >= (self.params.place.rt if near_place is None else near_place))[0]
         if self.place >= 0 and self.place not in near:
             near = np.append(near, self.place)
         nodes, origin = [], []

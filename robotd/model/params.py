@@ -104,7 +104,8 @@ class MotivationParams:
 class PlanParams:
     soft_margin: float = 0.3  # chosen: candidates within this fraction of the best goal activity compete softly
     max_candidates: int = 6  # chosen
-    near_place: float = 0.97  # chosen: the recognition threshold RT. Section 7 takes the transitions "starting
+    near_place: float | None = None  # chosen: None, the recognition threshold (place.rt, 0.97), whatever it is
+    # set to. Places at least this active are "the current places". Section 7 takes the transitions "starting
     # only from places really close to the current one": the places the robot is recognised to be in. Lower, the
     # far side of a place field counts: in abstract mode P falls slowly (about 0.955 still 1 m away), so at 0.93
     # places a metre off were "current", and their transitions (the way from there) won: at the door of two
