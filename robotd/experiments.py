@@ -442,13 +442,20 @@ def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, v
                 agent.strict = mode == "strict"
                 agent.planning = mode != "random"
                 agent.learning = False
-                agent.motivation.level[:] = 1.0
-                agent.motivation.level[agent.motivation.index(kind)] = 0.05
-                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, th), agent=agent, vision=vision)
-                rec = _one_trial(trial, kind, grid, cell, timeout)
+                rec = goal_trial(agent, kind, world, seed + 10 + k, (x, y, th), grid, cell, timeout, vision)
                 ok += rec["reached"]
                 yield kind, mode, rec
             print(f"  seed {seed}, {kind} {mode}: {ok}/{len(starts)} reached", file=out, flush=True)
+
+
+def goal_trial(agent, kind: str, world: str, seed: int, pose, grid, cell: float, timeout: int,
+               vision: bool) -> dict:
+    """One goal trial: ``agent`` put down at ``pose`` with only ``kind``'s need pressing (the others sated),
+    run until it is on the source or ``timeout`` cycles have passed."""
+    agent.motivation.level[:] = 1.0
+    agent.motivation.level[agent.motivation.index(kind)] = 0.05
+    trial = SimRun(world, seed=seed, pose=pose, agent=agent, vision=vision)
+    return _one_trial(trial, kind, grid, cell, timeout)
 
 
 def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:

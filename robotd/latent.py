@@ -25,7 +25,7 @@ from .model.params import ModelParams
 def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int = 10, seed: int = 1,
                     timeout: int = 3000, landmarks: str = "abstract", params: ModelParams | None = None,
                     out=sys.stderr) -> dict:
-    from .experiments import SimRun, _explored, _one_trial, goal_starts, summarise_trials
+    from .experiments import SimRun, _explored, goal_starts, goal_trial, summarise_trials
 
     t0 = time.perf_counter()
     vision = landmarks == "vision"
@@ -47,10 +47,7 @@ def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int =
                     agent.learning = False
                 else:
                     agent = SimRun(world, seed=seed + 100 + k, params=mp, vision=vision).agent  # never explored
-                agent.motivation.level[:] = 1.0
-                agent.motivation.level[agent.motivation.index(kind)] = 0.05
-                trial = SimRun(world, seed=seed + 10 + k, pose=(x, y, th), agent=agent, vision=vision)
-                recs.append(_one_trial(trial, kind, grid, cell, timeout))
+                recs.append(goal_trial(agent, kind, world, seed + 10 + k, (x, y, th), grid, cell, timeout, vision))
             row[cond] = summarise_trials(recs)
             print(f"  {kind} {cond}: {row[cond]['reached']}/{len(recs)} reached", file=out, flush=True)
         res["needs"][kind] = row
