@@ -45,7 +45,8 @@ class SimBackend:
     def sense(self) -> Readings:
         sim, i = self.sim, self.index
         r = Readings(self.base.read_encoders(), self.base.read_ir(), self.compass.latest().reading.heading_deg,
-                     on_source=sim.world.source_at(sim.animats.pose[i:i + 1, :2])[0])
+                     on_source=sim.world.source_at(sim.animats.pose[i:i + 1, :2])[0],
+                     true_xy=(float(sim.animats.pose[i, 0]), float(sim.animats.pose[i, 1])))
         if self.camera is not None:
             r.frame = self.camera.latest().image
         else:

@@ -217,6 +217,53 @@ def cmd_send(args: argparse.Namespace) -> int:
     return 1
 
 
+def cmd_map_show(args: argparse.Namespace) -> int:
+    """Draw the learned cognitive map: of a saved model (``--state-dir`` / ``--model``) or of a live robot."""
+    from . import mapview
+    from .model.persistence import ModelFileError
+    from .plot import write_png
+
+    if args.model or args.state_dir:
+        path = args.model or os.path.join(args.state_dir, "model.npz")
+        try:
+            m = mapview.from_model_file(path)
+        except ModelFileError as e:
+            print(f"robotd map show: {e}", file=sys.stderr)
+            return 1
+        where = path
+    else:
+        import zenoh
+
+        from .bus import client_config
+
+        key = f"robot/{args.name}/map"
+        with zenoh.open(client_config(args.connect)) as session:
+            replies = [r.ok for r in session.get(key, timeout=args.timeout) if r.ok is not None]
+        if not replies:
+            print(f"robotd map show: no answer from {key} on {', '.join(args.connect)}",
+                  file=sys.stderr)
+            return 1
+        m = json.loads(replies[0].payload.to_string())
+        where = key
+    walls = None
+    if args.world:
+        if not args.truth:
+            print("robotd map show: --world draws the simulated world's walls, in the true frame: add --truth",
+                  file=sys.stderr)
+            return 2
+        from sim_backend.world import World
+
+        walls = World.load(args.world).segments
+    try:
+        image = mapview.draw(m, truth=args.truth, walls=walls)
+    except ValueError as e:
+        print(f"robotd map show: {e}", file=sys.stderr)
+        return 1
+    write_png(args.out, image)
+    print(f"robotd map show: {m['place_cells']} places, {len(m['transitions'])} transitions from {where} -> {args.out}")
+    return 0
+
+
 STALE_S = 1.0  # watch marks a state older than this as stale
 
 
@@ -523,6 +570,22 @@ def build_parser() -> argparse.ArgumentParser:
     sb.add_argument("--timeout", type=float, default=0.2, help="seconds to wait for the 'd' reply")
     sb.add_argument("--retries", type=int, default=2)
     sb.set_defaults(func=cmd_stop_base)
+
+    mp = sub.add_parser("map", help="the learned cognitive map")
+    map_sub = mp.add_subparsers(dest="map_cmd", required=True)
+    ms = map_sub.add_parser("show", help="draw the map (places where they were recruited, transitions, goals, "
+                                         "the robot) to a PNG, from a saved model or a live robot")
+    src = ms.add_mutually_exclusive_group()
+    src.add_argument("--state-dir", default=None, help="a robot's state directory (its model.npz)")
+    src.add_argument("--model", default=None, metavar="FILE.npz", help="a saved model file")
+    src.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                     help="zenoh endpoint of a live robot (default tcp/127.0.0.1:7447 when no file is given)")
+    ms.add_argument("--name", default="robot", help="the live robot's name")
+    ms.add_argument("--timeout", type=_positive, default=3.0, help="seconds to wait for the live robot's map")
+    ms.add_argument("--truth", action="store_true", help="places at their true positions (simulator only)")
+    ms.add_argument("--world", default=None, help="with --truth: draw this simulated world's walls behind")
+    ms.add_argument("--out", default="map.png")
+    ms.set_defaults(func=cmd_map_show)
 
     msg = sub.add_parser("messages", help="the messages robotd publishes and records, and their JSON Schemas")
     msg.add_argument("--schema", default=None, metavar="NAME", help="print one message's JSON Schema")

@@ -47,6 +47,7 @@ class Readings:
     landmark_ids: tuple[np.ndarray, np.ndarray] | None = None  # abstract mode: (ids, azimuths deg)
     on_source: str | None = None
     faults: dict[str, str] = field(default_factory=dict)  # what is lost, and why
+    true_xy: tuple[float, float] | None = None  # simulator only: the true position, for pictures of the map
 
     @classmethod
     def from_record(cls, r: dict, frame: np.ndarray | None = None) -> Readings:
@@ -153,7 +154,8 @@ class Cycle:
         camera_ok = "camera" not in r.faults
         frame = r.frame if camera_ok and self.agent.vision is not None else None
         ids = r.landmark_ids if camera_ok and self.agent.vision is None else None
-        return Observation(n, r.heading_deg, r.encoders, r.ir, landmark_ids=ids, on_source=r.on_source, frame=frame)
+        return Observation(n, r.heading_deg, r.encoders, r.ir, landmark_ids=ids, on_source=r.on_source, frame=frame,
+                           true_xy=r.true_xy)
 
     def step(self, n: int, r: Readings, commands: Sequence[Command] = ()) -> CycleOutput:
         events: list[tuple[str, dict]] = []

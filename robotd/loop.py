@@ -36,6 +36,7 @@ import numpy as np
 
 from . import messages as M
 from .cycle import Cycle, Odometry, Readings
+from .mapview import map_message
 from .messages import Command
 from .model.agent import Agent, BodyGeometry, Decision
 from .seams import Backend, Bus, Recorder
@@ -384,12 +385,4 @@ class Daemon:
         return M.to_json(self.state_message(r, d))
 
     def map_json(self) -> dict:
-        a = self.agent
-        t = self.stats.cycles
-        w = a.map.weights(t) if a.map.n_links else np.zeros(0)
-        ts = a.transitions.state()
-        return M.to_json(M.MapMessage(
-            nodes=a.map.n_nodes, place_cells=int(a.places.count[0]),
-            transitions=[[int(s), int(g)] for s, g in zip(ts["source"], ts["target"], strict=True)],
-            links=[[int(s), int(g), round(float(x), 4)] for s, g, x in zip(a.map.src, a.map.dst, w, strict=True)],
-            goals={k: sorted(int(n) for n in v) for k, v in a.motivation.goal_nodes.items()}))
+        return M.to_json(map_message(self.agent, self.stats.cycles))

@@ -147,6 +147,12 @@ class MapMessage:
     transitions: list[list[int]]  # node -> [source place, target place]
     links: list[list[float]]  # [from node, to node, weight]
     goals: dict[str, list[int]]  # motivation -> goal nodes
+    # where the places are (for pictures; the model plans without them): per place, [east, north] metres
+    place_xy: list[list[float] | None] | None = None  # the robot's dead reckoning at its recruitment; null: unknown
+    place_true_xy: list[list[float] | None] | None = None  # simulator only: the true position at its recruitment
+    motor: list[list[float]] | None = None  # per node: the transition's averaged movement [east, north] m (section 6)
+    robot_xy: list[float] | None = None  # the dead reckoning now (the frame of place_xy)
+    place: int | None = None  # the place the robot is recognised in now (-1: none)
     schema_version: int = SCHEMA_VERSION
 
 

@@ -241,6 +241,21 @@ def test_send_and_watch_commands(bus_daemon):
     assert watch.returncode == 0 and "place cells" in watch.stdout and "mode joystick" in watch.stdout
 
 
+def test_map_show_draws_a_live_robot(bus_daemon, tmp_path):
+    _, session, port = bus_daemon
+    ok, m = ask(session, "robot/t1/map", "")
+    assert ok and len(m["place_xy"]) == m["place_cells"] and len(m["place_true_xy"]) == m["place_cells"]
+    out = tmp_path / "live.png"
+    r = subprocess.run([sys.executable, "-m", "robotd", "map", "show", "--name", "t1", "--connect",
+                        f"tcp/127.0.0.1:{port}", "--out", str(out)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert "places" in r.stdout and out.stat().st_size > 1000
+    r = subprocess.run([sys.executable, "-m", "robotd", "map", "show", "--name", "nobody", "--connect",
+                        f"tcp/127.0.0.1:{port}", "--timeout", "1", "--out", str(tmp_path / "x.png")],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and "no answer from robot/nobody/map" in r.stderr
+
+
 def test_hardware_backend_on_a_pty_stops_the_base_on_sigterm(tmp_path):
     port = free_port()
     with PtyFirmware(link_path=str(tmp_path / "ttyKoala")) as dev:

@@ -29,6 +29,7 @@ from .landmarks import AbstractLandmarks
 from .motivation import Motivation
 from .motor import MotorTransitions
 from .params import ModelParams
+from .place_poses import PlacePoses
 from .places import PlaceCells
 from .planner import Candidate, Planner, activity_from_costs
 from .transitions import TransitionCells
@@ -61,6 +62,8 @@ class Observation:
     landmark_ids: tuple[np.ndarray, np.ndarray] | None = None  # abstract mode: (ids, azimuths deg)
     on_source: str | None = None
     frame: np.ndarray | None = None  # a camera frame, for an agent with a vision stage
+    true_xy: tuple[float, float] | None = None  # simulator only: where the robot really is (metres); kept with
+    # each new place for pictures of the map (PlacePoses), never used by the model
 
 
 @dataclass
@@ -104,7 +107,9 @@ class Agent:
         self._heading = 0.0
         self._explore_dir = float(self.rng.uniform(0, 2 * math.pi))
         self._explore_until = 0
-        self._odo = np.zeros(2)  # integrated odometry (east, north), metres: progress, for being stuck
+        # where each place was recruited (for pictures; the model never reads it) and the integrated
+        # odometry (east, north, metres), which also measures progress, for being stuck
+        self.poses = PlacePoses()
         self._anchor = (0, np.zeros(2))  # (cycle, odometry) when the robot last made progress
         self._detour_until = -1  # exploring out of a dead end until this cycle
         self._stuck_last = -2  # the last cycle the dead-end clock ran (it runs in explore and goal modes only)
@@ -132,7 +137,7 @@ class Agent:
         self._last_enc = None
         self.motor.reset()
         self.field.reset()
-        self._anchor = (-1, self._odo.copy())
+        self._anchor = (-1, self.poses.position.copy())
         self._detour_until = -1
         self._goal_track = None
 
@@ -184,7 +189,7 @@ class Agent:
             dl, dr = enc[0] - self._last_enc[0], enc[1] - self._last_enc[1]
             dist = (dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0
             self.motor.integrate(dist, heading)
-            self._odo += dist * np.array([math.sin(heading), math.cos(heading)])
+            self.poses.move(dist * math.sin(heading), dist * math.cos(heading))
         self._last_enc = (int(enc[0]), int(enc[1]))
 
     def _stuck(self, cycle: int, dec: Decision, resting: bool) -> bool:
@@ -192,13 +197,13 @@ class Agent:
         (ExploreParams: why these values). ``resting``: standing still on purpose (on the goal's source)."""
         ep = self.params.explore
         if cycle != self._stuck_last + 1:  # back from stop, joystick or a lost compass: the clock starts now
-            self._anchor, self._goal_track = (cycle, self._odo.copy()), None
+            self._anchor, self._goal_track = (cycle, self.poses.position.copy()), None
         self._stuck_last = cycle
         if cycle < self._detour_until:
             return True
         since, where = self._anchor
-        if resting or since < 0 or float(np.hypot(*(self._odo - where))) >= ep.stuck_progress_m:
-            self._anchor = (cycle, self._odo.copy())
+        if resting or since < 0 or float(np.hypot(*(self.poses.position - where))) >= ep.stuck_progress_m:
+            self._anchor = (cycle, self.poses.position.copy())
             return False
         if cycle - since < ep.stuck_cycles:
             return False
@@ -222,7 +227,7 @@ class Agent:
         # away from where it faced: the wall, or the corner, is ahead
         away = self._heading + math.pi + self.rng.normal(0.0, math.radians(ep.turn_sd_deg))
         self._explore_dir = float(away % (2 * math.pi))
-        self._anchor = (self._detour_until, self._odo.copy())
+        self._anchor = (self._detour_until, self.poses.position.copy())
         self._goal_track = None
         dec.events.append(f"{why}: exploring for {self._detour_until - cycle} cycles")
 
@@ -249,6 +254,7 @@ class Agent:
         dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
         if rec[0]:
             dec.events.append(f"new place {w}")
+            self.poses.recruited(obs.true_xy)
         if w < 0 or w == self.place:
             return
         if self.place >= 0:

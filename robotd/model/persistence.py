@@ -39,6 +39,8 @@ def _arrays(agent) -> dict[str, np.ndarray]:
     if getattr(agent, "vision", None) is not None:
         for k, v in agent.vision.state().items():
             out[f"vision/{k}"] = np.asarray(v)
+    for k, v in agent.poses.state(int(agent.places.count[0])).items():
+        out[f"poses/{k}"] = v
     return out
 
 
@@ -116,9 +118,10 @@ def load_into(agent, path: str | os.PathLike) -> dict:
         fresh.abstract.load_state(groups["abstract"])
         if "vision" in groups and getattr(fresh, "vision", None) is not None:
             fresh.vision.load_state(groups["vision"])
+        fresh.poses.load_state(groups.get("poses", {}), int(fresh.places.count[0]))  # older files: unknown
     except (KeyError, ValueError, IndexError) as e:
         raise ModelFileError(f"{os.fspath(path)}: inconsistent model file ({type(e).__name__}: {e})") from None
-    for attr in ("places", "transitions", "map", "motor", "motivation", "abstract"):
+    for attr in ("places", "transitions", "map", "motor", "motivation", "abstract", "poses"):
         setattr(agent, attr, getattr(fresh, attr))
     if getattr(fresh, "vision", None) is not None:
         agent.vision = fresh.vision

@@ -1,0 +1,133 @@
+"""The learned cognitive map as a message and as a picture (``robotd map show``).
+
+The map itself is topological (sections 3-5): places, the transitions between them, the links between
+transitions and which transitions lead to a goal. Where the places are comes from
+:class:`robotd.model.place_poses.PlacePoses` (the dead reckoning at each recruitment; on the simulator
+also the true position). The picture puts each place at that position, each transition as a line from its
+source place to its target place, darker the stronger the cognitive-map links into it (section 5:
+reinforced when used, decaying when not), the places a goal transition leads to in the goal's colour, and
+the robot where its dead reckoning says it is.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import cv2
+import numpy as np
+
+from . import messages as M
+from .plot import BLACK, Plot
+
+GOAL_COLOURS = {"eat": (60, 160, 60), "drink": (200, 120, 30), "rest": (40, 140, 230)}  # BGR
+PLACE, CURRENT, ROBOT, WALL = (90, 90, 90), (30, 30, 220), (200, 40, 160), (150, 190, 215)
+
+
+def _rows(a: np.ndarray) -> list[list[float] | None]:
+    return [[round(float(x), 3), round(float(y), 3)] if math.isfinite(x) and math.isfinite(y) else None
+            for x, y in a]
+
+
+def map_message(agent, cycle: int) -> M.MapMessage:
+    """The ``robot/<name>/map`` answer for ``agent`` at ``cycle`` (reading the links does not move the map's
+    clock)."""
+    w = agent.map.weights(cycle) if agent.map.n_links else np.zeros(0)
+    ts = agent.transitions.state()
+    n_places, n_nodes = int(agent.places.count[0]), int(agent.map.n_nodes)
+    poses = agent.poses.state(n_places)
+    motor = np.zeros((n_nodes, 2))
+    k = min(n_nodes, len(agent.motor.vec))
+    motor[:k] = agent.motor.vec[:k]
+    truth = poses["truth"]
+    return M.MapMessage(
+        nodes=n_nodes, place_cells=n_places,
+        transitions=[[int(s), int(g)] for s, g in zip(ts["source"], ts["target"], strict=True)],
+        links=[[int(s), int(g), round(float(x), 4)] for s, g, x in zip(agent.map.src, agent.map.dst, w, strict=True)],
+        goals={k: sorted(int(n) for n in v) for k, v in agent.motivation.goal_nodes.items()},
+        place_xy=_rows(poses["odometry"]), place_true_xy=_rows(truth) if np.isfinite(truth).any() else None,
+        motor=np.round(motor, 3).tolist(), robot_xy=[round(float(v), 3) for v in poses["position"]],
+        place=int(agent.place))
+
+
+def from_model_file(path: str | os.PathLike) -> dict:
+    """The map message (JSON) of a saved model, at the map's own time (its links as they were when saved)."""
+    from firmware_protocol.profiles import KOALA
+
+    from .model.agent import Agent, BodyGeometry
+    from .model.persistence import read
+
+    header, _ = read(path)
+    agent = Agent(BodyGeometry.of(KOALA))
+    agent.load(path)
+    # a loaded map reads its links at its own saved time, whatever cycle number is given
+    return M.to_json(map_message(agent, 0)) | {"summary": header.get("summary", {})}
+
+
+def draw(m: dict, truth: bool = False, size: int = 720, walls: np.ndarray | None = None) -> np.ndarray:
+    """The picture of a map message (JSON). ``truth``: places at their true positions (simulator);
+    ``walls``: (n, 4) wall segments x0, y0, x1, y1 drawn behind (the simulated world, in the true frame)."""
+    key = "place_true_xy" if truth else "place_xy"
+    pts = m.get(key)
+    if truth and pts is None:
+        raise ValueError("map show --truth: this map has no true positions (only the simulator knows them)")
+    n = int(m["place_cells"])
+    xy = np.full((n, 2), np.nan)
+    for i, p in enumerate((pts or [])[:n]):
+        if p is not None:
+            xy[i] = p
+    known = np.isfinite(xy).all(axis=1)
+    robot = None if truth or m.get("robot_xy") is None else np.asarray(m["robot_xy"], float)
+    shown = xy[known] if robot is None else np.vstack([xy[known], robot[None]])
+    if walls is not None and len(walls):
+        shown = np.vstack([shown, np.asarray(walls, float).reshape(-1, 2)])
+    lo, hi = (shown.min(axis=0), shown.max(axis=0)) if len(shown) else (np.zeros(2), np.ones(2))
+    span = max(float((hi - lo).max()), 0.5) * 1.08  # one scale on both axes: a metre is a metre either way
+    mid = (lo + hi) / 2
+    frame = "true position" if truth else "dead reckoning"
+    title = f"cognitive map: {n} places, {len(m['transitions'])} transitions, {len(m['links'])} links"
+    caption = (f"places where they were recruited ({frame}, m); a line per transition, darker = stronger links; "
+               f"{n - int(known.sum())} places without a position")
+    plot = Plot((mid[0] - span / 2, mid[0] + span / 2), (mid[1] - span / 2, mid[1] + span / 2), title, caption,
+                "east (m)", "north (m)", size=(size + 90, size + 142))
+    step = _tick_step(span)
+    plot.ticks(np.arange(math.ceil((mid[0] - span / 2) / step) * step, mid[0] + span / 2, step).tolist(),
+               np.arange(math.ceil((mid[1] - span / 2) / step) * step, mid[1] + span / 2, step).tolist(), ".1f")
+    for x0, y0, x1, y1 in (walls if walls is not None else ()):
+        cv2.line(plot.img, plot.px(x0, y0), plot.px(x1, y1), WALL, 2, cv2.LINE_AA)
+    # each transition's strength: the strongest cognitive-map link into it (link_floor .. 1)
+    strength = np.zeros(len(m["transitions"]))
+    if m["links"]:
+        links = np.asarray(m["links"], float)
+        np.maximum.at(strength, links[:, 1].astype(np.int64), links[:, 2])
+    order = np.argsort(strength, kind="stable")  # strongest drawn last, on top
+    for t in order.tolist():
+        s, g = m["transitions"][t]
+        if s < n and g < n and known[s] and known[g]:
+            shade = int(round(225 - 200 * min(max((strength[t] - 0.5) / 0.5, 0.0), 1.0)))
+            cv2.line(plot.img, plot.px(*xy[s]), plot.px(*xy[g]), (shade, shade, shade), 1, cv2.LINE_AA)
+    for i in np.nonzero(known)[0].tolist():
+        cv2.circle(plot.img, plot.px(*xy[i]), 3, PLACE, -1, cv2.LINE_AA)
+    for kind, nodes in m["goals"].items():
+        colour = GOAL_COLOURS.get(kind, BLACK)
+        for t in nodes:
+            g = m["transitions"][t][1] if t < len(m["transitions"]) else -1
+            if 0 <= g < n and known[g]:
+                cv2.circle(plot.img, plot.px(*xy[g]), 6, colour, 2, cv2.LINE_AA)
+        if nodes:
+            plot.line([], [], colour, label=f"{kind}: where its goal transitions lead")
+    here = m.get("place")
+    if here is not None and 0 <= here < n and known[here]:
+        cv2.circle(plot.img, plot.px(*xy[here]), 5, CURRENT, -1, cv2.LINE_AA)
+        plot.line([], [], CURRENT, label="the place the robot is in")
+    if robot is not None:
+        cv2.drawMarker(plot.img, plot.px(*robot), ROBOT, cv2.MARKER_CROSS, 14, 2, cv2.LINE_AA)
+        plot.line([], [], ROBOT, label="the robot (dead reckoning)")
+    return plot.finish("upper left")
+
+
+def _tick_step(span: float) -> float:
+    for step in (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0):
+        if span / step <= 8:
+            return step
+    return 100.0
