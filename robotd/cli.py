@@ -289,6 +289,9 @@ def cmd_watch(args: argparse.Namespace) -> int:
                 f"  base {'ok' if st['base']['ok'] else 'LOST: ' + st['base']['reason']}  faults {st['faults']}\n"
                 f"  loop lateness {1e3 * st['loop']['lateness']:.2f} ms  overruns {st['loop']['overruns']}  "
                 f"stages {st['loop']['stage_ms']}")
+        diag = st.get("diagnostics") or {}
+        bad = [f"{k} {v['level']} ({v['message']})" for k, v in diag.items() if v["level"] != "OK"]
+        view += "\n  health: " + ("; ".join(bad) if bad else f"all OK ({', '.join(diag)})" if diag else "-")
         seen["view"] = view
         if args.once:
             print(view, flush=True)

@@ -36,6 +36,7 @@ import numpy as np
 
 from . import messages as M
 from .cycle import Cycle, Odometry, Readings
+from .diagnostics import Diagnostics
 from .mapview import map_message
 from .messages import Command
 from .model.agent import Agent, BodyGeometry, Decision
@@ -120,6 +121,8 @@ class Daemon:
         self.recorder = recorder
         self._pending: list[Command] = []
         self.save_failures = 0  # consecutive failed map saves (0: the last save worked)
+        self.diagnostics = Diagnostics()
+        self.recording_error: str | None = None  # why the recording stopped, if it did
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def request_stop(self, *_args) -> None:
@@ -143,6 +146,7 @@ class Daemon:
             return
         self.recorder = None  # first: the event below must not write to it again
         path = rec.path
+        self.recording_error = f"{path}: {rec.error}"
         self.event("recording_stopped", path=path, reason=str(rec.error),
                    recover=f"robotd log recover {path} FIXED.mcap")
 
@@ -364,6 +368,9 @@ class Daemon:
         a = self.agent
         st = self.stats
         od = self.odometry
+        base = self.backend.status()
+        loop = M.LoopHealth(self.period, round(st.lateness_s, 5), round(st.max_lateness_s, 5), st.overruns,
+                            dict(st.stage_ms), round(st.rate_hz, 2), st.rate_held)
         return M.State(
             name=self.name, cycle=st.cycles, t=round(self.clock(), 3), mode=a.mode,
             landmarks="vision" if self.kernel.landmarks == "vision" else "abstract",
@@ -377,9 +384,11 @@ class Daemon:
             links=a.map.n_links, goal=a.motivation.active,
             motivations=dict(zip(a.motivation.kinds, np.round(a.motivation.level, 3).tolist(), strict=True)),
             target_deg=None if d.target_deg is None else round(d.target_deg, 1),
-            base=M.BaseHealth(**self.backend.status()), faults=dict(self.faults),
-            loop=M.LoopHealth(self.period, round(st.lateness_s, 5), round(st.max_lateness_s, 5), st.overruns,
-                              dict(st.stage_ms), round(st.rate_hz, 2), st.rate_held))
+            base=M.BaseHealth(**base), faults=dict(self.faults),
+            loop=loop, diagnostics=self.diagnostics(
+                self.faults, base, loop, self.kernel.landmarks == "vision",
+                None if self.recorder is None else str(self.recorder.path), self.recording_error,
+                self.save_failures, self.model_path))
 
     def state(self, r: Readings, d) -> dict:
         return M.to_json(self.state_message(r, d))

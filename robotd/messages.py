@@ -62,6 +62,14 @@ class BaseHealth:
 
 
 @dataclass
+class Diagnostic:
+    """One component's health (the levels of ROS's diagnostic_msgs)."""
+
+    level: Literal["OK", "WARN", "ERROR", "STALE"]
+    message: str
+
+
+@dataclass
 class State:
     """``robot/<name>/state``: published every ``publish_every`` cycles; ``/state`` in a recording."""
 
@@ -85,6 +93,8 @@ class State:
     base: BaseHealth
     faults: dict[str, str]  # what is lost, and why
     loop: LoopHealth
+    # per component (base, compass, camera, loop, recording, storage): robotd/diagnostics.py says the rules
+    diagnostics: dict[str, Diagnostic] | None = None
     schema_version: int = SCHEMA_VERSION
 
 

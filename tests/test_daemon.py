@@ -141,6 +141,8 @@ def test_loop_on_the_simulator_explores_and_reports(tmp_path):
                 "transitions", "motivations", "base", "loop"):
         assert key in st
     assert stats.cycles == 400 and st["place_cells"] > 3 and st["base"]["ok"]
+    assert {k: v["level"] for k, v in st["diagnostics"].items()} == dict.fromkeys(
+        ("base", "compass", "camera", "loop", "recording", "storage"), "OK")
     assert (tmp_path / "model.npz").exists()  # saved at shutdown
     again = Daemon(SimBackend("one-room", seed=2), rate_hz=20, state_dir=str(tmp_path))
     again.start()
@@ -301,9 +303,13 @@ def test_hardware_fault_is_an_event_and_the_loop_goes_on(tmp_path, clock):
             d.cycle()
         assert "base" in d.faults and any(e["event"] == "base_lost" for e in d.events)
         assert d.last_state["base"]["ok"] is False and d.last_state["wheels"] == [0.0, 0.0]
+        health = d.last_state["diagnostics"]
+        assert health["base"]["level"] == "ERROR" and health["base"]["message"].startswith("lost")
+        assert health["compass"]["level"] == "ERROR" and "no compass configured" in health["compass"]["message"]
         dev.replug()
         assert wait_until(lambda: (d.cycle(), "base" not in d.faults)[1], timeout=5)
         assert any(e["event"] == "base_recovered" for e in d.events)
+        assert d.last_state["diagnostics"]["base"]["level"] in ("OK", "WARN")  # back (its link errors may show)
         d.shutdown()
         assert dev.received[-1] == b"D,0,0"
     assert np.isfinite(d.stats.max_lateness_s)

@@ -178,6 +178,9 @@ def test_a_full_disk_stops_the_recording_not_the_robot(tmp_path):
     stopped = [e for e in d.events if e["event"] == "recording_stopped"]
     assert len(stopped) == 1 and "No space left" in stopped[0]["reason"]
     assert d.recorder is None and (tmp_path / "model.npz").exists()
+    health = d.last_state["diagnostics"]
+    assert health["recording"]["level"] == "ERROR" and "No space left" in health["recording"]["message"]
+    assert health["storage"]["level"] == "OK" and health["base"]["level"] == "OK"
 
 
 def test_a_file_size_limit_stops_the_recording_and_what_was_written_recovers(tmp_path):
@@ -212,7 +215,10 @@ def test_a_failed_map_save_keeps_the_last_map_is_reported_and_retried(tmp_path):
     blocker.mkdir()
     (blocker / "x").write_text("in the way")
 
+    health = []
+
     def clear(state):
+        health.append(state["diagnostics"]["storage"])
         if state["cycle"] == 150 and blocker.is_dir():
             (blocker / "x").unlink()
             blocker.rmdir()
@@ -224,6 +230,9 @@ def test_a_failed_map_save_keeps_the_last_map_is_reported_and_retried(tmp_path):
     assert len(failed) >= 3 and failed[0]["retry_in_s"] == 2.0 and failed[-1]["attempt"] >= 3
     assert "model_saved" in kinds[kinds.index("model_save_failed"):]  # retried and saved once the way was clear
     assert blocker.is_file() and d.save_failures == 0
+    # the state said so while it lasted, and no longer once the map was saved
+    assert any(h["level"] == "ERROR" and "could not be saved" in h["message"] for h in health[:150])
+    assert health[-1]["level"] == "OK"
     assert not list(tmp_path.glob(".model-*.tmp"))  # no temporary files left by the failed saves
 
 

@@ -23,7 +23,10 @@ class VisionParams:
     # in full-resolution pixels with sub-pixel peaks (at half resolution focal points sat on a 2-pixel grid, so a
     # real turn, always a fraction of a column, moved every snapshot centre: its own cell fell from 0.93 to 0.17).
     # Section 2: "robust focal points due to the low resolution". Measured on textured frames, a cell's P
-    # 20 cm from its spot: sigma (2, 4) 0.953 median / 0.60 10th percentile, (3, 6) 0.962 / 0.80, (4, 8) 0.947 / 0.70
+    # 20 cm from its spot: sigma (2, 4) 0.953 median / 0.60 10th percentile, (3, 6) 0.962 / 0.80, (4, 8) 0.947 / 0.70.
+    # Peaks found at half resolution and refined at full resolution (1.3 ms a frame less) were measured and not
+    # taken: after a random real turn 79-81 % of focal points found again instead of 82 %, and over a 20,000-cycle
+    # exploration the same winner at two headings 0.74 -> 0.67 (one room), 0.75 -> 0.675 (two rooms)
     pre_blur_px: float = 1.0  # chosen: the panorama is smoothed (Gaussian, this sigma) before its gradient.
     # The Sobel of raw pixels measures pixel-scale texture and noise, whose sampling phase changes with every
     # fractional turn (section 2 wants the gradient "at low resolution"). Measured on rendered panoramas, 25 spots,
@@ -60,7 +63,11 @@ class PlaceParams:
     s: float = 0.0  # f_s threshold; 0: landmark activities used as they are (abstract landmarks are 0 or 1)
     d: float = 1.0  # chosen: g_d falls to 0 at d*pi = 180 degrees, linear over the whole circle (every azimuth
     # error counts in proportion), so RT = 0.97 tolerates a mean error of about 5 degrees. Kept from robotd 0.1,
-    # where it was picked with Table 1's count in view (issue 11 asks for a reason that is not the table)
+    # where it was picked with Table 1's count in view; measured since on what the place cells are for (vision,
+    # robotd experiment recognition, 20,000 cycles, one / two rooms): d = 2 halves the cells (249 -> 108,
+    # 441 -> 217: wider fields, the paper's one-room count) but the winner is learned within 50 cm less often
+    # (0.965 -> 0.91, 0.974 -> 0.915) and the same spot at two headings has the same winner less often
+    # (0.74 -> 0.68, 0.75 -> 0.705): with tolerance doubled the 15-degree window decides instead of g_d
     min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded); section 2:
     # "if all landmarks were fully recognized, only three of them will be needed"
     quorum: float = 1 / 3  # chosen: a place stays recognised while a third of its landmarks are found where it
