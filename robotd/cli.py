@@ -144,7 +144,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.record:
         _check_writable_dir(os.path.dirname(os.path.abspath(args.record)), f"--record {args.record}")
     bus = Bus(cfg.robot.name, cfg.zenoh)  # first: a taken port fails before a device or a file is touched
+    metrics = None
     try:
+        where = cfg.metrics.address()
+        if where is not None:
+            from .metrics import Metrics
+
+            metrics = Metrics(where[0], where[1], name=cfg.robot.name)
+            print(f"robotd {cfg.robot.name}: metrics on {metrics.start()}", flush=True)
         backend = make_backend(cfg)
         recorder = None
         if args.record:
@@ -156,12 +163,15 @@ def cmd_run(args: argparse.Namespace) -> int:
                 raise UsageError(f"--record {args.record}: cannot write it ({e.strerror or e})") from None
     except BaseException:
         bus.close()
+        if metrics is not None:
+            metrics.close()
         raise
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder, joystick_timeout_s=cfg.robot.joystick_timeout_s)
     bus.map_provider = daemon.map_json
     daemon.bus = bus
+    daemon.metrics = metrics
     signal.signal(signal.SIGTERM, daemon.request_stop)
     signal.signal(signal.SIGINT, daemon.request_stop)
     live = args.status or (args.status is None and sys.stdout.isatty())
@@ -187,6 +197,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         stats = daemon.run(duration_s=args.duration)
     finally:
         bus.close()
+        if metrics is not None:
+            metrics.close()
     if live:
         print()
     print(f"robotd {cfg.robot.name}: stopped after {stats.cycles} cycles, {stats.overruns} overruns; "

@@ -22,6 +22,8 @@ the file; ``robotd config check FILE`` prints the effective configuration.
                               # abstract_azimuth_noise_deg as realistic noise); the old vision = true/false
                               # is still read
     [zenoh]                   # listen, connect, config_file, publish_every, and [zenoh.extra] passed through
+    [metrics]
+    listen = ""               # "127.0.0.1:9108": a Prometheus /metrics endpoint ("" = none; robotd[metrics])
 """
 
 from __future__ import annotations
@@ -99,12 +101,27 @@ class ZenohConfig:
 
 
 @dataclass(frozen=True)
+class MetricsConfig:
+    listen: str = ""  # host:port of a Prometheus endpoint ("" = none)
+
+    def address(self) -> tuple[str, int] | None:
+        """(host, port), or None when off; a bad value raises ValueError saying what is expected."""
+        if not self.listen:
+            return None
+        host, sep, port = self.listen.rpartition(":")
+        if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError("host:port, e.g. 127.0.0.1:9108")
+        return host.strip("[]"), int(port)
+
+
+@dataclass(frozen=True)
 class Config:
     robot: RobotConfig = field(default_factory=RobotConfig)
     base: BaseConfig = field(default_factory=BaseConfig)
     compass: CompassConfig = field(default_factory=CompassConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -176,12 +193,16 @@ def validate(cfg: Config, origin: str = "config") -> Config:
     for ok, table, key, value, want in checks:
         if not ok:
             raise ConfigError(f"{origin}: [{table}] {key} = {value!r}: must be {want}")
+    try:
+        cfg.metrics.address()
+    except ValueError as e:
+        raise ConfigError(f"{origin}: [metrics] listen = {cfg.metrics.listen!r}: must be {e}") from None
     return cfg
 
 
 def from_dict(d: dict, origin: str = "config") -> Config:
     tables = {"robot": RobotConfig, "base": BaseConfig, "compass": CompassConfig, "camera": CameraConfig,
-              "zenoh": ZenohConfig}
+              "zenoh": ZenohConfig, "metrics": MetricsConfig}
     unknown = set(d) - set(tables)
     if unknown:
         raise ConfigError(f"{origin}: unknown table(s) {sorted(unknown)}; known: {sorted(tables)}")

@@ -39,6 +39,7 @@ from .cycle import Cycle, Odometry, Readings
 from .diagnostics import Diagnostics
 from .mapview import map_message
 from .messages import Command
+from .metrics import Metrics
 from .model.agent import Agent, BodyGeometry, Decision
 from .seams import Backend, Bus, Recorder
 from .systemd import Notifier
@@ -122,6 +123,7 @@ class Daemon:
         self._pending: list[Command] = []
         self.save_failures = 0  # consecutive failed map saves (0: the last save worked)
         self.diagnostics = Diagnostics()
+        self.metrics: Metrics | None = None  # the [metrics] endpoint, given each cycle's state
         self.recording_error: str | None = None  # why the recording stopped, if it did
 
     # -- lifecycle ----------------------------------------------------------------------------------
@@ -351,6 +353,8 @@ class Daemon:
         times["publish"] = self.clock() - t
         st.stage_ms = {k: round(1e3 * v, 3) for k, v in times.items()}
         self.last_state = state
+        if self.metrics is not None:
+            self.metrics.observe(state)
         if self.on_cycle is not None:
             self.on_cycle(state)
         return state
