@@ -526,6 +526,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run the daemon (simulator backend by default)")
     run.add_argument("--config", default=None, help="TOML file (e.g. /etc/robotd/robotd.toml)")
+    run.add_argument("--log-format", choices=("auto", "text", "json", "journal"), default="auto",
+                     help="stderr log lines: auto = journal priority prefixes under systemd, text otherwise; "
+                          "json = one object a line")
     run.add_argument("--backend", default=None, choices=list(BACKENDS))
     run.add_argument("--port", default=None, help="the base's serial device or URL")
     run.add_argument("--world", default=None, help="sim backend: preset or world file")
@@ -702,7 +705,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from . import logs
 
-    logs.setup()  # warnings and faults to stderr (the journal under systemd, with their levels)
+    logs.setup(fmt=getattr(args, "log_format", "auto"))  # to stderr (the journal under systemd, with levels)
     if getattr(args, "connect", "absent") is None:
         args.connect = ["tcp/127.0.0.1:7447"]
     from drivers.errors import DriverError

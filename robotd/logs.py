@@ -10,6 +10,7 @@ it held back (anyone who can reach the command port could otherwise fill the jou
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import sys
@@ -17,6 +18,17 @@ import time
 from collections.abc import Callable
 
 _PRIORITY = {logging.CRITICAL: 2, logging.ERROR: 3, logging.WARNING: 4, logging.INFO: 6, logging.DEBUG: 7}
+
+
+class _JsonFormatter(logging.Formatter):
+    """One JSON object a line (for log shippers): wall-clock time, level, logger, message."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        out = {"t": round(record.created, 3), "level": record.levelname.lower(), "logger": record.name,
+               "message": record.getMessage()}
+        if record.exc_info:
+            out["exception"] = self.formatException(record.exc_info)
+        return json.dumps(out)
 
 
 class _JournalFormatter(logging.Formatter):
@@ -49,15 +61,24 @@ class _Stderr(logging.StreamHandler):
         pass
 
 
-def setup(level: int = logging.INFO) -> None:
+FORMATS = ("auto", "text", "json", "journal")
+
+
+def setup(level: int = logging.INFO, fmt: str = "auto") -> None:
     """The ``robotd`` loggers to stderr, once (records still propagate: a host application's handlers
-    see them too)."""
+    see them too). ``fmt``: "journal" (``<N>`` priority prefixes), "text" (the level as a word), "json"
+    (one object a line), or "auto": journal when stderr is the journal's stream, text otherwise."""
+    if fmt not in FORMATS:
+        raise ValueError(f"log format {fmt!r} is not one of {FORMATS}")
     log = logging.getLogger("robotd")
-    if any(isinstance(h, _Stderr) for h in log.handlers):
-        return
-    h = _Stderr()
-    h.setFormatter(_JournalFormatter() if to_journal() else logging.Formatter("%(levelname)s %(name)s: %(message)s"))
-    log.addHandler(h)
+    h = next((h for h in log.handlers if isinstance(h, _Stderr)), None)
+    if h is None:
+        h = _Stderr()
+        log.addHandler(h)
+    if fmt == "auto":
+        fmt = "journal" if to_journal() else "text"
+    h.setFormatter({"journal": _JournalFormatter(), "json": _JsonFormatter()}.get(
+        fmt, logging.Formatter("%(levelname)s %(name)s: %(message)s")))
     log.setLevel(level)
 
 

@@ -1,5 +1,6 @@
 """Logging: journald levels under systemd, and a throttle against floods."""
 
+import json
 import logging
 import os
 import subprocess
@@ -23,6 +24,19 @@ def test_lines_carry_syslog_levels_when_stderr_is_the_journal(tmp_path):
     assert out.read_text().splitlines()[0] == "WARNING robotd.t: disk full"
     with open(os.devnull) as devnull:
         assert not to_journal(devnull)
+
+
+def test_robotd_run_logs_json_lines_when_asked(tmp_path):
+    """--log-format json: every stderr line is one JSON object; the daemon's events are among them."""
+    from tests.test_daemon import free_port
+
+    r = subprocess.run([sys.executable, "-m", "robotd", "run", "--log-format", "json", "--landmarks", "abstract",
+                        "--duration", "2", "--no-status", "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    lines = [json.loads(line) for line in r.stderr.splitlines()]
+    assert lines and all({"t", "level", "logger", "message"} <= set(x) for x in lines)
+    assert any(x["logger"] == "robotd.loop" and x["level"] == "info" for x in lines)
 
 
 def test_throttle_logs_once_per_kind_per_period_and_counts_what_it_held(caplog):
