@@ -112,3 +112,22 @@ def test_map_show_draws_a_saved_model(walked, tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "map", "show", "--model", str(tmp_path / "none.npz")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "no such file" in r.stderr
+
+
+def test_cells_learned_without_a_pose_do_not_shift_the_others():
+    """PlaceCells.learn_cell called directly (map editing) gives a cell no pose; the next recruited one still
+    gets its own."""
+    from robotd.model.place_poses import PlacePoses
+
+    p = PlacePoses()
+    p.move(1.0, 2.0)
+    p.recruited(0, (5.0, 6.0))
+    p.move(1.0, 0.0)
+    p.recruited(3)  # cells 1 and 2 were learned by hand
+    assert len(p) == 4 and np.allclose(p.odometry[[0, 3]], [[1.0, 2.0], [2.0, 2.0]])
+    assert np.isnan(p.odometry[1:3]).all() and np.isnan(p.truth[3]).all() and np.allclose(p.truth[0], [5, 6])
+    st = p.state(6)  # two more learned by hand since: saved as unknown
+    assert st["odometry"].shape == (6, 2) and np.isnan(st["odometry"][4:]).all()
+    q = PlacePoses()
+    q.load_state(st, 6)
+    assert np.array_equal(q.odometry, st["odometry"], equal_nan=True) and np.allclose(q.position, [2.0, 2.0])

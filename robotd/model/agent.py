@@ -254,7 +254,7 @@ class Agent:
         dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
         if rec[0]:
             dec.events.append(f"new place {w}")
-            self.poses.recruited(obs.true_xy)
+            self.poses.recruited(w, obs.true_xy)
         if w < 0 or w == self.place:
             return
         if self.place >= 0:
