@@ -271,7 +271,11 @@ def cmd_map_show(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"robotd map show: {e}", file=sys.stderr)
         return 1
-    write_png(args.out, image)
+    try:
+        write_png(args.out, image)
+    except OSError as e:
+        print(f"robotd map show: --out {args.out}: {e}", file=sys.stderr)
+        return 1
     print(f"robotd map show: {m['place_cells']} places, {len(m['transitions'])} transitions from {where} -> {args.out}")
     return 0
 

@@ -112,6 +112,9 @@ def test_map_show_draws_a_saved_model(walked, tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "map", "show", "--model", str(tmp_path / "none.npz")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "no such file" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "robotd", "map", "show", "--state-dir", str(tmp_path / "state"),
+                        "--out", str(tmp_path / "nowhere" / "m.png")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "--out" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_cells_learned_without_a_pose_do_not_shift_the_others():
