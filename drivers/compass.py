@@ -26,6 +26,7 @@ from .link import TransportError
 from .serial_link import open_serial
 
 DEFAULT_SETTINGS = SerialSettings(baudrate=19200, stopbits=1)  # HMR3000/3300 factory setting: 19200 8N1
+STALE = "no valid sentence for more than"  # how status() says the port answers but sends nothing usable
 
 
 @dataclass(frozen=True)
@@ -240,5 +241,5 @@ class Compass:
         if self.mode == "stream":
             age = time.monotonic() - latest.t if latest else None
             if latest is None or age is None or age > self.stale_s:
-                return CompassStatus(False, f"no valid sentence for more than {self.stale_s} s", counters)
+                return CompassStatus(False, f"{STALE} {self.stale_s} s", counters)
         return CompassStatus(True, "", counters)

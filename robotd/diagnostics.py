@@ -20,6 +20,8 @@ from __future__ import annotations
 
 from collections import deque
 
+from drivers.compass import STALE as COMPASS_STALE
+
 from . import messages as M
 
 _NOISY = ("timeouts", "corrupt", "retries", "firmware_errors")  # link counters that mean "not clean"
@@ -76,6 +78,6 @@ def _compass(faults: dict[str, str]) -> M.Diagnostic:
     why = faults.get("compass")
     if why is None:
         return M.Diagnostic("OK", "headings arriving")
-    if "no valid sentence for more than" in why:
+    if why.startswith(COMPASS_STALE):
         return M.Diagnostic("STALE", why)
     return M.Diagnostic("ERROR", f"lost: {why}")

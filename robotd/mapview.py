@@ -52,13 +52,19 @@ def map_message(agent, cycle: int) -> M.MapMessage:
 
 def from_model_file(path: str | os.PathLike) -> dict:
     """The map message (JSON) of a saved model, at the map's own time (its links as they were when saved)."""
+    from dataclasses import fields
+
     from firmware_protocol.profiles import KOALA
 
     from .model.agent import Agent, BodyGeometry
+    from .model.params import MapParams, ModelParams
     from .model.persistence import read
 
     header, _ = read(path)
-    agent = Agent(BodyGeometry.of(KOALA))
+    # the links decay with the map parameters the robot ran with (saved in the header), not today's defaults
+    saved = header.get("params", {}).get("map", {})
+    mp = MapParams(**{f.name: saved[f.name] for f in fields(MapParams) if f.name in saved})
+    agent = Agent(BodyGeometry.of(KOALA), ModelParams(map=mp))
     agent.load(path)
     # a loaded map reads its links at its own saved time, whatever cycle number is given
     return M.to_json(map_message(agent, 0)) | {"summary": header.get("summary", {})}
@@ -95,16 +101,19 @@ def draw(m: dict, truth: bool = False, size: int = 720, walls: np.ndarray | None
                np.arange(math.ceil((mid[1] - span / 2) / step) * step, mid[1] + span / 2, step).tolist(), ".1f")
     for x0, y0, x1, y1 in (walls if walls is not None else ()):
         cv2.line(plot.img, plot.px(x0, y0), plot.px(x1, y1), WALL, 2, cv2.LINE_AA)
-    # each transition's strength: the strongest cognitive-map link into it (link_floor .. 1)
+    # each transition's strength: the strongest cognitive-map link into it, shaded from the weakest link of
+    # this map (links decay towards the map's floor) to 1
     strength = np.zeros(len(m["transitions"]))
+    floor = 0.0
     if m["links"]:
         links = np.asarray(m["links"], float)
         np.maximum.at(strength, links[:, 1].astype(np.int64), links[:, 2])
+        floor = min(float(links[:, 2].min()), 0.99)
     order = np.argsort(strength, kind="stable")  # strongest drawn last, on top
     for t in order.tolist():
         s, g = m["transitions"][t]
         if s < n and g < n and known[s] and known[g]:
-            shade = int(round(225 - 200 * min(max((strength[t] - 0.5) / 0.5, 0.0), 1.0)))
+            shade = int(round(225 - 200 * min(max((strength[t] - floor) / (1.0 - floor), 0.0), 1.0)))
             cv2.line(plot.img, plot.px(*xy[s]), plot.px(*xy[g]), (shade, shade, shade), 1, cv2.LINE_AA)
     for i in np.nonzero(known)[0].tolist():
         cv2.circle(plot.img, plot.px(*xy[i]), 3, PLACE, -1, cv2.LINE_AA)

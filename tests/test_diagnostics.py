@@ -1,5 +1,6 @@
 """The state's diagnostics block: each rule of robotd/diagnostics.py on the inputs that trigger it."""
 
+from drivers.compass import STALE
 from robotd import messages as M
 from robotd.diagnostics import Diagnostics
 
@@ -35,7 +36,7 @@ def test_link_errors_warn_for_a_window_then_clear():
 
 def test_faults_are_errors_and_a_silent_compass_is_stale():
     out = run(Diagnostics(), faults={"base": "link lost: no reply", "camera": "unplugged",
-                                     "compass": "no valid sentence for more than 1.0 s"},
+                                     "compass": f"{STALE} 1.0 s"},
               b=base(ok=False), vision=True)
     assert out["base"].level == "ERROR" and "link lost" in out["base"].message
     assert out["camera"].level == "ERROR" and out["compass"].level == "STALE"

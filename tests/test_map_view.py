@@ -134,3 +134,17 @@ def test_cells_learned_without_a_pose_do_not_shift_the_others():
     q = PlacePoses()
     q.load_state(st, 6)
     assert np.array_equal(q.odometry, st["odometry"], equal_nan=True) and np.allclose(q.position, [2.0, 2.0])
+
+
+def test_a_saved_map_is_read_with_the_link_decay_it_was_learned_with(tmp_path):
+    from dataclasses import replace
+
+    from robotd.model.params import MapParams, ModelParams
+
+    run = SimRun("one-room", seed=5, params=ModelParams(map=replace(MapParams(), decay=1e-3)))
+    run.run(1500)
+    run.agent.save(tmp_path / "m.npz")
+    live = np.array(M.to_json(mapview.map_message(run.agent, run.cycle))["links"])[:, 2]
+    saved = np.array(mapview.from_model_file(tmp_path / "m.npz")["links"])[:, 2]
+    assert np.allclose(saved, live, rtol=0.01)
+    assert live.min() < 0.6  # fast decay: some links are near the floor (with the default decay none would be)
