@@ -36,6 +36,17 @@ def explored(_explored_once):
     return copy.deepcopy(_explored_once)
 
 
+def test_the_look_alike_window_is_the_vision_stages_alone():
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.vision import LandmarkVision
+
+    body = BodyGeometry.of(KOALA)
+    p = Agent(body).params.place
+    assert Agent(body, vision=LandmarkVision()).places.p.window_deg == p.window_deg < 180.0
+    assert Agent(body).places.p.window_deg == p.abstract_window_deg == 180.0
+
+
 def test_exploration_learns_places_and_transitions_without_collisions(explored):
     s = explored.agent.summary()
     assert 60 < s["place_cells"] < 400 and s["transitions"] > 1.5 * s["place_cells"]

@@ -77,6 +77,29 @@ def test_missed_landmarks_count_only_below_the_quorum():
     assert literal.activity(np.ones(4), off)[0] == pytest.approx((g10 + 2.0 + 1.0 - 40.0 / 180.0) / 4.0)
 
 
+def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
+    # The island the vision window allowed: a third of a cell's landmarks (the far ones) where it learned them,
+    # the other two thirds 40 degrees off. With the look-alike window those are "not this landmark" and the third
+    # left is a full quorum: P = 1, a place 1-2 m away recognised. Abstract identities are exact: every seen
+    # landmark counts with its error, and the place is not recognised.
+    az = np.linspace(0.2, 5.8, 9)
+    off = az + np.radians([0.0, 0.0, 0.0, 40.0, 40.0, 40.0, -40.0, -40.0, -40.0])
+    vision = PlaceParams(d=1.0, min_landmarks=1)
+    abstract = vision.for_abstract_landmarks()
+    assert (vision.window_deg, abstract.window_deg) == (15.0, abstract.abstract_window_deg) == (15.0, 180.0)
+    p = {}
+    for name, params in (("vision", vision), ("abstract", abstract)):
+        pc = PlaceCells(9, params)
+        pc.learn_cell(np.ones(9), az)
+        p[name] = pc.activity(np.ones(9), off)[0]
+    assert p["vision"] == pytest.approx(1.0) and p["vision"] >= vision.rt
+    assert p["abstract"] == pytest.approx((3 + 6 * (1 - 40 / 180)) / 9) and p["abstract"] < abstract.rt
+    # landmarks not seen still count only below the quorum, in either mode
+    pc = PlaceCells(9, abstract)
+    pc.learn_cell(np.ones(9), az)
+    assert pc.activity(np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0)
+
+
 def _windowed_rule(pc, L, th):
     """The place-cell rule of places.py written out cell by cell (the oracle for its index)."""
     out = []

@@ -90,7 +90,9 @@ class Agent:
         self.body = body
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.abstract = AbstractLandmarks()
-        self.places = PlaceCells(16, p.place, capacity=64)
+        # the look-alike window is the vision stage's; abstract identities are exact (PlaceParams)
+        self.places = PlaceCells(16, p.place if vision is not None else p.place.for_abstract_landmarks(),
+                                 capacity=64)
         self.transitions = TransitionCells(1, p.map.max_neighbours)
         self.map = CognitiveMap(p.map)
         self.motivation = Motivation(p.motivation)

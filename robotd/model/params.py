@@ -10,7 +10,7 @@ named ``_deg``, times in cycles unless named ``_s``.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,22 @@ class PlaceParams:
     # 0.957 / 0.970 / 0.971 and 50 cm away 0.83 / 0.60 / 0.53 (a place field with a plateau and an edge).
     # The same rule holds in abstract mode, where there are no look-alikes: there it only widens the fields
     # (Table 1, abstract, 10 x 50,000 cycles: nbp 123 / 212 / 292 with 30 degrees, 83 / 131 / 147 with 15;
-    # nbt/nbp 5.27 / 4.71 / 4.66 -> 6.22 / 6.55 / 8.70, the paper's 5.49 / 5.59 / 5.09), reported as measured
+    # nbt/nbp 5.27 / 4.71 / 4.66 -> 6.22 / 6.55 / 8.70, the paper's 5.49 / 5.59 / 5.09). That was a mistake
+    # for abstract landmarks: see ``abstract_window_deg``
+    abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
+    # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
+    # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,
+    # whose azimuths change little) was enough for P >= RT wherever the near ones had moved out of the window: a
+    # cell recruited at one spot won again in islands 1-1.7 m away (two rooms, 30,000 cycles: at 11 % of the
+    # winner changes the new place was recruited more than 1 m from the robot; 39 of 546 transitions longer than
+    # 1.5 m), the map learned those jumps as transitions, and goal planning, which counts transitions, sent the
+    # robot to them: every goal trial starting in the far room failed (eat, seed 1: 3 / 10). With 180 degrees:
+    # 0 of 913 transitions longer than 1.5 m, the winner within 0.22 m of the robot (90th percentile) everywhere
+
+    def for_abstract_landmarks(self) -> PlaceParams:
+        """These parameters for a front end whose landmark identities are exact: the window is
+        ``abstract_window_deg``."""
+        return replace(self, window_deg=self.abstract_window_deg)
 
 
 @dataclass(frozen=True)

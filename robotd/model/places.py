@@ -12,8 +12,10 @@ the most active wins.
 it literally: the sum runs over the cell's landmarks that are recognised now
 (``L_i > 0``) *at* their learned azimuth (within ``window_deg``; a landmark
 neuron seen far from where the cell learned it is another occurrence of a
-look-alike, not this landmark displaced), and is divided by how many those are,
-but never by fewer than ``quorum * l_k``:
+look-alike, not this landmark displaced: so with the vision stage; abstract
+landmarks, whose identities are exact, have no look-alikes and use 180 degrees,
+``PlaceParams.abstract_window_deg``), and is divided by how many those are, but
+never by fewer than ``quorum * l_k``:
 
     S_k = {i : w_ik = 1, L_i > 0, |theta^L_ik - theta_i| <= window}
     P_k = sum_{i in S_k} f_s(L_i) g_d(theta^L_ik - theta_i) / max(|S_k|, quorum * l_k)
