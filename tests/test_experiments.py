@@ -86,9 +86,16 @@ def test_the_random_walk_control_plans_nothing():
         agent.learning = False
         agent.set_mode("goal", goal="eat")
         trial = SimRun("one-room", seed=4, pose=(2.0, 2.0, 0.0), agent=agent)
-        seen[planning] = sum(bool(trial.step()[1].candidates) for _ in range(200))
-        assert agent.mode == "goal"
-    assert seen[True] > 100 and seen[False] == 0  # the map knows the source; the control does not use it
+        goal_cycles = planned = 0
+        for _ in range(200):
+            d = trial.step()[1]
+            if d.mode != "goal":  # it reached the source and was sated
+                break
+            goal_cycles, planned = goal_cycles + 1, planned + bool(d.candidates)
+        seen[planning] = (goal_cycles, planned)
+    # the map knows the source; the control does not use it
+    assert seen[True][0] >= 20 and seen[True][1] > 0.5 * seen[True][0]
+    assert seen[False][0] >= 20 and seen[False][1] == 0
 
 
 def test_table1_from_images_runs_frames_through_the_daemons_vision():

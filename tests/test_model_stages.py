@@ -271,6 +271,21 @@ def test_motor_transition_integrates_resets_and_averages():
     assert mt.vec[3].tolist() == pytest.approx([1.5, 0.5]) and mt.uses[3] == 2
 
 
+def test_motor_transition_leaves_what_was_already_moved():
+    mt = MotorTransitions()
+    mt.integrate(1.0, math.pi / 2)  # A -> B (transition 0) was 1 m east from entering A
+    mt.arrive(0)
+    mt.integrate(1.0, 0.0)  # A -> C (transition 1): 1 m north
+    mt.arrive(1)
+    mt.integrate(math.sqrt(0.5), math.pi / 4)  # now 0.5 m east and 0.5 m north into A
+    here = np.array([True, True, False])
+    az = np.degrees(mt.remaining([0, 1, 0], here))
+    # B is 0.5 m east and 0.5 m south of here; C 0.5 m north, 0.5 m west; out of another place: the whole vector
+    assert az.tolist() == pytest.approx([135.0, 315.0, 90.0])
+    mt.integrate(0.8, math.pi / 2)  # 1.3 m east: B's movement is behind, its whole direction again
+    assert np.degrees(mt.remaining([0], np.array([True])))[0] == pytest.approx(90.0)
+
+
 def test_motivation_falls_triggers_is_satisfied_and_learns_latently():
     mo = Motivation(MotivationParams(fall=0.1, rise=0.3, threshold=0.35, sated=0.9))
     assert [mo.step(None) for _ in range(6)][-1] is None  # 1 - 0.6 = 0.4

@@ -289,7 +289,8 @@ class Agent:
                 dec.candidates = []
                 return f.target_input([self._explore_dir], [1.0])
             if cands:
-                az = self.motor.direction(np.array([c.node for c in cands], dtype=np.int64))
+                nodes = np.array([c.node for c in cands], dtype=np.int64)
+                az = self.motor.remaining(nodes, self.transitions.source[0, nodes] == self.place)
                 return f.target_input(az, [c.weight for c in cands])
         # exploration: a random direction, held for a while, then a new one near the current heading
         if obs.cycle >= self._explore_until:

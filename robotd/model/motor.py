@@ -44,6 +44,22 @@ class MotorTransitions:
         v = self.vec[np.asarray(nodes, dtype=np.int64)]
         return np.mod(np.arctan2(v[:, 0], v[:, 1]), 2 * math.pi)
 
+    def remaining(self, nodes: np.ndarray, here: np.ndarray) -> np.ndarray:
+        """Azimuths of the movement still to make for each transition: for those out of the place the robot
+        is in (``here``), the learned vector less the I.V. already moved since entering it, while some of
+        it is still ahead; the learned vector itself for the others (out of another current place: the
+        I.V. was not counted from there).
+
+        The learned vector is the whole movement from entering A to entering B (section 6); a robot some
+        way into A that follows it whole overshoots sideways by what it has already moved, which at a door
+        is the jamb."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        v = self.vec[nodes]
+        rest = v - self.iv[None, :]
+        ahead = np.asarray(here, bool) & ((rest * v).sum(axis=1) > 0.0)
+        d = np.where(ahead[:, None], rest, v)
+        return np.mod(np.arctan2(d[:, 0], d[:, 1]), 2 * math.pi)
+
     def norm(self, nodes: np.ndarray) -> np.ndarray:
         return np.linalg.norm(self.vec[np.asarray(nodes, dtype=np.int64)], axis=1)
 
