@@ -59,6 +59,7 @@ def joystick_run(world: str = "one-room", start: tuple[float, float] = (0.5, 1.2
     b_pool = np.nonzero(~quiet & np.isfinite(offs))[0]
     b = int(b_pool[np.argmax(np.abs(offs[b_pool]))]) if len(b_pool) else None
     free_heads = np.array([abs(_off(h, heading_deg)) for h, q in zip(heads, quiet, strict=True) if q])[20:]
+    free_peaks = np.abs(offs[quiet])[20:]  # the same cycles: the field's peak (Fig. 8's claim), not the body
 
     def point(i: int | None) -> dict | None:
         if i is None:
@@ -75,6 +76,7 @@ def joystick_run(world: str = "one-room", start: tuple[float, float] = (0.5, 1.2
         "collisions": int(run.sim.animats.collisions[0]), "min_clearance_m": float(clear.min()),
         "travelled_m": float(np.hypot(*np.diff(traj[:, :2], axis=0).T).sum()),
         "quiet_on_heading_within_10deg": float(np.mean(free_heads <= 10.0)) if len(free_heads) else None,
+        "quiet_peak_within_10deg": float(np.mean(free_peaks <= 10.0)) if len(free_peaks) else None,
     }
 
 
@@ -91,9 +93,11 @@ def format_joystick_run(r: dict) -> str:
                      f"field peak {p['peak_deg']:.0f} deg, {p['peak_off_joystick_deg']:+.0f} deg off the joystick"
                      + ("" if p["bubble"] else " (no bubble above 0: the obstacle holds the field down ahead, the "
                                                "robot turns along its slope)"))
-    q = r["quiet_on_heading_within_10deg"]
-    lines.append("  with nothing in IR range the robot's heading was within 10 deg of the joystick's "
-                 + (f"{100 * q:.0f} % of the cycles" if q is not None else "(never free)"))
+    q, qp = r["quiet_on_heading_within_10deg"], r.get("quiet_peak_within_10deg")
+    lines.append("  with nothing in IR range " + (
+        f"the field's peak was within 10 deg of the joystick's {100 * qp:.0f} % of the cycles, the robot's heading "
+        f"{100 * q:.0f} % (the body lags while it turns back)" if q is not None and qp is not None else
+        "(never free)"))
     return "\n".join(lines)
 
 

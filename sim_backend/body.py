@@ -8,7 +8,7 @@ The wheels keep turning against the wall, so the encoders still count (as on
 a real robot pushing a wall). Encoders count pulses of the profile's
 ``mm_per_pulse``; slip and encoder noise are optional.
 
-Sensors: IR by ray casts along the profile's sensor angles with a response
+Sensors: IR by ray casts over a cone around each of the profile's sensor angles, with a response
 curve to 0..ir_max; a compass heading (degrees clockwise from north, x being
 east); landmark sightings (identity + azimuth from north) for the
 abstract-landmark mode.
@@ -26,6 +26,8 @@ from firmware_protocol.profiles import Profile
 from .world import World
 
 STEP_S = 0.01  # K-Team speed unit is pulses per 10 ms: the emulator integrates in these steps
+IR_CONE_DEG = 15.0  # half-width of an IR sensor's cone: the front sensors are 10-15 degrees apart, so the cones
+# of neighbours overlap and nothing in front falls between two of them
 
 
 @dataclass(frozen=True)
@@ -131,9 +133,26 @@ class Animats:
 
     # -- sensors ----------------------------------------------------------------------------
     def wall_distances(self) -> np.ndarray:
-        """(n, ir_count) distance from the body surface to the nearest wall along each IR direction."""
-        angles = self.pose[:, 2:3] + self._ir_angles[None, :]
-        dist = self.world.ray_distance(self.pose[:, :2], angles, max_range=2.0)
+        """(n, ir_count) distance from the body surface to the nearest wall in each IR sensor's cone.
+
+        An IR proximity sensor sees a lobe, not a line: here a cone of ``IR_CONE_DEG`` either side of its
+        axis, sampled by the axis and the two edges, and every wall end (door post, corner) inside it. Walls
+        have no thickness, so along the axis alone a wall's end was invisible: a robot pressed against a door
+        post read 0 on every sensor, drove on at full speed and never moved again (measured: goal trials in
+        four rooms standing at a post for 300-500 cycles). Wall ends are not tested for occlusion: the reading
+        is negligible beyond a few body radii (``ir_range_m``), where that would matter."""
+        n, k = self.n, len(self._ir_angles)
+        cone = math.radians(IR_CONE_DEG)
+        axes = self.pose[:, 2:3] + self._ir_angles[None, :]
+        rays = np.concatenate([axes - cone, axes, axes + cone], axis=1)
+        dist = self.world.ray_distance(self.pose[:, :2], rays, max_range=2.0).reshape(n, 3, k).min(axis=1)
+        ends = self.world.endpoints
+        if len(ends):
+            rel = ends[None, :, :] - self.pose[:, None, :2]  # (n, ends, 2)
+            d_end = np.hypot(rel[..., 0], rel[..., 1])
+            off = np.mod(np.arctan2(rel[..., 1], rel[..., 0])[:, None, :] - axes[:, :, None] + np.pi, 2 * np.pi) - np.pi
+            inside = (np.abs(off) <= cone) & (d_end[:, None, :] <= 2.0)
+            dist = np.minimum(dist, np.where(inside, d_end[:, None, :], np.inf).min(axis=2))
         return np.maximum(dist - self.radius, 0.0)
 
     def proximity(self) -> np.ndarray:

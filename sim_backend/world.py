@@ -87,6 +87,8 @@ class World:
         len2 = self._sx**2 + self._sy**2
         self._inv_len2 = np.where(len2 > 0, 1.0 / np.where(len2 > 0, len2, 1.0), 0.0)
         self.segment_length = np.sqrt(len2)
+        # where segments end (a door post, a corner, an obstacle's corner): IR cones see them (body.py)
+        self.endpoints = np.unique(seg.reshape(-1, 2), axis=0) if len(seg) else np.zeros((0, 2))
         self.landmark_xy = np.array([[lm.x, lm.y] for lm in self.landmarks], dtype=float).reshape(-1, 2)
         self.landmark_ids = np.array([lm.id for lm in self.landmarks], dtype=int)
         self.landmark_texture = np.array([lm.texture for lm in self.landmarks], dtype=int)

@@ -66,6 +66,21 @@ def test_ir_rises_as_the_wall_nears_and_follows_the_profile():
     assert animat(profile=LABO3).proximity().shape == (1, 12)
 
 
+def test_ir_cones_see_a_door_post_the_axis_rays_miss():
+    # The case measured in four rooms: a wall along y = 3 ending at x = 4.1 (a door post), the robot's centre a
+    # body radius east of the end and just below the wall's line, heading 252 degrees (west-south-west). The
+    # post is 18 degrees to the right of straight ahead; no sensor's axis passes through it.
+    world = World.from_dict({"name": "post", "size": [8, 6], "start": [1, 1, 0], "walls": [[0, 3, 4.1, 3]]},
+                            clearance=0.0)
+    a = animat((4.1 + KOALA.body_radius_m + 0.002, 2.997, math.radians(90 - 252)), world=world)
+    axes = a.pose[:, 2:3] + a._ir_angles[None, :]
+    assert np.isinf(world.ray_distance(a.pose[:, :2], axes, max_range=2.0)).all()  # blind along the axes
+    ir = a.proximity()[0]
+    ahead = np.abs(np.asarray(KOALA.ir_angles_deg)) <= 45
+    assert ir[ahead].max() >= 0.9 * KOALA.ir_max  # the cone sees it, 2 mm from the body
+    assert ir[~ahead].max() <= 0.1 * KOALA.ir_max  # and nothing else does
+
+
 def test_compass_convention_and_noise_seed():
     assert heading_from_theta(0.0) == pytest.approx(90.0)  # facing east
     assert heading_from_theta(math.pi / 2) == pytest.approx(0.0)  # north

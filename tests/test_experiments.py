@@ -78,13 +78,15 @@ def test_the_random_walk_control_plans_nothing():
 
     run = SimRun("one-room", seed=3)
     run.run(2000)
+    known = [k for k in run.agent.motivation.kinds if run.agent.motivation.goal_nodes[k]]
+    assert known  # 2,000 cycles pass at least one source
     seen = {}
     for planning in (True, False):
         agent = copy.deepcopy(run.agent)
         agent.relocated()
         agent.planning = planning
         agent.learning = False
-        agent.set_mode("goal", goal="eat")
+        agent.set_mode("goal", goal=known[0])
         trial = SimRun("one-room", seed=4, pose=(2.0, 2.0, 0.0), agent=agent)
         goal_cycles = planned = 0
         for _ in range(200):

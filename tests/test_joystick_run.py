@@ -18,7 +18,8 @@ def test_the_field_follows_the_joystick_when_free_and_turns_at_the_obstacle(tmp_
     r = json.loads(capsys.readouterr().out)
     assert r["A"]["bubble"] and abs(r["A"]["peak_off_joystick_deg"]) <= 5.0
     assert abs(r["B"]["peak_off_joystick_deg"]) >= 30.0 and r["B"]["ir_max"] >= 100
-    assert r["collisions"] == 0 and r["quiet_on_heading_within_10deg"] >= 0.9
+    # free of obstacles the field's peak is the joystick's heading; the body follows, later while it turns back
+    assert r["collisions"] == 0 and r["quiet_peak_within_10deg"] >= 0.9 and r["quiet_on_heading_within_10deg"] >= 0.5
     x_end, y_end = r["trajectory"][-1]
     assert x_end > 2.6 and abs(y_end - 1.25) > 0.3  # round the obstacle (x 2.6-3.1, y 1-1.5), then on east
     img = cv2.imread(str(out))
