@@ -26,8 +26,8 @@ from firmware_protocol.profiles import Profile
 from .world import World
 
 STEP_S = 0.01  # K-Team speed unit is pulses per 10 ms: the emulator integrates in these steps
-IR_CONE_DEG = 15.0  # half-width of an IR sensor's cone: the front sensors are 10-15 degrees apart, so the cones
-# of neighbours overlap and nothing in front falls between two of them
+IR_CONE_DEG = 15.0  # chosen: half-width of an IR sensor's cone. Koala's sensors are 10-22.5 degrees apart from the
+# front round to the sides, so neighbours' cones overlap there and nothing in front or beside falls between two
 
 
 @dataclass(frozen=True)
