@@ -255,7 +255,11 @@ def cmd_map_show(args: argparse.Namespace) -> int:
             print(f"robotd map show: no answer from {key} on {', '.join(args.connect)}",
                   file=sys.stderr)
             return 1
-        m = json.loads(replies[0].payload.to_string())
+        try:
+            m = mapview.parse_map(replies[0].payload.to_string())
+        except ValueError as e:
+            print(f"robotd map show: {key} answered what is not a map robotd can draw: {e}", file=sys.stderr)
+            return 1
         where = key
     walls = None
     if args.world:

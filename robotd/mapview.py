@@ -70,6 +70,41 @@ def from_model_file(path: str | os.PathLike) -> dict:
     return M.to_json(map_message(agent, 0)) | {"summary": header.get("summary", {})}
 
 
+def parse_map(text: str) -> dict:
+    """A map message received as JSON (another robotd, perhaps of another version), checked against the
+    message's schema and its own indices; ValueError naming what is wrong."""
+    import json
+
+    import jsonschema
+
+    try:
+        m = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"not JSON ({e})") from None
+    try:
+        jsonschema.validate(m, M.json_schema(M.MapMessage))
+    except jsonschema.ValidationError as e:
+        where = "/".join(str(p) for p in e.absolute_path) or "the message"
+        raise ValueError(f"{where}: {e.message}") from None
+    for key, length in (("transitions", 2), ("links", 3), ("place_xy", 2), ("place_true_xy", 2)):
+        rows = m.get(key) or []
+        bad = next((i for i, r in enumerate(rows) if r is not None and len(r) != length), None)
+        if bad is not None:
+            raise ValueError(f"{key}/{bad}: {rows[bad]} is not {length} numbers")
+    if m.get("robot_xy") is not None and len(m["robot_xy"]) != 2:
+        raise ValueError(f"robot_xy: {m['robot_xy']} is not 2 numbers")
+    n, nt = m["place_cells"], len(m["transitions"])
+    if n < 0:
+        raise ValueError(f"place_cells: {n} is negative")
+    if any(not (0 <= p < n) for t in m["transitions"] for p in t):
+        raise ValueError(f"transitions: a place index outside the map's {n} place cells")
+    if any(not (0 <= k[i] < nt) for k in m["links"] for i in (0, 1)):
+        raise ValueError(f"links: a transition index outside the map's {nt} transitions")
+    if any(not (0 <= t < nt) for nodes in m["goals"].values() for t in nodes):
+        raise ValueError(f"goals: a transition index outside the map's {nt} transitions")
+    return m
+
+
 def draw(m: dict, truth: bool = False, size: int = 720, walls: np.ndarray | None = None) -> np.ndarray:
     """The picture of a map message (JSON). ``truth``: places at their true positions (simulator);
     ``walls``: (n, 4) wall segments x0, y0, x1, y1 drawn behind (the simulated world, in the true frame)."""

@@ -148,3 +148,39 @@ def test_a_saved_map_is_read_with_the_link_decay_it_was_learned_with(tmp_path):
     saved = np.array(mapview.from_model_file(tmp_path / "m.npz")["links"])[:, 2]
     assert np.allclose(saved, live, rtol=0.01)
     assert live.min() < 0.6  # fast decay: some links are near the floor (with the default decay none would be)
+
+
+def test_a_live_map_is_checked_before_it_is_drawn(walked, tmp_path):
+    """``map show --connect`` draws what a robot answers; an answer that is not a map robotd can draw (another
+    program on the key, a broken robot) is one line naming what is wrong and exit 1, not a traceback."""
+    import zenoh
+
+    from robotd.bus import JSON
+    from tests.test_daemon import free_port
+
+    run, _, _ = walked
+    good = json.dumps(M.to_json(mapview.map_message(run.agent, 1500)))
+    assert mapview.parse_map(good)["place_cells"] == int(run.agent.places.count[0])  # ours reads back
+    answers = {"good": good, "garbled": "{", "wrong": json.dumps({"nodes": 1}),
+               "dangling": json.dumps(dict(json.loads(good), links=[[0, 10 ** 6, 0.9]]))}
+    port = free_port()
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    with zenoh.open(cfg) as robot:
+        qs = [robot.declare_queryable(f"robot/{name}/map",
+                                      lambda q, text=text: q.reply(q.key_expr, text, encoding=JSON))
+              for name, text in answers.items()]
+        results = {}
+        for name in answers:
+            out = tmp_path / f"{name}.png"
+            r = subprocess.run([sys.executable, "-m", "robotd", "map", "show", "--connect", f"tcp/127.0.0.1:{port}",
+                                "--name", name, "--out", str(out)], capture_output=True, text=True, timeout=60)
+            results[name] = (r.returncode, r.stderr, out.exists())
+        del qs
+    assert results["good"][0] == 0 and results["good"][2], results["good"][1]
+    for name, why in (("garbled", "not JSON"), ("wrong", "'place_cells' is a required property"),
+                      ("dangling", "links: a transition index outside")):
+        rc, err, drawn = results[name]
+        assert rc == 1 and why in err and f"robot/{name}/map" in err and "Traceback" not in err and not drawn, err
