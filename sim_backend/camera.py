@@ -112,7 +112,7 @@ class PanoramicCamera:
         self._rows = np.arange(g.pano_height, dtype=np.float32)
         self._bearings = 2 * np.pi * np.arange(g.pano_width) / g.pano_width
         e_top, e_bot = math.radians(g.elev_top_deg), math.radians(g.elev_bottom_deg)
-        self._row_of = lambda e: (e_top - e) / (e_top - e_bot) * (g.pano_height - 1)
+        self._e_top, self._e_bot = e_top, e_bot
         # background: a bright ceiling above the horizon, a dark floor below
         self._background = np.where(self._tan_e > 0, 205, 45).astype(np.uint8)
         tex = world.segment_texture
@@ -144,6 +144,10 @@ class PanoramicCamera:
         self._post_photo = (np.asarray(world.landmark_texture, np.intp) * 5 + 3) % n_photos
         self._floor_photo = 1  # gravel
         self._pixel_angle = 2 * math.pi / g.pano_width  # radians a pixel spans (columns; rows are similar)
+
+    def _row_of(self, e):
+        """Panorama row (fractional) seen at elevation ``e`` (radians)."""
+        return (self._e_top - e) / (self._e_top - self._e_bot) * (self.geom.pano_height - 1)
 
     def panorama(self, x: float, y: float, theta: float, frame: int = 0, occluder=None) -> np.ndarray:
         """The (pano_height, pano_width) grey panorama seen from pose (x, y, theta), with the sensor's
@@ -185,22 +189,26 @@ class PanoramicCamera:
         # floor (below the horizon and below the wall's foot): the photo laid on the ground plane
         fr = np.nonzero(self._tan_e < 0)[0]
         r_row = (-self.hc / self._tan_e[fr]).astype(np.float32)  # ground distance seen by each floor row
-        fi, fj = np.nonzero(rows[fr] > bottom[None, :])
+        fi, fj = np.nonzero(rows[fr] + 0.5 > bottom[None, :])  # (and under the wall's partly covered foot)
         r = r_row[fi]
         cos_a, sin_a = np.cos(angles).astype(np.float32), np.sin(angles).astype(np.float32)
         lev = textures.level_for(r * self._pixel_angle * TEXELS_PER_M * (1.0 + r / self.hc))
         floor = textures.sample(self._floor_photo, lev, (x + r * cos_a[fj]) * TEXELS_PER_M,
                                 (y + r * sin_a[fj]) * TEXELS_PER_M)
         pano[fr[fi], fj] = 75.0 + 0.3 * (floor - 128.0)  # a dark, low-contrast floor (lino, not gravel)
-        # walls: only their pixels are textured
-        wi, wj = np.nonzero((rows >= top[None, :]) & (rows <= bottom[None, :]) & hit[None, :])
+        # walls: only their pixels are textured; a pixel the wall's top or foot crosses is covered in part
+        # (anti-aliased: a real pixel integrates the light over its area, so a sub-pixel move of an edge
+        # changes it by a fraction instead of switching it)
+        wi, wj = np.nonzero((rows + 0.5 > top[None, :]) & (rows - 0.5 < bottom[None, :]) & hit[None, :])
+        ri = self._rows[wi]
+        cover = np.clip(np.minimum(ri + 0.5, bottom[wj]) - np.maximum(ri - 0.5, top[wj]), 0.0, 1.0)
         sj = sg[wj]
         z = self.hc + d[wj] * self._tan_e[wi]  # height on the wall seen by each pixel
         along = u[wj] * w.segment_length[sj]
         lev_w = textures.level_for(d[wj] * self._pixel_angle * TEXELS_PER_M)
         tex = textures.sample(self._wall_photo[sj], lev_w, along * TEXELS_PER_M + self._wall_u0[sj],
                               (w.wall_height - z) * TEXELS_PER_M)
-        pano[wi, wj] = tex * (light[wj] * self._wall_shade[sj])
+        pano[wi, wj] += cover * (tex * (light[wj] * self._wall_shade[sj]) - pano[wi, wj])
         self._draw_posts(pano, x, y, theta, d, light, frame)
         if self.lamp is not None:
             pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]
@@ -260,7 +268,11 @@ class PanoramicCamera:
         half = np.arcsin(np.minimum(1.0, self.post_radius / dist[idx])) / (2 * np.pi) * gw
         cols = np.arange(gw)
         off = np.abs(np.mod(cols[None, :] - centre[:, None] + gw / 2, gw) - gw / 2)  # (L, W) circular
-        covers = off <= np.maximum(half[:, None], 0.5)
+        if light is None:  # flat style: a post covers whole columns (the geometry tests count its pixels)
+            overlap = (off <= np.maximum(half[:, None], 0.5)).astype(np.float32)
+        else:  # photo: the fraction of each column's pixel the post covers (anti-aliased, as the walls)
+            overlap = np.maximum(0.0, np.minimum(off + 0.5, half[:, None]) - np.maximum(off - 0.5, -half[:, None]))
+        covers = overlap > 0
         dmat = np.where(covers, dist[idx][:, None], np.inf)
         nearest = np.argmin(dmat, axis=0)
         post_d = dmat[nearest, cols]
@@ -271,6 +283,13 @@ class PanoramicCamera:
         z = self.hc + pd[None, :] * self._tan_e[:, None]  # height seen by each row, (H, n)
         inside = (z >= 0) & (z <= self.post_height)
         lm = idx[nearest[shown]]
+        if light is not None:  # photo: the post's top and foot cover their pixels in part too
+            top = self._row_of(np.arctan2(self.post_height - self.hc, pd))[None, :]
+            foot = self._row_of(np.arctan2(-self.hc, pd))[None, :]
+            rr = self._rows[:, None]
+            cover = np.clip(np.minimum(rr + 0.5, foot) - np.maximum(rr - 0.5, top), 0.0, 1.0)
+            cover *= overlap[nearest[shown], shown][None, :]
+            inside = cover > 0
         if light is None:  # flat style: grey bands
             band = np.clip((z / self._band_h).astype(np.int32), 0, self._post_pattern.shape[1] - 1)
             tex = w.landmark_texture[lm] % len(self._post_pattern)
@@ -283,7 +302,10 @@ class PanoramicCamera:
             lev = textures.level_for(pd * self._pixel_angle * TEXELS_PER_M)[None, :]
             values = textures.sample(self._post_photo[lm][None, :], lev, uu[None, :],
                                      (self.post_height - z) * TEXELS_PER_M) * light[shown][None, :]
-        pano[:, shown] = np.where(inside, values, pano[:, shown])
+        if light is None:
+            pano[:, shown] = np.where(inside, values, pano[:, shown])
+        else:
+            pano[:, shown] += cover * (values - pano[:, shown])
 
     def wrap(self, pano: np.ndarray) -> np.ndarray:
         """Panorama -> circular camera image (grey)."""
@@ -291,11 +313,34 @@ class PanoramicCamera:
         return cv2.remap(padded, self._wrap[0], self._wrap[1], cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
+    def footprint(self, scene: np.ndarray) -> np.ndarray:
+        """The scene as the circular image's pixels integrate it: each panorama row blurred along the row
+        by the width of a camera pixel there. Towards the mirror's centre a camera pixel spans up to six
+        panorama columns (1500 columns on a circle of 2 pi r_inner = 251 pixels); sampled without this, the
+        circle aliased, and what it showed changed with every fraction of a column the robot turned.
+        A box of w columns has the variance w^2 / 12 (a panorama column already one column's), so the
+        Gaussian's sigma is sqrt((w^2 - 1) / 12); rows share a blur in bands a quarter-column of sigma
+        wide (one horizontal blur per band, the panorama wrapped round)."""
+        if not hasattr(self, "_bands"):
+            g = self.geom
+            r = g.r_outer - self._rows / (g.pano_height - 1) * (g.r_outer - g.r_inner)
+            w = g.pano_width / (2 * np.pi * np.maximum(r, 1.0))
+            q = np.round(np.sqrt(np.maximum(w * w - 1.0, 0.0) / 12.0) * 4.0) / 4.0
+            self._bands = [(float(v), np.nonzero(q == v)[0]) for v in np.unique(q) if v > 0]
+        out = scene.copy()
+        for sigma, rows in self._bands:
+            pad = int(math.ceil(3 * sigma))
+            band = cv2.copyMakeBorder(scene[rows[0] : rows[-1] + 1], 0, 0, pad, pad, cv2.BORDER_WRAP)
+            out[rows[0] : rows[-1] + 1] = cv2.GaussianBlur(band, (2 * pad + 1, 1), sigma,
+                                                          borderType=cv2.BORDER_REPLICATE)[:, pad:-pad]
+        return out
+
     def render(self, x: float, y: float, theta: float, frame: int = 0, occluder=None) -> np.ndarray:
         """The circular 640x480 BGR image the camera delivers."""
         if self.style == "flat":
             return cv2.cvtColor(self.wrap(self.panorama(x, y, theta, frame)), cv2.COLOR_GRAY2BGR)
-        img = self.wrap(np.clip(self.scene(x, y, theta, occluder, frame), 0, 255).astype(np.uint8))
+        scene = self.footprint(self.scene(x, y, theta, occluder, frame))
+        img = self.wrap(np.clip(scene, 0, 255).astype(np.uint8))
         if self.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
         noise = None if self._noise is None else self._noise[frame % len(self._noise)]

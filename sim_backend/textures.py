@@ -7,7 +7,13 @@ download). Each is converted to grey, equalised to a common mean and contrast
 (so no surface is a featureless blank or a saturated patch), and kept as a
 mip-map pyramid: a surface seen from far is sampled from a pre-blurred level,
 as a real lens integrates many texels into one pixel. Without it, distant
-walls would shimmer with aliasing that no real camera shows.
+walls would shimmer with aliasing that no real camera shows. Texels are
+interpolated bilinearly (one ``cv2.remap`` over an atlas of every level, each
+tile padded with its own first row and column so that tiling wraps): a surface
+moved by a fraction of a pixel changes the image by a fraction, as a real
+sensor's pixels, which integrate the light, do. Nearest-texel sampling made a
+sub-pixel turn jump texels (measured: focal points of a turned view found
+again within 1.5 px 88.6 % -> 91.5 %).
 """
 
 from __future__ import annotations
@@ -62,19 +68,46 @@ def level_for(footprint_texels: np.ndarray) -> np.ndarray:
     return np.clip(np.floor(np.log2(np.maximum(footprint_texels, 1.0))), 0, LEVELS - 1).astype(np.intp)
 
 
+TILE = SIZE + 1  # an atlas tile: a level, its first column and row repeated after its last (tiling wraps)
+
+
 @functools.lru_cache(maxsize=1)
-def _flat() -> np.ndarray:
-    return bank().reshape(-1)
+def atlas() -> np.ndarray:
+    """(n_photos * LEVELS * TILE, TILE) uint8: the tile of (photo, level) starts at row
+    ``(photo * LEVELS + level) * TILE``; a level of ``n`` texels fills its top-left ``(n + 1)`` square."""
+    b = bank()
+    out = np.zeros((len(PHOTOS) * LEVELS * TILE, TILE), np.uint8)
+    for k in range(len(PHOTOS)):
+        for lv in range(LEVELS):
+            n = SIZE >> lv
+            tile = b[k, lv, :n, :n]
+            r0 = (k * LEVELS + lv) * TILE
+            out[r0 : r0 + n + 1, : n + 1] = np.pad(tile, ((0, 1), (0, 1)), mode="wrap")
+    return out
+
+
+_SCALE = (1.0 / (1 << np.arange(LEVELS))).astype(np.float32)  # level-0 texels -> texels of each level
+_N = (SIZE >> np.arange(LEVELS)).astype(np.float32)  # texels a side of each level
 
 
 def sample(photo, level, u, v) -> np.ndarray:
-    """Texels of ``photo`` at mip ``level`` and level-0 texel coordinates (u across, v down), tiled.
-
-    All arguments broadcast together; nearest-texel sampling of the blurred level (integer shifts and
-    masks: the sizes are powers of two)."""
-    level = np.asarray(level, np.int32)
-    n1 = (SIZE >> level) - 1
-    ui = (np.floor(u).astype(np.int32) >> level) & n1
-    vi = (np.floor(v).astype(np.int32) >> level) & n1
-    idx = ((np.asarray(photo, np.int32) * LEVELS + level) * SIZE + vi) * SIZE + ui
-    return _flat()[idx]
+    """Texels of ``photo`` at mip ``level`` and level-0 texel coordinates (u across, v down), tiled,
+    interpolated bilinearly (uint8). All arguments broadcast together."""
+    level, photo = np.asarray(level, np.intp), np.asarray(photo, np.intp)
+    scale, n = _SCALE[level], _N[level]
+    # texel centres at the integers of the level; a coordinate wrapped into [0, n) (its neighbour at n is
+    # the tile's padded copy of texel 0)
+    x = np.asarray(u, np.float32) * scale - np.float32(0.5)
+    y = np.asarray(v, np.float32) * scale - np.float32(0.5)
+    x -= n * np.floor(x / n)
+    y -= n * np.floor(y / n)
+    y += ((photo * LEVELS + level) * TILE).astype(np.float32)
+    x, y = np.broadcast_arrays(x, y)
+    shape, size = x.shape, x.size
+    width = 1024  # cv2.remap takes 2-D maps under 32767 a side: the samples as rows of this width
+    rows = max(1, -(-size // width))
+    mx, my = np.zeros(rows * width, np.float32), np.zeros(rows * width, np.float32)
+    mx[:size], my[:size] = x.reshape(-1), y.reshape(-1)
+    out = cv2.remap(atlas(), mx.reshape(rows, width), my.reshape(rows, width), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_REPLICATE)
+    return out.reshape(-1)[:size].reshape(shape)

@@ -103,3 +103,30 @@ def test_rendering_is_deterministic_for_a_seed():
     w = World.load("one-room")
     a, b, c = (PanoramicCamera(w, seed=s).render(1.0, 1.0, 0.2, frame=3) for s in (5, 5, 6))
     assert (a == b).all() and not (a == c).all()
+
+
+def test_a_sub_pixel_turn_changes_the_image_by_a_fraction():
+    # a real pixel integrates the light over its area: turned by half a column, it reads about the mean of
+    # its two neighbours' views. Nearest-texel sampling and hard edges made every pixel jump to one or the
+    # other (the ratio below was 0.49; a vision stage judged on such frames lost focal points to turns
+    # that a real camera would not lose them to)
+    cam = PanoramicCamera(World.load("one-room"), noise_sd=0, flicker=0.0)
+    col = 2 * math.pi / G.pano_width
+    ratios = []
+    for x, y, th in [(1.5, 2.5, 0.4), (2.2, 1.1, -2.0), (0.8, 3.0, 1.0)]:
+        a, b, half = (cam.scene(x, y, th + f * col) for f in (0.0, 1.0, 0.5))
+        ratios.append(np.abs(half - (a + b) / 2).mean() / np.abs(b - a).mean())
+    assert np.mean(ratios) < 0.4
+
+
+def test_the_circle_integrates_what_its_pixels_cover():
+    # towards the mirror's centre a camera pixel spans several panorama columns: fine detail there is
+    # averaged (as a real sensor does), not aliased into the circular image
+    cam = PanoramicCamera(World.load("one-room"), noise_sd=0, flicker=0.0)
+    cols = np.arange(G.pano_width)
+    stripes = np.broadcast_to(np.where(cols % 2 == 0, 60.0, 200.0).astype(np.float32), (G.pano_height, G.pano_width))
+    seen = cam.footprint(stripes)
+    assert np.allclose(seen[0], stripes[0])  # the outer rows: a camera pixel is a column
+    inner = seen[-5:]
+    assert np.abs(inner - 130.0).max() < 10.0  # the inner rows: 1-column stripes averaged away
+    assert seen.mean() == pytest.approx(stripes.mean(), rel=1e-3)  # nothing is lost or added
