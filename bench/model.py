@@ -204,8 +204,9 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
             "place_cells_ms": 1e3 * places}
 
 
-def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 120) -> dict:
-    """Which reference place is this? Ours (vision + one place cell per reference) vs ORB matching."""
+def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> dict:
+    """Which reference place is this? Ours (vision + one place cell per reference) vs ORB matching. (400
+    queries: with 120, an accuracy had a standard error of 2.5 points, as large as the difference measured.)"""
     cv2.setNumThreads(1)
     world = World.load("two-rooms")
     cam = PanoramicCamera(world, seed=5)
