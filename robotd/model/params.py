@@ -5,6 +5,13 @@ f_s and g_d (Eq. 1), the form of the field (Eq. 2) and the sensors (32
 landmarks per panorama, 12/16 IR). Everything else below was chosen for this
 implementation; the comment on each says why. Units: angles in radians unless
 named ``_deg``, times in cycles unless named ``_s``.
+
+The vision measurements quoted below were made on the simulator's camera as it was
+before its pixels integrated what they cover (nearest texels, hard edges, a circle
+sampled without averaging; changed in sim_backend/camera.py, December 2026). The
+parameters were not re-chosen on the new frames: re-measured with them, the same
+choices give fewer place cells and steadier winners (README, "Place recognition from
+images").
 """
 
 from __future__ import annotations
