@@ -69,11 +69,16 @@ class MirrorGeometry:
         col[outside], row[outside] = -10.0, -10.0
         return col.astype(np.float32), row.astype(np.float32)
 
+    def row_radii(self) -> np.ndarray:
+        """(pano_height,) the radius in the circular image of each panorama row (row 0: the outer one)."""
+        rows = np.arange(self.pano_height, dtype=np.float32)
+        return self.r_outer - rows / (self.pano_height - 1) * (self.r_outer - self.r_inner)
+
     def unwrap_maps(self) -> tuple[np.ndarray, np.ndarray]:
         """For cv2.remap: each panorama pixel's (x, y) in the circular image."""
-        rows, cols = np.mgrid[0 : self.pano_height, 0 : self.pano_width].astype(np.float32)
+        _, cols = np.mgrid[0 : self.pano_height, 0 : self.pano_width].astype(np.float32)
         bearing = cols / self.pano_width * 2 * np.pi
-        r = self.r_outer - rows / (self.pano_height - 1) * (self.r_outer - self.r_inner)
+        r = self.row_radii()[:, None]
         return (self.cx + r * np.sin(bearing)).astype(np.float32), (self.cy - r * np.cos(bearing)).astype(np.float32)
 
 
@@ -323,16 +328,14 @@ class PanoramicCamera:
         wide (one horizontal blur per band, the panorama wrapped round)."""
         if not hasattr(self, "_bands"):
             g = self.geom
-            r = g.r_outer - self._rows / (g.pano_height - 1) * (g.r_outer - g.r_inner)
-            w = g.pano_width / (2 * np.pi * np.maximum(r, 1.0))
+            w = g.pano_width / (2 * np.pi * np.maximum(g.row_radii(), 1.0))
             q = np.round(np.sqrt(np.maximum(w * w - 1.0, 0.0) / 12.0) * 4.0) / 4.0
             self._bands = [(float(v), np.nonzero(q == v)[0]) for v in np.unique(q) if v > 0]
         out = scene.copy()
-        for sigma, rows in self._bands:
+        for sigma, rows in self._bands:  # (the blur is along rows only: a band's rows need not be adjacent)
             pad = int(math.ceil(3 * sigma))
-            band = cv2.copyMakeBorder(scene[rows[0] : rows[-1] + 1], 0, 0, pad, pad, cv2.BORDER_WRAP)
-            out[rows[0] : rows[-1] + 1] = cv2.GaussianBlur(band, (2 * pad + 1, 1), sigma,
-                                                          borderType=cv2.BORDER_REPLICATE)[:, pad:-pad]
+            band = cv2.copyMakeBorder(np.ascontiguousarray(scene[rows]), 0, 0, pad, pad, cv2.BORDER_WRAP)
+            out[rows] = cv2.GaussianBlur(band, (2 * pad + 1, 1), sigma, borderType=cv2.BORDER_REPLICATE)[:, pad:-pad]
         return out
 
     def render(self, x: float, y: float, theta: float, frame: int = 0, occluder=None) -> np.ndarray:
