@@ -245,6 +245,8 @@ def test_send_and_watch_commands(bus_daemon):
 
 def test_map_show_draws_a_live_robot(bus_daemon, tmp_path):
     _, session, port = bus_daemon
+    # (a first place needs a few cycles: recruit_after)
+    assert wait_until(lambda: ask(session, "robot/t1/map", "")[1].get("place_cells", 0) > 0)
     ok, m = ask(session, "robot/t1/map", "")
     assert ok and len(m["place_xy"]) == m["place_cells"] and len(m["place_true_xy"]) == m["place_cells"]
     out = tmp_path / "live.png"

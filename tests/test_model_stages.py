@@ -24,7 +24,7 @@ def test_f_s_and_g_d_as_written():
         [1.0, 0.5, 0.0, 0.0])
 
 
-EQ1 = {"quorum": 1.0, "window_deg": 180.0}  # the place-cell rule reduces to Eq. 1 exactly
+EQ1 = {"quorum": 1.0, "window_deg": 180.0, "recruit_after": 1, "keep_margin": 0.0}  # Eq. 1 and its rule exactly
 
 
 def test_eq1_hand_computed():
@@ -138,7 +138,7 @@ def test_ten_percent_missed_landmarks_do_not_recruit():
     rng = np.random.default_rng(5)
     az = rng.uniform(0, 2 * np.pi, 30)
     pc = PlaceCells(30, PlaceParams())
-    pc.recognise(np.ones((1, 30)), az[None])
+    pc.learn_cell(np.ones(30), az)
     for _ in range(200):
         seen = (rng.random(30) >= 0.1).astype(float)
         win, act, rec = pc.recognise(seen[None], np.mod(az + rng.normal(0, 0.01, 30), 2 * np.pi)[None])
@@ -158,7 +158,7 @@ def test_winner_take_all_among_cells_above_rt():
 def test_batched_recognition_picks_each_agents_most_active_cell():  # (each agent its own pair index)
     rng = np.random.default_rng(3)
     for d in (0.3, 1.0, 2.0):
-        pc = PlaceCells(25, PlaceParams(rt=0.9, d=d), batch=4)
+        pc = PlaceCells(25, PlaceParams(rt=0.9, d=d, recruit_after=1, keep_margin=0.0), batch=4)
         L, th = (rng.random((4, 25)) < 0.6).astype(float), rng.uniform(0, 2 * np.pi, (4, 25))
         for step in range(300):
             if step % 4 == 0:
@@ -174,12 +174,72 @@ def test_batched_recognition_picks_each_agents_most_active_cell():  # (each agen
 
 
 def test_cells_grow_past_their_capacity_and_too_few_landmarks_is_no_place():
-    pc = PlaceCells(5, PlaceParams(rt=0.99, min_landmarks=3), capacity=2)
+    pc = PlaceCells(5, PlaceParams(rt=0.99, min_landmarks=3, recruit_after=1), capacity=2)
     for i in range(5):
         pc.recognise(np.ones((1, 5)), np.full((1, 5), 0.5 * i))
     assert pc.count[0] == 5 and pc.capacity >= 5
     win, _, rec = pc.recognise(np.array([[1.0, 1.0, 0, 0, 0]]), np.zeros((1, 5)))
     assert win[0] == -1 and not rec[0]
+
+
+def test_a_new_cell_only_after_recruit_after_cycles_without_a_place():
+    az = np.linspace(0.0, 6.0, 6)
+    pc = PlaceCells(12, PlaceParams(recruit_after=3))
+    seen = np.zeros((1, 12))
+    seen[0, :6] = 1.0
+    theta = np.zeros((1, 12))
+    theta[0, :6] = az
+    elsewhere = np.zeros((1, 12))
+    elsewhere[0, 6:] = 1.0
+    for expected in (-1, -1, 0):  # nothing known: a place only on the third cycle in a row
+        win, _, rec = pc.recognise(seen, theta)
+        assert win[0] == expected and rec[0] == (expected == 0)
+    # one unfamiliar frame between recognised ones (a noisy frame): no new place, the count starts again
+    for view in (elsewhere, seen, elsewhere, elsewhere, seen):
+        win, act, rec = pc.recognise(view, theta)
+        assert not rec[0]
+        assert win[0] == (0 if view is seen else -1)
+        if view is elsewhere:
+            assert act[0] == pytest.approx(pc.activity(view[0], theta[0]).max())  # the best P, below RT
+    assert pc.count[0] == 1
+    win, _, rec = pc.recognise(elsewhere, theta)
+    assert win[0] == -1 and pc.count[0] == 1
+    win, _, rec = pc.recognise(elsewhere, theta)
+    assert win[0] == -1 and not rec[0]
+    win, _, rec = pc.recognise(elsewhere, theta)
+    assert win[0] == 1 and rec[0] and pc.count[0] == 2  # the third in a row
+    for _ in range(5):  # learning off: never a new cell, however long it lasts (azimuths out of the window)
+        win, _, rec = pc.recognise(seen, np.mod(theta + 1.0, 2 * np.pi), learn=False)
+        assert win[0] == -1 and not rec[0]
+    with pytest.raises(ValueError, match="recruit_after"):
+        PlaceCells(3, PlaceParams(recruit_after=0))
+
+
+def test_the_current_place_holds_against_a_challenger_within_keep_margin():
+    pc = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.01, recruit_after=1))
+    pc.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
+    pc.learn_cell(np.ones(3), np.array([0.06, 1.06, 2.06]))
+    L = np.ones((1, 3))
+
+    def at(offset):
+        th = np.array([[0.0, 1.0, 2.0]]) + offset
+        p = pc.activity(L[0], th[0])
+        win, _, _ = pc.recognise(L, th)
+        return int(win[0]), p
+
+    assert at(0.0)[0] == 0  # its own view: cell 0
+    win, p = at(0.04)  # cell 1 is now more active, by less than the margin: cell 0 holds
+    assert p[1] > p[0] and p[1] - p[0] < 0.01 and win == 0
+    win, p = at(0.06)  # by more than the margin: cell 1 wins, and then holds in its turn
+    assert p[1] - p[0] > 0.01 and win == 1
+    win, p = at(0.02)
+    assert p[0] > p[1] and p[0] - p[1] < 0.01 and win == 1
+    assert at(0.0)[0] == 0
+    free = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1))
+    free.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
+    free.learn_cell(np.ones(3), np.array([0.06, 1.06, 2.06]))
+    free.recognise(L, np.array([[0.0, 1.0, 2.0]]))
+    assert free.recognise(L, np.array([[0.04, 1.04, 2.04]]))[0][0] == 1  # no margin: the frame decides
 
 
 # -- transitions ----------------------------------------------------------------------------------

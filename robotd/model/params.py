@@ -75,6 +75,26 @@ class PlaceParams:
     # 441 -> 217: wider fields, the paper's one-room count) but the winner is learned within 50 cm less often
     # (0.965 -> 0.91, 0.974 -> 0.915) and the same spot at two headings has the same winner less often
     # (0.74 -> 0.68, 0.75 -> 0.705): with tolerance doubled the 15-degree window decides instead of g_d
+    recruit_after: int = 3  # chosen: a new cell is recruited after this many cycles in a row with no cell at RT,
+    # not on the first. A camera frame is one noisy sample of the place (sensor noise, exposure, a landmark missed
+    # this frame); a place really new stays new as the robot moves on. If a frame fails with probability q by
+    # noise alone, q^3 of such failures recruit instead of q. The cost is the delay: two cycles, 5 cm at the
+    # exploration speed (0.25 m/s, 10 Hz), a tenth of a place field's half-width (P stays >= RT out to ~25 cm):
+    # in abstract mode, where there is no noise, this delay alone gives 11 % fewer cells (one room, 50,000 cycles:
+    # 139 -> 124). Measured (vision, one room, 10,000 cycles, seed 1), 1 / 2 / 3 / 5 cycles: 148 / 113 / 99 / 81
+    # cells; all four perturbations of ``robotd experiment recognition --noise`` at once: 468 -> 236 cells with 3
+    # (x3.2 -> x2.4 over the clean run). At visited spots seen again at random headings no frame fails when clean;
+    # with the perturbations 13 % fail, 40 % of those below the quorum and the rest with a mean azimuth error just
+    # over RT's 5.4 degrees: those failures last several frames (the same spot, a persistent occluder), so they
+    # are not all filtered out
+    keep_margin: float = 0.005  # chosen: the place the agent is in stays the winner while it is at RT and within
+    # this of the most active cell. Between two neighbouring cells the frame decides which is the more active: at a
+    # spot seen in 10 frames at random headings the difference of the two most active cells' P varies from frame
+    # to frame with sd 0.0033 (median of 30 spots; one room, vision), while the mean difference is under 0.0084 at
+    # half the spots. Without a margin the winner alternates between them as the noise goes, and every alternation
+    # is a transition of the map (section 4): 15 % of the transitions of a one-room exploration (vision, 10,000
+    # cycles, 529 -> 451, the same 99 cells). A challenger must beat the current place by more than that noise
+    # (1.5 sd). Abstract landmarks have no noise: there the margin only delays a change of winner by a few cm
     min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded); section 2:
     # "if all landmarks were fully recognized, only three of them will be needed"
     quorum: float = 1 / 3  # chosen: a place stays recognised while a third of its landmarks are found where it

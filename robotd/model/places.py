@@ -26,6 +26,16 @@ reason for taking "a greater number" of landmarks, section 2), down to
 ``quorum`` of them; below that P falls in proportion. With ``quorum = 1`` and
 ``window_deg = 180`` this is Eq. 1 exactly (tests check both).
 
+Two rules in time, where the paper speaks of one view: a cycle with no cell at
+RT is no place yet (winner -1, the agent stays in the place it was in), and a
+new cell is recruited only after ``recruit_after`` such cycles in a row (a
+frame is one noisy sample; a new place stays new as the robot moves on); and
+the cell the agent is in stays the winner while it is at RT and within
+``keep_margin`` of the most active one (two neighbouring cells trade places by
+the frame's noise, and each trade would be a transition). With
+``recruit_after = 1`` and ``keep_margin = 0`` the rule is the paper's, frame by
+frame. (PlaceParams: the reasons and the measurements.)
+
 Cost: P_k depends only on the cell's landmarks found within the window of
 where it learned them. An index of the learned (landmark, azimuth) pairs,
 sorted by landmark and azimuth bin (one bin >= the window wide), gives exactly
@@ -123,11 +133,15 @@ class PlaceCells:
             raise ValueError(f"place.d={self.p.d} must be in (0, 4]")
         if not 0.0 < self.p.quorum <= 1.0:
             raise ValueError(f"place.quorum={self.p.quorum} must be in (0, 1]")
+        if self.p.recruit_after < 1:
+            raise ValueError(f"place.recruit_after={self.p.recruit_after} must be at least 1 cycle")
         if not 0.0 < self.p.window_deg <= 180.0:
             raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
+        self.unrecognised = np.zeros(batch, dtype=np.int64)  # consecutive cycles with no cell at RT
+        self.current = np.full(batch, -1, dtype=np.int64)  # the last winner (the place the agent is in)
         self._index: list[_PairIndex | None] = [None] * batch  # per agent, rebuilt as cells are added
         self._alloc(capacity, n_landmarks)
 
@@ -197,8 +211,9 @@ class PlaceCells:
     def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
 
-        Returns ``winner`` (batch,) cell index (-1: too few landmarks to be a place),
-        ``activity`` (batch,) the winner's P, and ``recruited`` (batch,) bool. (``clean`` is accepted
+        Returns ``winner`` (batch,) cell index (-1: no place: too few landmarks, or no cell at RT and
+        not yet ``recruit_after`` such cycles in a row), ``activity`` (batch,) the winner's P (the best P
+        where there is no winner; 1 for a new cell), and ``recruited`` (batch,) bool. (``clean`` is accepted
         for callers of the earlier API; every view is normalised here.)"""
         L = np.asarray(L).reshape(self.batch, -1)
         theta = np.asarray(theta).reshape(self.batch, -1)
@@ -212,17 +227,29 @@ class PlaceCells:
             if np.count_nonzero(fl > 0) < self.p.min_landmarks:
                 continue
             p = self._scores(b, fl, th)
+            if len(p):
+                best[b] = float(p.max())
             if len(p) and p.max() >= self.p.rt:
                 winner[b] = int(np.argmax(p))  # the most active cell at or above RT (first on a tie)
-                best[b] = float(p[winner[b]])
-            elif learn:
+                c = int(self.current[b])
+                if 0 <= c < len(p) and c != winner[b] and p[c] >= self.p.rt and p[c] >= p.max() - self.p.keep_margin:
+                    winner[b] = c  # the place it is in holds against a challenger within the frames' noise
+                self.current[b] = winner[b]
+                self.unrecognised[b] = 0
+                continue
+            # no place: a new one once this has lasted ``recruit_after`` cycles (PlaceParams: why);
+            # until then the agent is in no recognised place (winner -1) and stays where it was
+            self.unrecognised[b] += 1
+            if learn and self.unrecognised[b] >= self.p.recruit_after:
                 recruit[b] = True
+                self.unrecognised[b] = 0
         if recruit.any():
             bs = np.nonzero(recruit)[0]
             fl = np.stack([views[b][0] for b in range(self.batch)])
             th = np.stack([views[b][1] for b in range(self.batch)])
             self._recruit(bs, fl > 0, th)
             winner[recruit] = self.count[recruit] - 1
+            self.current[recruit] = winner[recruit]
             best[recruit] = 1.0
         return winner, best, recruit
 
@@ -256,4 +283,5 @@ class PlaceCells:
         self._alloc(cap, max(nl, self.n_landmarks))
         self.omega[b, :k, :nl], self.theta[b, :k, :nl], self.length[b, :k] = st["omega"], st["theta"], st["length"]
         self.count[b] = k
+        self.unrecognised[b], self.current[b] = 0, -1
         self._index[b] = None
