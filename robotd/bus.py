@@ -10,6 +10,9 @@
 - ``state`` and ``events`` are also queryables (latched): a get answers the last state, and the last
   ``LATCHED_EVENTS`` events as a JSON list, so a monitor that subscribes late still sees what happened at
   start-up;
+- ``camera``: the camera's frame as JPEG (``image/jpeg``), at most ``CAMERA_HZ``, and ``model``: the place
+  cells' activities, the winner and the neural field (JSON, :class:`robotd.messages.ModelView`), at most
+  ``MODEL_HZ``; both only while something subscribes (zenoh's matching status: no encoding for nobody);
 - a liveliness token ``robot/<name>``.
 
 Defaults: peer mode, listening on ``tcp/127.0.0.1:7447``, multicast scouting off.
@@ -36,6 +39,8 @@ from .logs import Throttle
 
 log = logging.getLogger("robotd.bus")
 LATCHED_EVENTS = 50
+CAMERA_HZ = 2.0  # a live view's frames: the camera runs at the loop's rate, a viewer needs a glance
+MODEL_HZ = 5.0  # place-cell activities (one float a cell) and the field's 360 values: a plot's refresh rate
 
 JSON = zenoh.Encoding.APPLICATION_JSON
 
@@ -108,6 +113,9 @@ class Bus:
         self._last_events: collections.deque[str] = collections.deque(maxlen=LATCHED_EVENTS)
         self._state_q = self.session.declare_queryable(f"{self.prefix}/state", self._on_latched_state)
         self._events_q = self.session.declare_queryable(f"{self.prefix}/events", self._on_latched_events)
+        self._camera = self.session.declare_publisher(f"{self.prefix}/camera", encoding=zenoh.Encoding.IMAGE_JPEG)
+        self._model = self.session.declare_publisher(f"{self.prefix}/model", encoding=JSON)
+        self._sent_at = {"camera": -1e9, "model": -1e9}
         self._token = self.session.liveliness().declare_token(self.prefix)
         self.rejected = 0
         self.accepted = 0
@@ -161,6 +169,30 @@ class Bus:
         text = json.dumps(event)
         self._last_events.append(text)
         self._events.put(text)
+
+    def _due(self, kind: str, publisher, hz: float, now: float) -> bool:
+        if now - self._sent_at[kind] < 1.0 / hz or not publisher.matching_status.matching:
+            return False
+        self._sent_at[kind] = now
+        return True
+
+    def offer_camera(self, image, now: float) -> bool:
+        """Publish ``image`` (grey or BGR uint8) as JPEG if a subscriber listens and ``CAMERA_HZ`` allows."""
+        if image is None or not self._due("camera", self._camera, CAMERA_HZ, now):
+            return False
+        import cv2
+
+        ok, jpg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 80])
+        if ok:
+            self._camera.put(jpg.tobytes())
+        return bool(ok)
+
+    def offer_model(self, view: Callable[[], dict], now: float) -> bool:
+        """Publish ``view()`` on ``model`` if a subscriber listens and ``MODEL_HZ`` allows (built only then)."""
+        if not self._due("model", self._model, MODEL_HZ, now):
+            return False
+        self._model.put(json.dumps(view()))
+        return True
 
     def close(self) -> None:
         try:

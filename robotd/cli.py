@@ -284,6 +284,60 @@ def cmd_map_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_foxglove(args: argparse.Namespace) -> int:
+    """Serve a robot to Foxglove / Lichtblick (the Foxglove WebSocket protocol) until SIGINT or SIGTERM."""
+    import signal
+    import threading
+
+    import zenoh
+
+    from .bus import client_config
+    from .foxglove_bridge import FoxgloveBridge, layout
+
+    if args.write_layout:
+        try:
+            with open(args.write_layout, "w") as f:
+                f.write(json.dumps(json.loads(layout()), indent=1) + "\n")
+        except OSError as e:
+            print(f"robotd foxglove: --write-layout {args.write_layout}: {e.strerror}", file=sys.stderr)
+            return 1
+        print(f"robotd foxglove: layout -> {args.write_layout} (Foxglove: Layouts, Import from file)")
+        return 0
+    tls: list[bytes | None] = []
+    for flag, path in (("--tls-cert", args.tls_cert), ("--tls-key", args.tls_key)):
+        if path is None:
+            tls.append(None)
+            continue
+        try:
+            with open(path, "rb") as f:
+                tls.append(f.read())
+        except OSError as e:
+            print(f"robotd foxglove: {flag} {path}: {e.strerror}", file=sys.stderr)
+            return 2
+    if (tls[0] is None) != (tls[1] is None):
+        print("robotd foxglove: --tls-cert and --tls-key go together", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    with zenoh.open(client_config(args.connect)) as session:
+        try:
+            bridge = FoxgloveBridge(session, name=args.name, host=args.host, port=args.port, tls_cert=tls[0],
+                                    tls_key=tls[1])
+        except RuntimeError as e:  # the SDK's own errors (a port in use) are RuntimeErrors
+            print(f"robotd foxglove: could not serve on {args.host}:{args.port}: {e}", file=sys.stderr)
+            return 1
+        scheme = "wss" if tls[0] else "ws"
+        print(f"robotd foxglove: serving {args.name or 'the first robot seen'} from {', '.join(args.connect)} "
+              f"on {scheme}://{args.host}:{bridge.port} (open it in Foxglove: Open connection, "
+              f"Foxglove WebSocket; layout: foxglove/robotd-layout.json)", flush=True)
+        try:
+            stop.wait(args.duration if args.duration else None)
+        finally:
+            bridge.close()
+    return 0
+
+
 STALE_S = 1.0  # watch marks a state older than this as stale
 
 
@@ -572,6 +626,20 @@ def build_parser() -> argparse.ArgumentParser:
                             help="with --once: give up after this many seconds without a state")
             sp.add_argument("--duration", type=_positive, default=None)
             sp.set_defaults(func=cmd_watch)
+
+    fx = sub.add_parser("foxglove", help="serve a live robot to Foxglove / Lichtblick (WebSocket; the "
+                                         "'foxglove' extra)")
+    fx.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                    help="zenoh endpoint of the robot (default tcp/127.0.0.1:7447)")
+    fx.add_argument("--name", default=None, help="the robot to bridge (default: the first whose state arrives)")
+    fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default loopback only)")
+    fx.add_argument("--port", type=int, default=8765)
+    fx.add_argument("--tls-cert", default=None, metavar="PEM", help="serve wss:// with this certificate ...")
+    fx.add_argument("--tls-key", default=None, metavar="PEM", help="... and this private key")
+    fx.add_argument("--duration", type=_positive, default=None, help="stop after this many seconds")
+    fx.add_argument("--write-layout", default=None, metavar="FILE.json",
+                    help="write the Foxglove layout of these channels (foxglove/robotd-layout.json) and exit")
+    fx.set_defaults(func=cmd_foxglove)
 
     rp = sub.add_parser("replay", help="run the model on a recording; exit 1 at the first divergent cycle")
     rp.add_argument("file")

@@ -103,3 +103,12 @@ class Throttle:
         self.log.warning(msg + (f" ({held} more like it in the last {self.period_s:g} s not logged)" if held else ""),
                          *args)
         return True
+
+
+def event_level(kind: str) -> int:
+    """The log level of an event: faults are warnings, failures to keep data are errors."""
+    if kind.endswith("_failed") or kind in ("recording_stopped", "model_unreadable"):
+        return logging.ERROR
+    if kind.endswith("_lost"):
+        return logging.WARNING
+    return logging.DEBUG if kind in ("model", "mode") else logging.INFO

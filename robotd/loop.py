@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import queue
 import threading
@@ -37,6 +38,7 @@ import numpy as np
 from . import messages as M
 from .cycle import Cycle, Odometry, Readings
 from .diagnostics import Diagnostics
+from .logs import event_level
 from .mapview import map_message
 from .messages import Command
 from .metrics import Metrics
@@ -50,15 +52,6 @@ STAGES = ("sense", "model", "act", "publish")
 SAVE_RETRY_S = 10.0  # a failed map save is tried again this much later (not at the next save_every_s)
 
 log = logging.getLogger("robotd.loop")
-
-
-def _level(kind: str) -> int:
-    """The log level of an event: faults are warnings, failures to keep data are errors."""
-    if kind.endswith("_failed") or kind in ("recording_stopped", "model_unreadable"):
-        return logging.ERROR
-    if kind.endswith("_lost"):
-        return logging.WARNING
-    return logging.DEBUG if kind in ("model", "mode") else logging.INFO
 
 
 RATE_WINDOW = 20  # cycles over which the achieved rate is measured and a lost rate is judged
@@ -126,6 +119,15 @@ class Daemon:
         self.metrics: Metrics | None = None  # the [metrics] endpoint, given each cycle's state
         self.recording_error: str | None = None  # why the recording stopped, if it did
 
+    def model_view(self, cycle: int, heading_deg: float | None) -> M.ModelView:
+        """The place cells' activities and the neural field now (``robot/<name>/model``)."""
+        a = self.agent
+        field = a.field
+        u = np.interp(np.arange(360.0), np.degrees(field.x), field.u, period=360.0)
+        return M.ModelView(cycle, int(a.place), np.round(a.places.last_activity[0], 4).tolist(),
+                           np.round(u, 3).tolist(), round(math.degrees(field.peak()), 1),
+                           None if heading_deg is None else round(float(heading_deg), 1))
+
     # -- lifecycle ----------------------------------------------------------------------------------
     def request_stop(self, *_args) -> None:
         self._stop.set()
@@ -134,7 +136,7 @@ class Daemon:
         ev = M.to_json(M.Event(round(self.clock(), 3), self.stats.cycles, kind, detail))
         self.events.append(ev)
         del self.events[:-200]
-        log.log(_level(kind), "%s%s", kind, "".join(f" {k}={v}" for k, v in detail.items()))
+        log.log(event_level(kind), "%s%s", kind, "".join(f" {k}={v}" for k, v in detail.items()))
         if self.bus is not None:
             self.bus.publish_event(ev)
         if self.recorder is not None:
@@ -347,6 +349,10 @@ class Daemon:
         state = M.to_json(self.state_message(r, d))
         if self.bus is not None and st.cycles % self.publish_every == 0:
             self.bus.publish_state(state)
+        if self.bus is not None:  # live views, only while someone subscribes (bus.py)
+            now = self.clock()
+            self.bus.offer_camera(r.frame, now)
+            self.bus.offer_model(lambda: M.to_json(self.model_view(st.cycles - 1, r.heading_deg)), now)
         if self.recorder is not None:
             self.recorder.state(state)
             self._check_recording()

@@ -105,18 +105,35 @@ def parse_map(text: str) -> dict:
     return m
 
 
+def transition_strength(m: dict) -> np.ndarray:
+    """Per transition of a map message, 0..1: the strongest cognitive-map link into it, from the weakest link of
+    this map (links decay towards the map's floor, section 5) to 1. A transition no link leads to: 0."""
+    strength = np.zeros(len(m["transitions"]))
+    if not m["links"]:
+        return strength
+    links = np.asarray(m["links"], float)
+    np.maximum.at(strength, links[:, 1].astype(np.int64), links[:, 2])
+    floor = min(float(links[:, 2].min()), 0.99)
+    return np.clip((strength - floor) / (1.0 - floor), 0.0, 1.0)
+
+
+def place_positions(m: dict, truth: bool = False) -> np.ndarray:
+    """(place_cells, 2) east/north metres of each place of a map message; NaN where unknown."""
+    n = int(m["place_cells"])
+    xy = np.full((n, 2), np.nan)
+    for i, p in enumerate((m.get("place_true_xy" if truth else "place_xy") or [])[:n]):
+        if p is not None:
+            xy[i] = p
+    return xy
+
+
 def draw(m: dict, truth: bool = False, size: int = 720, walls: np.ndarray | None = None) -> np.ndarray:
     """The picture of a map message (JSON). ``truth``: places at their true positions (simulator);
     ``walls``: (n, 4) wall segments x0, y0, x1, y1 drawn behind (the simulated world, in the true frame)."""
-    key = "place_true_xy" if truth else "place_xy"
-    pts = m.get(key)
-    if truth and pts is None:
+    if truth and m.get("place_true_xy") is None:
         raise ValueError("map show --truth: this map has no true positions (only the simulator knows them)")
     n = int(m["place_cells"])
-    xy = np.full((n, 2), np.nan)
-    for i, p in enumerate((pts or [])[:n]):
-        if p is not None:
-            xy[i] = p
+    xy = place_positions(m, truth)
     known = np.isfinite(xy).all(axis=1)
     robot = None if truth or m.get("robot_xy") is None else np.asarray(m["robot_xy"], float)
     shown = xy[known] if robot is None else np.vstack([xy[known], robot[None]])
@@ -136,19 +153,12 @@ def draw(m: dict, truth: bool = False, size: int = 720, walls: np.ndarray | None
                np.arange(math.ceil((mid[1] - span / 2) / step) * step, mid[1] + span / 2, step).tolist(), ".1f")
     for x0, y0, x1, y1 in (walls if walls is not None else ()):
         cv2.line(plot.img, plot.px(x0, y0), plot.px(x1, y1), WALL, 2, cv2.LINE_AA)
-    # each transition's strength: the strongest cognitive-map link into it, shaded from the weakest link of
-    # this map (links decay towards the map's floor) to 1
-    strength = np.zeros(len(m["transitions"]))
-    floor = 0.0
-    if m["links"]:
-        links = np.asarray(m["links"], float)
-        np.maximum.at(strength, links[:, 1].astype(np.int64), links[:, 2])
-        floor = min(float(links[:, 2].min()), 0.99)
+    strength = transition_strength(m)
     order = np.argsort(strength, kind="stable")  # strongest drawn last, on top
     for t in order.tolist():
         s, g = m["transitions"][t]
         if s < n and g < n and known[s] and known[g]:
-            shade = int(round(225 - 200 * min(max((strength[t] - floor) / (1.0 - floor), 0.0), 1.0)))
+            shade = int(round(225 - 200 * strength[t]))
             cv2.line(plot.img, plot.px(*xy[s]), plot.px(*xy[g]), (shade, shade, shade), 1, cv2.LINE_AA)
     for i in np.nonzero(known)[0].tolist():
         cv2.circle(plot.img, plot.px(*xy[i]), 3, PLACE, -1, cv2.LINE_AA)

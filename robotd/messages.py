@@ -166,12 +166,26 @@ class MapMessage:
     schema_version: int = SCHEMA_VERSION
 
 
+@dataclass
+class ModelView:
+    """``robot/<name>/model``: the model's inside, for live plots (at most ``bus.MODEL_HZ``)."""
+
+    cycle: int
+    place: int  # the winning place cell (-1: none)
+    place_activity: list[float]  # P of every place cell at this cycle (Eq. 1; empty: no place seen)
+    field: list[float]  # the neural field's activity u, one value per degree of azimuth from north (Eq. 2)
+    field_peak_deg: float  # where u is highest: the direction the field chose (section 8)
+    heading_deg: float | None  # the robot's azimuth now (the field's frame)
+    schema_version: int = SCHEMA_VERSION
+
+
 MESSAGES: dict[str, type] = {  # schema name -> dataclass (the names on MCAP channels)
     "robotd.State": State,
     "robotd.Event": Event,
     "robotd.Cycle": CycleRecord,
     "robotd.Command": Command,
     "robotd.Map": MapMessage,
+    "robotd.Model": ModelView,
 }
 
 

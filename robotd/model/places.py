@@ -142,6 +142,8 @@ class PlaceCells:
         self.count = np.zeros(batch, dtype=np.int64)
         self.unrecognised = np.zeros(batch, dtype=np.int64)  # consecutive cycles with no cell at RT
         self.current = np.full(batch, -1, dtype=np.int64)  # the last winner (the place the agent is in)
+        # each agent's P of every cell at its last recognise() (for live views; the rule never reads it back)
+        self.last_activity: list[np.ndarray] = [np.zeros(0)] * batch
         self._index: list[_PairIndex | None] = [None] * batch  # per agent, rebuilt as cells are added
         self._alloc(capacity, n_landmarks)
 
@@ -225,8 +227,10 @@ class PlaceCells:
             fl, th = self._view(L[b], theta[b])
             views.append((fl, th))
             if np.count_nonzero(fl > 0) < self.p.min_landmarks:
+                self.last_activity[b] = np.zeros(int(self.count[b]))
                 continue
             p = self._scores(b, fl, th)
+            self.last_activity[b] = p
             if len(p):
                 best[b] = float(p.max())
             if len(p) and p.max() >= self.p.rt:
