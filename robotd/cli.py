@@ -28,7 +28,7 @@ def effective_config(args: argparse.Namespace):
         cfg = C.override(cfg, "zenoh", listen=tuple(args.zenoh_listen) if args.zenoh_listen else None,
                          connect=tuple(args.zenoh_connect) if args.zenoh_connect else None,
                          config_file=args.zenoh_config)
-    return cfg
+    return C.ros2_network(cfg)
 
 
 def make_backend(cfg):
@@ -172,6 +172,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     bus.map_provider = daemon.map_json
     daemon.bus = bus
     daemon.metrics = metrics
+    if cfg.ros2.enabled:
+        from firmware_protocol.profiles import ir_angles_rad
+
+        from .ros2 import IrRange, Ros2Node
+
+        prof = backend.profile
+        try:
+            daemon.ros2 = Ros2Node(bus.session, cfg.ros2, ir_angles_deg=[math.degrees(a) for a in ir_angles_rad(prof)],
+                                   ir_range_m=IrRange(prof.ir_max, cfg.ros2.ir_half_range_m),
+                                   wheel_base_m=daemon.kernel.agent.body.wheel_base_m,
+                                   on_command=lambda cmd: bus.commands.put((cmd, {"ok": True, "from": "ros2"})))
+        except BaseException:
+            bus.close()
+            raise
+        ns = cfg.ros2.namespace or "/"
+        print(f"robotd {cfg.robot.name}: ROS 2 ({cfg.ros2.distro}, domain {cfg.ros2.domain_id}, namespace {ns}): "
+              f"odom, tf, ir/range_<i>; cmd_vel; zenoh connect {', '.join(cfg.zenoh.connect)}", flush=True)
     signal.signal(signal.SIGTERM, daemon.request_stop)
     signal.signal(signal.SIGINT, daemon.request_stop)
     live = args.status or (args.status is None and sys.stdout.isatty())

@@ -4,6 +4,7 @@ A command is a JSON object, one of::
 
     {"mode": "explore"} | {"mode": "stop"} | {"mode": "joystick", "heading_deg": 90}
     {"mode": "goal", "goal": "drink"} | {"save": true} | {"learning": false}
+    {"mode": "velocity", "linear_mps": 0.1, "angular_rps": 0.5}   (ROS 2 cmd_vel arrives as this)
 
 :func:`parse` returns a :class:`Command` or raises :class:`CommandError` whose
 ``field`` names what was wrong; the loop applies only parsed commands.
@@ -28,7 +29,8 @@ __all__ = ["GOALS", "KEYS", "MODES", "Command", "CommandError", "parse"]
 
 MODES = _MODES  # the agent's registry (robotd.model.agent)
 GOALS = ModelParams().motivation.kinds  # section 5's motivations
-KEYS = {"mode", "heading_deg", "goal", "save", "learning"}
+KEYS = {"mode", "heading_deg", "goal", "save", "learning", "linear_mps", "angular_rps"}
+MAX_VELOCITY = {"linear_mps": 5.0, "angular_rps": 20.0}  # beyond any small robot: a typo, not a command
 MAX_PAYLOAD = 4096  # bytes
 SHOW = 40  # characters of a bad value quoted in an error
 
@@ -96,10 +98,37 @@ def parse(payload: bytes | str | dict) -> Command:
             raise CommandError("goal", f"{_show(goal)} is not one of {GOALS}")
         if mode != "goal":
             raise CommandError("goal", "only with mode goal")
+    velocity = []
+    for key in ("linear_mps", "angular_rps"):
+        x = d.get(key)
+        if x is not None:
+            x = _number(key, x)
+            if abs(x) > MAX_VELOCITY[key]:
+                raise CommandError(key, f"{_show(x)} is beyond +-{MAX_VELOCITY[key]:g}")
+            if mode != "velocity":
+                raise CommandError(key, "only with mode velocity")
+        velocity.append(x)
+    if mode == "velocity" and velocity == [None, None]:
+        raise CommandError("linear_mps", "velocity mode needs linear_mps and/or angular_rps")
     save = d.get("save", False)
     if not isinstance(save, bool):
         raise CommandError("save", f"{_show(save)} is not true/false")
     learning = d.get("learning")
     if learning is not None and not isinstance(learning, bool):
         raise CommandError("learning", f"{_show(learning)} is not true/false")
-    return Command(mode, None if heading is None else float(heading) % 360.0, goal, save, learning)
+    lin, ang = velocity
+    if mode == "velocity":
+        lin, ang = lin or 0.0, ang or 0.0
+    return Command(mode, None if heading is None else float(heading) % 360.0, goal, save, learning, lin, ang)
+
+
+def _number(key: str, x) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise CommandError(key, f"{_show(x)} is not a number")
+    try:
+        x = float(x)
+    except OverflowError:
+        raise CommandError(key, f"{_show(x)} is too large") from None
+    if not math.isfinite(x):
+        raise CommandError(key, f"{_show(x)} is not a finite number")
+    return x

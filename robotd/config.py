@@ -24,6 +24,8 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     [zenoh]                   # listen, connect, config_file, publish_every, and [zenoh.extra] passed through
     [metrics]
     listen = ""               # "127.0.0.1:9108": a Prometheus /metrics endpoint ("" = none; robotd[metrics])
+    [ros2]                    # enabled = true: ROS 2 topics as rmw_zenoh's (robotd[ros2]); domain_id, namespace,
+                              # distro = "jazzy" | "humble"; robotd then connects to the rmw_zenoh router on 7447
 """
 
 from __future__ import annotations
@@ -114,6 +116,20 @@ class MetricsConfig:
         return host.strip("[]"), int(port)
 
 
+ROS2_DISTROS = ("jazzy", "humble")
+
+
+@dataclass(frozen=True)
+class Ros2Config:
+    enabled: bool = False
+    domain_id: int = 0  # ROS_DOMAIN_ID
+    namespace: str = ""  # e.g. "/robot1": the topics become /robot1/odom, ...
+    distro: str = "jazzy"  # message layouts and type hashes: humble has no hashes and an older Range
+    node: str = "robotd"  # the ROS node name the topics belong to
+    router: str = "tcp/127.0.0.1:7447"  # the rmw_zenoh router (rmw_zenohd) robotd connects to
+    ir_half_range_m: float = 0.03  # /ir/range_<i>: the distance at which an IR reading halves (calibrate)
+
+
 @dataclass(frozen=True)
 class Config:
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -122,6 +138,7 @@ class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    ros2: Ros2Config = field(default_factory=Ros2Config)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -189,6 +206,12 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (cfg.camera.abstract_azimuth_noise_deg >= 0, "camera", "abstract_azimuth_noise_deg",
          cfg.camera.abstract_azimuth_noise_deg, ">= 0"),
         (cfg.zenoh.publish_every >= 1, "zenoh", "publish_every", cfg.zenoh.publish_every, ">= 1"),
+        (0 <= cfg.ros2.domain_id <= 232, "ros2", "domain_id", cfg.ros2.domain_id, "in [0, 232] (ROS_DOMAIN_ID)"),
+        (cfg.ros2.distro in ROS2_DISTROS, "ros2", "distro", cfg.ros2.distro, f"one of {ROS2_DISTROS}"),
+        (_ros_name(cfg.ros2.namespace, namespace=True), "ros2", "namespace", cfg.ros2.namespace,
+         'empty or a ROS namespace ("/robot1": letters, digits, "_" and "/")'),
+        (_ros_name(cfg.ros2.node), "ros2", "node", cfg.ros2.node, "a ROS node name (letters, digits, '_')"),
+        (cfg.ros2.ir_half_range_m > 0, "ros2", "ir_half_range_m", cfg.ros2.ir_half_range_m, "> 0 metres"),
     ]
     for ok, table, key, value, want in checks:
         if not ok:
@@ -200,9 +223,18 @@ def validate(cfg: Config, origin: str = "config") -> Config:
     return cfg
 
 
+def _ros_name(name: str, namespace: bool = False) -> bool:
+    """A ROS 2 node name or (``namespace``) an empty or absolute namespace, by ROS's naming rules."""
+    import re
+
+    if namespace:
+        return name == "" or re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", name) is not None
+    return re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name) is not None
+
+
 def from_dict(d: dict, origin: str = "config") -> Config:
     tables = {"robot": RobotConfig, "base": BaseConfig, "compass": CompassConfig, "camera": CameraConfig,
-              "zenoh": ZenohConfig, "metrics": MetricsConfig}
+              "zenoh": ZenohConfig, "metrics": MetricsConfig, "ros2": Ros2Config}
     unknown = set(d) - set(tables)
     if unknown:
         raise ConfigError(f"{origin}: unknown table(s) {sorted(unknown)}; known: {sorted(tables)}")
@@ -231,6 +263,17 @@ def load(path: str | Path | None) -> Config:
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{p}: not valid TOML: {e}") from None
     return from_dict(data, str(p))
+
+
+def ros2_network(cfg: Config) -> Config:
+    """With ``[ros2] enabled``, robotd joins the rmw_zenoh network: it connects to the router (``[ros2]
+    router``, rmw_zenohd listens on 7447) instead of listening on 7447 itself, unless ``[zenoh] listen`` was
+    set to something else. Without ``[ros2]``, the configuration as it is."""
+    z = cfg.zenoh
+    if not cfg.ros2.enabled or z.listen != ZenohConfig().listen:
+        return cfg
+    connect = z.connect if cfg.ros2.router in z.connect else (*z.connect, cfg.ros2.router)
+    return replace(cfg, zenoh=replace(z, listen=("tcp/127.0.0.1:0",), connect=connect))
 
 
 def override(cfg: Config, table: str, **values) -> Config:

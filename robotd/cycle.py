@@ -106,10 +106,13 @@ class CycleOutput:
             decision=DecisionView(wheels=[float(w) for w in d.wheels], mode=d.mode, place=d.place))
 
 
+HELD = ("joystick", "velocity")  # modes a teleoperation client must keep sending
+
+
 class Cycle:
     """The kernel: one agent and its odometry.
 
-    ``joystick_timeout``: cycles a joystick command holds; without a new one the robot stops and a
+    ``joystick_timeout``: cycles a joystick or velocity command holds; without a new one the robot stops and a
     ``joystick_timeout`` event says so (an operator's client that disappears must not leave the robot
     driving; ROS 2 diff_drive's ``cmd_vel_timeout`` is 0.5 s). Counted in cycles, not read off a clock,
     so a replay stops at the same cycle. 0: no timeout."""
@@ -144,8 +147,12 @@ class Cycle:
     def apply(self, cmd: Command) -> list[tuple[str, dict]]:
         events = []
         if cmd.mode is not None:
-            self.agent.set_mode(cmd.mode, heading_deg=cmd.heading_deg, goal=cmd.goal)
-            events.append(("mode", {"mode": cmd.mode, "heading_deg": cmd.heading_deg, "goal": cmd.goal}))
+            velocity = None if cmd.mode != "velocity" else (cmd.linear_mps or 0.0, cmd.angular_rps or 0.0)
+            self.agent.set_mode(cmd.mode, heading_deg=cmd.heading_deg, goal=cmd.goal, velocity=velocity)
+            detail = {"mode": cmd.mode, "heading_deg": cmd.heading_deg, "goal": cmd.goal}
+            if velocity is not None:
+                detail |= {"linear_mps": velocity[0], "angular_rps": velocity[1]}
+            events.append(("mode", detail))
         if cmd.learning is not None:
             self.agent.learning = cmd.learning
         return events
@@ -163,9 +170,9 @@ class Cycle:
         for cmd in commands:
             events += self.apply(cmd)
             save = save or cmd.save
-            if cmd.mode == "joystick":
+            if cmd.mode in HELD:
                 self._joystick_at = n
-        if self.joystick_timeout and self.agent.mode == "joystick" and n - self._joystick_at >= self.joystick_timeout:
+        if self.joystick_timeout and self.agent.mode in HELD and n - self._joystick_at >= self.joystick_timeout:
             self.agent.set_mode("stop")
             events.append(("joystick_timeout", {"after_cycles": n - self._joystick_at, "mode": "stop"}))
         self.odometry.update(r.encoders, r.heading_deg)

@@ -32,6 +32,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -117,6 +118,8 @@ class Daemon:
         self.save_failures = 0  # consecutive failed map saves (0: the last save worked)
         self.diagnostics = Diagnostics()
         self.metrics: Metrics | None = None  # the [metrics] endpoint, given each cycle's state
+        self.ros2: Any = None  # a robotd.ros2.Ros2Node with [ros2] enabled: the state as ROS 2 topics
+        self.ros2_errors = 0
         self.recording_error: str | None = None  # why the recording stopped, if it did
 
     def model_view(self, cycle: int, heading_deg: float | None) -> M.ModelView:
@@ -349,6 +352,13 @@ class Daemon:
         state = M.to_json(self.state_message(r, d))
         if self.bus is not None and st.cycles % self.publish_every == 0:
             self.bus.publish_state(state)
+        if self.ros2 is not None:
+            try:
+                self.ros2.publish(state, self.period)
+            except Exception as e:  # the ROS side must never stop the robot's loop
+                self.ros2_errors += 1
+                if self.ros2_errors == 1:
+                    log.warning("ros2: publishing failed (%s: %s); counting further failures", type(e).__name__, e)
         if self.bus is not None:  # live views, only while someone subscribes (bus.py)
             now = self.clock()
             self.bus.offer_camera(r.frame, now)

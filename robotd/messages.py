@@ -121,6 +121,8 @@ class Command:
     goal: str | None = None
     save: bool = False
     learning: bool | None = None
+    linear_mps: float | None = None  # mode velocity: forward speed
+    angular_rps: float | None = None  # mode velocity: turn rate, counter-clockwise
 
 
 @dataclass

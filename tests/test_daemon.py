@@ -83,7 +83,10 @@ def test_config_check_command(tmp_path):
     [(b"{not json", "payload"), (b"[1, 2]", "payload"), (b"{}", "payload"), (b'{"mode": "fly"}', "mode"),
      (b'{"mode": "joystick"}', "heading_deg"), (b'{"mode": "joystick", "heading_deg": "north"}', "heading_deg"),
      (b'{"mode": "goal", "goal": "sleep"}', "goal"), (b'{"goal": "eat"}', "goal"), (b'{"speed": 1}', "speed"),
-     (b'{"save": "yes"}', "save")],
+     (b'{"save": "yes"}', "save"), (b'{"mode": "velocity"}', "linear_mps"),
+     (b'{"linear_mps": 0.1}', "linear_mps"), (b'{"mode": "velocity", "angular_rps": 1e9}', "angular_rps"),
+     (b'{"mode": "velocity", "linear_mps": true}', "linear_mps"),
+     (b'{"mode": "velocity", "linear_mps": NaN}', "linear_mps")],
 )
 def test_malformed_commands_name_the_field(payload, field):
     with pytest.raises(CommandError) as e:
@@ -95,6 +98,8 @@ def test_good_commands():
     assert parse(b'{"mode": "joystick", "heading_deg": 450}').heading_deg == 90.0
     assert parse('{"mode": "goal", "goal": "drink"}').goal == "drink"
     assert parse({"save": True}).save
+    v = parse(b'{"mode": "velocity", "angular_rps": -0.5}')
+    assert (v.mode, v.linear_mps, v.angular_rps) == ("velocity", 0.0, -0.5)
 
 
 def test_sd_notify_over_a_datagram_socket(tmp_path):

@@ -34,7 +34,7 @@ from .places import PlaceCells
 from .planner import Candidate, Planner, activity_from_costs
 from .transitions import TransitionCells
 
-MODES = ("explore", "goal", "joystick", "stop")
+MODES = ("explore", "goal", "joystick", "velocity", "stop")  # velocity: wheel speeds from (v, w), e.g. ROS cmd_vel
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,7 @@ class Agent:
         self.learning = True
         self.planning = True  # False: goal mode without the map (the goals experiment's random-walk control)
         self.joystick_deg = 0.0
+        self.velocity = (0.0, 0.0)  # velocity mode's (m/s, rad/s)
         self.place = -1
         self._last_enc: tuple[int, int] | None = None
         self._holding = False  # holding still for want of a compass heading
@@ -120,9 +121,16 @@ class Agent:
         self.strict = p.plan.strict
 
     # -- commands from outside -----------------------------------------------------------------
-    def set_mode(self, mode: str, heading_deg: float | None = None, goal: str | None = None) -> None:
+    def set_mode(self, mode: str, heading_deg: float | None = None, goal: str | None = None,
+                 velocity: tuple[float, float] | None = None) -> None:
+        """``velocity``: with mode velocity, (forward m/s, counter-clockwise rad/s), driven as they are (a
+        teleoperation or a ROS 2 ``cmd_vel``; the model goes on learning places on the way, as in joystick mode)."""
         if mode not in MODES:
             raise ValueError(f"mode {mode!r} not one of {MODES}")
+        if mode == "velocity":
+            if velocity is None or not all(math.isfinite(x) for x in velocity):
+                raise ValueError("velocity mode needs a finite (linear m/s, angular rad/s)")
+            self.velocity = (float(velocity[0]), float(velocity[1]))
         if mode == "joystick":
             if heading_deg is None or not math.isfinite(heading_deg):
                 raise ValueError("joystick mode needs a finite heading_deg")
@@ -278,6 +286,8 @@ class Agent:
         f = self.field
         if self.mode == "joystick":
             return f.target_input([math.radians(self.joystick_deg)], [1.0])
+        if self.mode == "velocity":  # the wheels follow the command, not the field
+            return np.zeros(f.p.n)
         resting = self.mode == "goal" and obs.on_source is not None and obs.on_source == dec.goal
         if self.mode in ("explore", "goal") and self._stuck(obs.cycle, dec, resting):
             return f.target_input([self._explore_dir], [1.0])
@@ -327,14 +337,17 @@ class Agent:
 
     def _wheels(self, heading: float, ir, on_source: str | None, active: str | None):
         fp = self.params.field_
-        turn_cw = self.field.turn_rate(heading)
-        w = -turn_cw  # counter-clockwise positive, as the body turns
-        front = 0.0
-        if ir is not None:
-            a = np.radians(np.asarray(self.body.ir_angles_deg, float))
-            strength = np.clip(np.asarray(ir, float) / fp.obstacle_ir_scale, 0, 1)
-            front = float((strength * (np.cos(a) > math.cos(math.radians(50)))).max())
-        v = fp.speed * (1.0 - front) * max(0.0, 1.0 - 0.8 * abs(w) / fp.max_turn)
+        if self.mode == "velocity":
+            v, w = self.velocity
+        else:
+            turn_cw = self.field.turn_rate(heading)
+            w = -turn_cw  # counter-clockwise positive, as the body turns
+            front = 0.0
+            if ir is not None:
+                a = np.radians(np.asarray(self.body.ir_angles_deg, float))
+                strength = np.clip(np.asarray(ir, float) / fp.obstacle_ir_scale, 0, 1)
+                front = float((strength * (np.cos(a) > math.cos(math.radians(50)))).max())
+            v = fp.speed * (1.0 - front) * max(0.0, 1.0 - 0.8 * abs(w) / fp.max_turn)
         if self.mode == "goal" and active is not None and on_source == active:
             v, w = 0.0, 0.0  # at the source: stay until sated
         half = w * self.body.wheel_base_m / 2.0
