@@ -78,21 +78,26 @@ class McapLog:
         with contextlib.suppress(OSError):
             self._file.close()
 
-    def channel(self, topic: str, schema_name: str, schema: dict) -> int:
+    def channel(self, topic: str, schema_name: str, schema: dict | str, *, schema_encoding: str = "jsonschema",
+                message_encoding: str = "json") -> int:
+        """A channel (once per topic). ``schema``: a JSON Schema (dict), or the schema's text in
+        ``schema_encoding`` (e.g. ``ros2msg`` with ``message_encoding="cdr"``)."""
         with self._lock:
             if topic in self._channels:
                 return self._channels[topic]
             sid = self._schemas.get(schema_name)
             if sid is None:
-                sid = self._writer.register_schema(schema_name, "jsonschema", json.dumps(schema).encode())
+                data = json.dumps(schema).encode() if isinstance(schema, dict) else schema.encode()
+                sid = self._writer.register_schema(schema_name, schema_encoding, data)
                 self._schemas[schema_name] = sid
-            cid = self._writer.register_channel(topic, "json", sid)
+            cid = self._writer.register_channel(topic, message_encoding, sid)
             self._channels[topic] = cid
             self._seq[cid] = 0
             return cid
 
-    def write(self, channel_id: int, message: dict, log_time_ns: int | None = None) -> None:
-        data = json.dumps(message, separators=(",", ":")).encode()
+    def write(self, channel_id: int, message: dict | bytes, log_time_ns: int | None = None) -> None:
+        """``message``: a dict for a JSON channel, or the encoded bytes for any other."""
+        data = message if isinstance(message, bytes) else json.dumps(message, separators=(",", ":")).encode()
         t = time.time_ns() if log_time_ns is None else log_time_ns
         with self._lock:
             if self.closed:

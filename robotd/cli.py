@@ -186,6 +186,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         except BaseException:
             bus.close()
             raise
+        if recorder is not None:
+            daemon.ros2.tap = recorder.ros2  # the ROS 2 messages beside the JSON channels
         ns = cfg.ros2.namespace or "/"
         print(f"robotd {cfg.robot.name}: ROS 2 ({cfg.ros2.distro}, domain {cfg.ros2.domain_id}, namespace {ns}): "
               f"odom, tf, ir/range_<i>; cmd_vel; zenoh connect {', '.join(cfg.zenoh.connect)}", flush=True)

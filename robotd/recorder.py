@@ -9,7 +9,8 @@ Channels (JSON schema encoding, so Foxglove opens the file):
   replay`` feeds back into a fresh model, checking the wheel commands cycle by cycle;
 - ``/camera``: ``foxglove.CompressedImage`` (JPEG, base64 in JSON), decimated; frames the model
   used are in full on ``/camera/model`` so vision replays exactly;
-- ``/state`` (decimated), ``/events``.
+- ``/state`` (decimated), ``/events``;
+- with ``[ros2]`` on, the ROS 2 messages as published (``/robot1/odom``, ...: schema ``ros2msg``, CDR).
 
 The configuration and seed are MCAP metadata; a model loaded at start is an attachment. Small
 zstd chunks and a flush every second bound what a crash loses (see :mod:`drivers.recording`).
@@ -97,6 +98,11 @@ class Recorder:
             self.log.write(self._camera, {"timestamp": {"sec": ns // 10**9, "nsec": ns % 10**9},
                                           "frame_id": "camera", "format": "jpeg",
                                           "data": base64.b64encode(jpg.tobytes()).decode()})
+
+    def ros2(self, topic: str, ros_type: str, msgdef: str, raw: bytes, stamp_ns: int) -> None:
+        """A ROS 2 message as published (CDR; schema ``ros2msg``): ROS tools read these channels."""
+        cid = self.log.channel(topic, ros_type, msgdef, schema_encoding="ros2msg", message_encoding="cdr")
+        self.log.write(cid, raw, stamp_ns)
 
     def state(self, state: dict) -> None:
         if state["cycle"] % self.state_every == 0:

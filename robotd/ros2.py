@@ -119,6 +119,7 @@ class IrRange:
 # -- the daemon's side ---------------------------------------------------------------------------------
 @dataclass
 class _Topic:
+    name: str  # the fully qualified topic name
     publisher: zenoh.Publisher
     ros_type: str
     gid: bytes
@@ -146,6 +147,9 @@ class Ros2Node:
         self.ir_angles = list(ir_angles_deg)
         self.ir_range_m, self.wheel_base = ir_range_m, wheel_base_m
         self.on_command = on_command
+        # (topic, ROS type, its ros2msg definition, CDR bytes, stamp ns) of each message published: the recorder
+        self.tap: Callable[[str, str, str, bytes, int], None] | None = None
+        self._msgdefs: dict[str, str] = {}
         self.zid = str(session.info.zid())
         self.node_id, self._next_entity = 0, itertools.count(10)
         self.received = self.rejected = 0
@@ -171,7 +175,7 @@ class Ros2Node:
         token = entity_token(c.domain_id, self.zid, self.node_id, next(self._next_entity), "MP", c.namespace,
                              c.node, fq, ros_type, h, qos_chunk)
         pub = self.session.declare_publisher(data_key(c.domain_id, fq, ros_type, h))
-        return _Topic(pub, ros_type, self._gid(token), self.session.liveliness().declare_token(token),
+        return _Topic(fq, pub, ros_type, self._gid(token), self.session.liveliness().declare_token(token),
                       itertools.count(1))
 
     def _subscribe(self, topic: str, ros_type: str) -> None:
@@ -185,8 +189,12 @@ class Ros2Node:
         self._subs.append(self.session.declare_subscriber(key, functools.partial(self._on_twist, ros_type=ros_type)))
 
     def _put(self, t: _Topic, msg, stamp_ns: int) -> None:
-        raw = self.ts.serialize_cdr(msg, t.ros_type)
-        t.publisher.put(bytes(raw), attachment=attachment(next(t.seq), stamp_ns, t.gid))
+        raw = bytes(self.ts.serialize_cdr(msg, t.ros_type))
+        t.publisher.put(raw, attachment=attachment(next(t.seq), stamp_ns, t.gid))
+        if self.tap is not None:
+            if t.ros_type not in self._msgdefs:
+                self._msgdefs[t.ros_type] = self.ts.generate_msgdef(t.ros_type, ros_version=2)[0]
+            self.tap(t.name, t.ros_type, self._msgdefs[t.ros_type], raw, stamp_ns)
 
     # -- out: the state ---------------------------------------------------------------------------
     def publish(self, state: dict, period_s: float) -> None:

@@ -175,3 +175,38 @@ def test_ros_side_lists_echoes_and_drives_the_robot(ros_daemon):
     assert wait_until(lambda: d.ros2.rejected == 1) and d.agent.mode == "stop"
     for x in subs:
         x.undeclare()
+
+
+def test_a_recording_holds_the_ros2_messages_beside_the_json_channels(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from firmware_protocol.profiles import ir_angles_rad
+    from robotd.recorder import Recorder
+
+    path = tmp_path / "run.mcap"
+    rec = Recorder(str(path), config={}, seed=0)
+    d = Daemon(SimBackend("one-room"), name="rr", rate_hz=50, recorder=rec)
+    bus = Bus("rr", C.ZenohConfig(listen=(f"tcp/127.0.0.1:{free_port()}",)), map_provider=d.map_json)
+    d.bus = bus
+    prof = d.backend.profile
+    d.ros2 = R.Ros2Node(bus.session, C.Ros2Config(enabled=True), ir_angles_deg=[0.0, 90.0],
+                        ir_range_m=R.IrRange(prof.ir_max, 0.03), wheel_base_m=d.agent.body.wheel_base_m,
+                        on_command=lambda cmd: None)
+    d.ros2.tap = rec.ros2
+    assert len(ir_angles_rad(prof)) >= 2
+    d.start()
+    d.run(max_cycles=20)
+    d.ros2.close()
+    bus.close()
+    rec.close()
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        odom = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/odom"])]
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    schemas = {s.name: s.encoding for s in summary.schemas.values()}
+    encodings = {c.topic: c.message_encoding for c in summary.channels.values()}
+    assert schemas[R.ODOMETRY] == "ros2msg" and encodings["/odom"] == "cdr" and encodings["/ir/range_1"] == "cdr"
+    assert encodings["/state"] == "json"  # beside robotd's own channels
+    assert len(odom) >= 19 and odom[-1].child_frame_id == "base_link"
