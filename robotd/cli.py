@@ -391,6 +391,8 @@ def cmd_watch(args: argparse.Namespace) -> int:
         else:
             print("\x1b[2J\x1b[H" + view, flush=True)
 
+    if args.field_out:
+        return _field_picture(args)
     with zenoh.open(client_config(args.connect)) as session:
         session.declare_subscriber(f"robot/{args.name}/state", on_state)
         start = time.monotonic()
@@ -409,6 +411,41 @@ def cmd_watch(args: argparse.Namespace) -> int:
         print(f"robotd watch: no state from robot/{args.name} on {', '.join(args.connect)} within "
               f"{args.timeout:g} s (is it running? is --connect its endpoint?)", file=sys.stderr)
         return 1
+    return 0
+
+
+def _field_picture(args: argparse.Namespace) -> int:
+    """``watch --field-out``: the next ``robot/<name>/model`` message as a picture of the neural field."""
+    import json as _json
+    import threading
+
+    import zenoh
+
+    from .bus import client_config
+    from .mapview import draw_field
+    from .plot import write_png
+
+    got: list[dict] = []
+    done = threading.Event()
+
+    def on_model(sample) -> None:
+        if not got:
+            got.append(_json.loads(sample.payload.to_string()))
+            done.set()
+
+    with zenoh.open(client_config(args.connect)) as session:
+        session.declare_subscriber(f"robot/{args.name}/model", on_model)
+        done.wait(args.timeout)
+    if not got:
+        print(f"robotd watch: no model view from robot/{args.name}/model on {', '.join(args.connect)} within "
+              f"{args.timeout:g} s", file=sys.stderr)
+        return 1
+    try:
+        write_png(args.field_out, draw_field(got[0]))
+    except OSError as e:
+        print(f"robotd watch: --field-out {args.field_out}: {e}", file=sys.stderr)
+        return 1
+    print(f"robotd watch: the neural field of robot/{args.name} at cycle {got[0]['cycle']} -> {args.field_out}")
     return 0
 
 
@@ -644,6 +681,8 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("--timeout", type=_positive, default=5.0,
                             help="with --once: give up after this many seconds without a state")
             sp.add_argument("--duration", type=_positive, default=None)
+            sp.add_argument("--field-out", default=None, metavar="FILE.png",
+                            help="draw the robot's neural field (robot/<name>/model) once to a PNG and exit")
             sp.set_defaults(func=cmd_watch)
 
     fx = sub.add_parser("foxglove", help="serve a live robot to Foxglove / Lichtblick (WebSocket; the "

@@ -185,3 +185,25 @@ def _tick_step(span: float) -> float:
         if span / step <= 8:
             return step
     return 100.0
+
+
+def draw_field(v: dict) -> np.ndarray:
+    """The picture of a ``robot/<name>/model`` message: the neural field's activity u over azimuth (Eq. 2,
+    section 8; the paper's Fig. 8 at one instant), its resting level, the robot's heading and the peak."""
+    u = np.asarray(v["field"], float)
+    az = np.arange(len(u)) * 360.0 / len(u)
+    lo, hi = math.floor(min(u.min(), -5.0)), math.ceil(max(u.max(), 1.0))
+    p = v.get("place", -1)
+    plot = Plot((0.0, 360.0), (float(lo), float(hi)), f"neural field at cycle {v['cycle']}",
+                f"u by azimuth (Eq. 2); the robot is in place {p} of {len(v.get('place_activity', []))}",
+                "azimuth (degrees from north, clockwise)", "u")
+    plot.ticks(list(range(0, 361, 45)), list(range(lo, hi + 1, max(1, (hi - lo) // 6))), "g")
+    plot.line([0, 360], [0, 0], (170, 170, 170), label="output threshold (u = 0)")
+    plot.line(az, u, (200, 90, 20), label="u", thickness=2)
+    if v.get("heading_deg") is not None:
+        h = float(v["heading_deg"]) % 360.0
+        plot.line([h, h], [lo, hi], (40, 140, 40), label=f"heading {h:.0f} deg")
+    peak = float(v["field_peak_deg"])
+    plot.line([peak], [float(u[int(round(peak * len(u) / 360.0)) % len(u)])], (30, 30, 220),
+              label=f"peak {peak:.0f} deg", marker=5)
+    return plot.finish("lower left")

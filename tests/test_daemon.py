@@ -527,3 +527,16 @@ def test_live_watch_marks_a_robot_that_went_silent_as_stale(bus_daemon):
     d.request_stop()  # the robot stops publishing; watch keeps its last state on screen
     out, _ = w.communicate(timeout=30)
     assert "STALE" in out
+
+
+def test_watch_draws_the_live_neural_field(bus_daemon, tmp_path):
+    _, _, port = bus_daemon
+    out = tmp_path / "field.png"
+    r = subprocess.run([sys.executable, "-m", "robotd", "watch", "--name", "t1", "--connect", f"tcp/127.0.0.1:{port}",
+                        "--field-out", str(out), "--timeout", "10"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert "neural field" in r.stdout and out.stat().st_size > 1000
+    r = subprocess.run([sys.executable, "-m", "robotd", "watch", "--name", "nobody", "--connect",
+                        f"tcp/127.0.0.1:{port}", "--field-out", str(tmp_path / "x.png"), "--timeout", "1"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and "no model view from robot/nobody/model" in r.stderr
