@@ -141,7 +141,8 @@ class Bus:
             self.accepted += 1
             reply = {"ok": True, "accepted": {k: v for k, v in cmd.__dict__.items() if v not in (None, False)}}
             self.commands.put((cmd, reply))
-            query.reply(query.key_expr, json.dumps(reply), encoding=JSON)
+            # answered under its own key, not the query's: a fleet's query names robot/*/cmd
+            query.reply(f"{self.prefix}/cmd", json.dumps(reply), encoding=JSON)
 
     def _on_map(self, query) -> None:
         with query:
@@ -150,16 +151,16 @@ class Bus:
             except Exception as e:  # the daemon must survive a bad map query
                 query.reply_err(json.dumps({"ok": False, "error": str(e)}), encoding=JSON)
                 return
-            query.reply(query.key_expr, json.dumps(body), encoding=JSON)
+            query.reply(f"{self.prefix}/map", json.dumps(body), encoding=JSON)
 
     def _on_latched_state(self, query) -> None:
         with query:
             if self._last_state is not None:
-                query.reply(query.key_expr, self._last_state, encoding=JSON)
+                query.reply(f"{self.prefix}/state", self._last_state, encoding=JSON)
 
     def _on_latched_events(self, query) -> None:
         with query:
-            query.reply(query.key_expr, "[" + ",".join(list(self._last_events)) + "]", encoding=JSON)
+            query.reply(f"{self.prefix}/events", "[" + ",".join(list(self._last_events)) + "]", encoding=JSON)
 
     def publish_state(self, state: dict) -> None:
         self._last_state = json.dumps(state)

@@ -9,6 +9,7 @@ import os
 import shutil
 import sys
 import time
+from dataclasses import replace
 
 from firmware_protocol.profiles import PROFILES
 
@@ -234,6 +235,8 @@ def cmd_send(args: argparse.Namespace) -> int:
 
     from .bus import client_config
 
+    if args.all:
+        return _send_all(args)
     with zenoh.open(client_config(args.connect)) as session:
         replies = list(session.get(f"robot/{args.name}/{args.key}", payload=args.json, timeout=args.timeout))
     if not replies:
@@ -246,6 +249,90 @@ def cmd_send(args: argparse.Namespace) -> int:
         return 0
     print(r.err.payload.to_string() if r.err is not None else "robotd send: an empty reply", file=sys.stderr)
     return 1
+
+
+def _send_all(args: argparse.Namespace) -> int:
+    """``send --all``: the command to every robot on the network (``robot/*/<key>``), one line per answer."""
+    import json as _json
+
+    import zenoh
+
+    from .bus import client_config
+
+    key = f"robot/*/{args.key}"
+    answers: dict[str, tuple[bool, str]] = {}
+    with zenoh.open(client_config(args.connect)) as session:
+        # every answer as it arrives, not consolidated (measured: with zenoh's default consolidation no answer at
+        # all came back through the hub once one robot had been killed)
+        for r in session.get(key, payload=args.json, timeout=args.timeout, target=zenoh.QueryTarget.ALL,
+                             consolidation=zenoh.ConsolidationMode.NONE):
+            sample = r.ok if r.ok is not None else r.err
+            if sample is None:
+                continue
+            name = str(r.ok.key_expr).split("/")[1] if r.ok is not None else f"(error {len(answers)})"
+            answers[name] = (r.ok is not None, sample.payload.to_string())
+    if not answers:
+        print(f"robotd send --all: no robot answered {key} on {', '.join(args.connect)}", file=sys.stderr)
+        return 1
+    for name in sorted(answers):
+        ok, text = answers[name]
+        print(_json.dumps({"robot": name, "ok": ok, "reply": _json.loads(text) if text else None}))
+    return 0 if all(ok for ok, _ in answers.values()) else 1
+
+
+def cmd_hub(args: argparse.Namespace) -> int:
+    """A zenoh router for a fleet (``robotd hub``), until SIGINT or SIGTERM."""
+    import signal
+    import threading
+
+    import zenoh
+
+    from . import config as C
+    from .bus import _zenoh_reason
+    from .fleet import hub_config
+
+    cfg = C.load(args.config)
+    zc = cfg.zenoh if not args.listen else replace(cfg.zenoh, listen=tuple(args.listen))
+    try:
+        session = zenoh.open(hub_config(zc))
+    except zenoh.ZError as e:
+        print(f"robotd hub: cannot listen on {', '.join(zc.listen)}: {_zenoh_reason(e)}", file=sys.stderr)
+        return 1
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    print(f"robotd hub: zenoh router {session.info.zid()} listening on {', '.join(zc.listen)}; robots connect "
+          f"with [zenoh] connect = {list(zc.listen)}", flush=True)
+    try:
+        stop.wait(args.duration if args.duration else None)
+    finally:
+        session.close()
+    return 0
+
+
+def cmd_fleet(args: argparse.Namespace) -> int:
+    """Every robot on the network, live (or once with ``--json``)."""
+    import json as _json
+
+    import zenoh
+
+    from .bus import client_config
+    from .fleet import FleetView, format_fleet
+
+    with zenoh.open(client_config(args.connect)) as session:
+        view = FleetView(session)
+        try:
+            if args.json:
+                time.sleep(args.wait)  # the tokens' history and a state or two arrive
+                print(_json.dumps({"robots": view.robots()}))
+                return 0
+            end = time.monotonic() + (args.duration if args.duration else 1e18)
+            while time.monotonic() < end:
+                print("\x1b[2J\x1b[H" + format_fleet(view.robots()), flush=True)
+                time.sleep(0.5)
+        finally:
+            view.close()
+    return 0
 
 
 def cmd_map_show(args: argparse.Namespace) -> int:
@@ -673,6 +760,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="zenoh endpoint of the robot (default tcp/127.0.0.1:7447)")
         if verb == "send":
             sp.add_argument("json", help='e.g. \'{"mode": "stop"}\'')
+            sp.add_argument("--all", action="store_true", help="every robot on the network (robot/*): a fleet stop")
             sp.add_argument("--key", default="cmd", choices=["cmd", "map"])
             sp.add_argument("--timeout", type=float, default=3.0)
             sp.set_defaults(func=cmd_send)
@@ -698,6 +786,22 @@ def build_parser() -> argparse.ArgumentParser:
     fx.add_argument("--write-layout", default=None, metavar="FILE.json",
                     help="write the Foxglove layout of these channels (foxglove/robotd-layout.json) and exit")
     fx.set_defaults(func=cmd_foxglove)
+
+    hb = sub.add_parser("hub", help="a zenoh router for a fleet of robots (without a zenohd binary)")
+    hb.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                    help="where robots connect (default: [zenoh] listen of --config, tcp/127.0.0.1:7447)")
+    hb.add_argument("--config", default=None, help="a robotd TOML file: its [zenoh] table ([zenoh.extra]: auth, "
+                                                   "TLS, access_control)")
+    hb.add_argument("--duration", type=_positive, default=None, help="stop after this many seconds")
+    hb.set_defaults(func=cmd_hub)
+
+    fl = sub.add_parser("fleet", help="every robot on the network: mode, places, base, loop rate, age")
+    fl.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                    help="zenoh endpoint of the hub or a robot (default tcp/127.0.0.1:7447)")
+    fl.add_argument("--json", action="store_true", help="print the list once, as JSON, and exit")
+    fl.add_argument("--wait", type=_positive, default=1.0, help="with --json: seconds to listen first")
+    fl.add_argument("--duration", type=_positive, default=None)
+    fl.set_defaults(func=cmd_fleet)
 
     rp = sub.add_parser("replay", help="run the model on a recording; exit 1 at the first divergent cycle")
     rp.add_argument("file")
