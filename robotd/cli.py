@@ -608,6 +608,27 @@ def _report(args: argparse.Namespace, res: dict, fmt, draw) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from . import sweep as S
+
+    params = [S.parse_param(p) for p in args.param]
+    worlds = [w.strip() for w in args.worlds.split(",") if w.strip()]
+    from sim_backend.world import World
+
+    for w in worlds:
+        World.load(w)  # an unknown world is refused before any job starts
+    _check_writable_dir(args.out, f"--out {args.out}")
+    jobs = S.jobs(args.experiment, worlds, params, args.seeds, landmarks=args.landmarks, cycles=args.cycles,
+                  animats=args.animats, trials=args.trials)
+    results = S.sweep(jobs, args.out, S.executor(args.executor, args.workers),
+                      log=lambda m: print(m, file=sys.stderr, flush=True))
+    rows = S.summarise({j.name: results[j.name] for j in jobs})
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(rows, f, indent=1)
+    print(json.dumps(rows) if args.json else S.format_summary(rows))
+    return 0
+
+
 def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
@@ -927,7 +948,23 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--seed", type=int, default=1)
         sp.add_argument("--json", action="store_true")
         sp.set_defaults(func=cmd_experiment)
-    for sp in (t1, go, fg, rc, pf, lt, lk):
+    sw = exp_sub.add_parser("sweep", help="an experiment over worlds x parameter values x seeds, one job (and one "
+                                          "JSON file) each; resumes where it stopped; local processes or Dask")
+    sw.add_argument("--experiment", default="table1", choices=["table1", "recognition", "goals"])
+    sw.add_argument("--param", action="append", default=[], metavar="SECTION.FIELD=V1,V2",
+                    help="model parameter values, e.g. place.rt=0.95,0.97,0.98 or plan.strict=true,false")
+    sw.add_argument("--seeds", type=_at_least(1), default=10, help="seeds 1..N per cell")
+    sw.add_argument("--worlds", default="one-room,two-rooms,four-rooms")
+    sw.add_argument("--cycles", type=_at_least(2), default=50_000, help="exploration cycles a job")
+    sw.add_argument("--animats", type=_at_least(1), default=10, help="table1: animats a job")
+    sw.add_argument("--trials", type=_at_least(1), default=10, help="goals: starts per need")
+    sw.add_argument("--out", required=True, metavar="DIR", help="one JSON file a job, and summary.json")
+    sw.add_argument("--executor", default=None, metavar="tcp://SCHEDULER:8786",
+                    help="a Dask scheduler (robotd[cluster]); default: local processes")
+    sw.add_argument("--workers", type=_at_least(1), default=None, help="local processes (default: one per core)")
+    sw.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sw.set_defaults(func=cmd_sweep)
+    for sp in (t1, go, fg, rc, pf, lt, lk, sw):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "
                              "(the simulator's exact landmark ids: fast, experimental)")

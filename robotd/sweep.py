@@ -1,0 +1,214 @@
+"""Experiment sweeps: worlds x parameter values x seeds, one job each (``robotd experiment sweep``).
+
+A job is one (experiment, world, parameter values, seed); its result is a JSON file of its own in the output
+directory, written when it is finished (to a temporary name, then renamed), so a sweep killed halfway resumes
+where it stopped: a job whose file exists is not run again. The jobs run on any ``concurrent.futures``
+executor: local processes by default, or a Dask cluster (``--executor tcp://scheduler:8786``, the optional
+extra ``robotd[cluster]``) through ``distributed.Client.get_executor()``: the same code path. A job's seed
+is its own (not drawn from the executor), so a job gives the same result on either.
+
+Parameters are the model's (``ModelParams``): ``place.rt=0.95,0.97`` sets ``PlaceParams.rt``, each value read
+as the field's type (``plan.strict=true,false``).
+
+Workers must run numpy single-threaded (``OPENBLAS_NUM_THREADS=1``: a sweep already fills every core with
+jobs, and each job's BLAS spawning threads only makes them fight). Local workers inherit the CLI's
+environment; a Dask worker needs it in its own (the job sets it too, which is enough only if numpy was not
+loaded there yet).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from .errors import UsageError
+from .model.params import ModelParams
+
+EXPERIMENTS = ("table1", "recognition", "goals")
+
+
+def parse_param(text: str) -> tuple[str, list]:
+    """``section.field=v1,v2`` -> (``section.field``, [values of the field's type]); UsageError naming it."""
+    key, sep, values = text.partition("=")
+    section, dot, name = key.strip().partition(".")
+    if not sep or not dot or not values:
+        raise UsageError(f"--param {text!r}: expected section.field=value[,value...], e.g. place.rt=0.95,0.97")
+    attr = "field_" if section == "field" else section
+    mp = ModelParams()
+    sub = getattr(mp, attr, None)
+    if sub is None or not hasattr(sub, "__dataclass_fields__"):
+        known = sorted(f.name.rstrip("_") for f in fields(mp) if hasattr(getattr(mp, f.name), "__dataclass_fields__"))
+        raise UsageError(f"--param {key}: no parameter section {section!r}; sections: {known}")
+    if name not in sub.__dataclass_fields__:
+        raise UsageError(f"--param {key}: {section} has no {name!r}; fields: {sorted(sub.__dataclass_fields__)}")
+    default = getattr(sub, name)
+    out: list = []
+    for v in values.split(","):
+        v = v.strip()
+        try:
+            if isinstance(default, bool):
+                if v.lower() not in ("true", "false"):
+                    raise ValueError
+                out.append(v.lower() == "true")
+            elif isinstance(default, int):
+                out.append(int(v))
+            elif isinstance(default, float) or default is None:
+                x = float(v)
+                if not math.isfinite(x):
+                    raise ValueError
+                out.append(x)
+            else:
+                raise UsageError(f"--param {key}: {type(default).__name__} parameters cannot be swept")
+        except ValueError:
+            raise UsageError(f"--param {key}={v!r}: not a {type(default).__name__}") from None
+    return key.strip(), out
+
+
+def with_params(values: dict) -> ModelParams:
+    mp = ModelParams()
+    for key, v in values.items():
+        section, name = key.split(".")
+        attr = "field_" if section == "field" else section
+        mp = replace(mp, **{attr: replace(getattr(mp, attr), **{name: v})})
+    return mp
+
+
+@dataclass(frozen=True)
+class Job:
+    experiment: str
+    world: str
+    params: tuple[tuple[str, object], ...]  # (key, value), sorted by key
+    seed: int
+    landmarks: str = "abstract"
+    cycles: int = 50_000
+    animats: int = 10
+    trials: int = 10
+
+    @property
+    def name(self) -> str:
+        p = "_".join(f"{k}={v}" for k, v in self.params) or "defaults"
+        return f"{self.experiment}_{self.world}_{p}_seed{self.seed}"
+
+
+def jobs(experiment: str, worlds: list[str], params: list[tuple[str, list]], seeds: int, first_seed: int = 1,
+         **common) -> list[Job]:
+    keys = [k for k, _ in params]
+    grid = list(itertools.product(*[vs for _, vs in params])) if params else [()]
+    return [Job(experiment, w, tuple(sorted(zip(keys, combo, strict=True))), first_seed + s, **common)
+            for w in worlds for combo in grid for s in range(seeds)]
+
+
+def run_job(job: Job) -> dict:
+    """One job, anywhere (a local process or a Dask worker): its figures, without timings (the result is the
+    same whichever executor ran it)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    mp = with_params(dict(job.params))
+    if job.experiment == "table1":
+        from .experiments import ExplorationRun, explore_world
+
+        r = explore_world(job.world, job.animats, job.cycles, mp.place, job.seed,
+                          run=ExplorationRun(landmarks=job.landmarks), params=mp)
+        figures = {"nbp": float(np.mean(r["nbp"])), "nbt": float(np.mean(r["nbt"])),
+                   "ratio": float(np.mean(r["ratio"]))}
+    elif job.experiment == "recognition":
+        from .recognition import recognition
+
+        r = recognition(job.world, job.landmarks, job.cycles, job.seed, params=mp)
+        figures = {k: r[k] for k in ("place_cells", "transitions", "second_half_recruited", "recognised",
+                                     "same_winner", "rotation_p_median")}
+    elif job.experiment == "goals":
+        import io
+
+        from .experiments import goals
+
+        r = goals(job.cycles, job.trials, job.seed, job.world, out=io.StringIO(), params=mp, landmarks=job.landmarks)
+        figures = {f"{kind}_{mode}_success": m[mode]["success"]
+                   for kind, m in sorted(r["motivations"].items()) for mode in sorted(m)}
+    else:
+        raise UsageError(f"--experiment {job.experiment!r}: one of {EXPERIMENTS}")
+    return {"job": job.name, "experiment": job.experiment, "world": job.world, "params": dict(job.params),
+            "seed": job.seed, "landmarks": job.landmarks, "cycles": job.cycles, "figures": figures}
+
+
+def executor(where: str | None, workers: int | None = None):
+    """Local processes, or (``tcp://scheduler:8786``) a Dask cluster's executor."""
+    if not where:
+        from concurrent.futures import ProcessPoolExecutor
+
+        return ProcessPoolExecutor(workers or os.cpu_count() or 1)
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("--executor needs Dask: pip install 'robotd[cluster]'") from None
+    try:
+        client = Client(where, timeout=10)
+    except OSError as e:
+        raise UsageError(f"--executor {where}: no Dask scheduler there ({e})") from None
+    ex = client.get_executor()
+    ex.client_to_close = client  # closed with the sweep
+    return ex
+
+
+def sweep(job_list: list[Job], out_dir: str, ex, log=print) -> dict[str, dict]:
+    """Run the jobs not done yet on ``ex``; every job's result (done earlier or now) by job name."""
+    from concurrent.futures import as_completed
+
+    os.makedirs(out_dir, exist_ok=True)
+    results: dict[str, dict] = {}
+    todo = []
+    for j in job_list:
+        path = os.path.join(out_dir, j.name + ".json")
+        if os.path.exists(path):
+            with open(path) as f:
+                results[j.name] = json.load(f)
+        else:
+            todo.append(j)
+    log(f"sweep: {len(job_list)} jobs, {len(results)} done already, {len(todo)} to run")
+    try:
+        futures = {ex.submit(run_job, j): j for j in todo}
+        for fut in as_completed(futures):
+            j = futures[fut]
+            r = fut.result()
+            path = os.path.join(out_dir, j.name + ".json")
+            with open(path + ".tmp", "w") as f:
+                json.dump(r, f, indent=1, sort_keys=True)
+            os.replace(path + ".tmp", path)  # a job is done when its file is whole
+            results[j.name] = r
+            log(f"  {j.name} done ({len(results)}/{len(job_list)})")
+    finally:
+        ex.shutdown(wait=True)
+        client = getattr(ex, "client_to_close", None)
+        if client is not None:
+            client.close()
+    return results
+
+
+def summarise(results: dict[str, dict]) -> list[dict]:
+    """Mean and std over seeds of every figure, per (world, parameter values)."""
+    cells: dict[tuple, list[dict]] = {}
+    for r in results.values():
+        key = (r["experiment"], r["world"], tuple(sorted(r["params"].items())))
+        cells.setdefault(key, []).append(r["figures"])
+    rows = []
+    for (experiment, world, params), figs in sorted(cells.items(), key=lambda kv: str(kv[0])):
+        row = {"experiment": experiment, "world": world, "params": dict(params), "seeds": len(figs)}
+        for k in figs[0]:
+            xs = np.array([f[k] for f in figs if f.get(k) is not None], float)
+            row[k] = {"mean": float(xs.mean()), "std": float(xs.std())} if len(xs) else None
+        rows.append(row)
+    return rows
+
+
+def format_summary(rows: list[dict]) -> str:
+    lines = []
+    for r in rows:
+        p = ", ".join(f"{k}={v}" for k, v in r["params"].items()) or "defaults"
+        figs = "  ".join(f"{k} {v['mean']:.4g} ± {v['std']:.2g}" for k, v in r.items()
+                         if isinstance(v, dict) and "mean" in v)
+        lines.append(f"{r['experiment']} {r['world']} [{p}] ({r['seeds']} seeds): {figs}")
+    return "\n".join(lines)

@@ -1,0 +1,90 @@
+"""Experiment sweeps: the same jobs on local processes and on a loopback Dask cluster give identical results; a
+sweep killed halfway resumes without redoing the jobs it had finished; bad parameters are refused by name."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from robotd import sweep as S
+from robotd.errors import UsageError
+from tests.conftest import wait_until
+from tests.test_daemon import free_port
+
+SMALL = ["--experiment", "table1", "--landmarks", "abstract", "--param", "place.rt=0.95,0.97", "--seeds", "2",
+         "--worlds", "one-room", "--cycles", "400", "--animats", "1"]
+ROBOTD = [sys.executable, "-m", "robotd", "experiment", "sweep"]
+
+
+def _results(d) -> dict:
+    return {f: json.loads((d / f).read_text()) for f in sorted(os.listdir(d)) if f.startswith("table1_")}
+
+
+def test_parameters_are_read_as_their_fields_type_and_refused_by_name():
+    assert S.parse_param("place.rt=0.95,0.97") == ("place.rt", [0.95, 0.97])
+    assert S.parse_param("plan.strict=true,false") == ("plan.strict", [True, False])
+    assert S.parse_param("place.recruit_after=1,3") == ("place.recruit_after", [1, 3])
+    assert S.with_params({"place.rt": 0.95, "field.tau": 7.0}).place.rt == 0.95
+    for bad, says in (("place.rt", "section.field=value"), ("plac.rt=1", "no parameter section"),
+                      ("place.nope=1", "has no 'nope'"), ("plan.strict=maybe", "not a bool"),
+                      ("place.rt=x", "not a float")):
+        with pytest.raises(UsageError, match=says):
+            S.parse_param(bad)
+
+
+def test_a_sweep_on_a_loopback_dask_cluster_equals_the_local_one(tmp_path):
+    pytest.importorskip("distributed")
+    local, dask = tmp_path / "local", tmp_path / "dask"
+    r = subprocess.run([*ROBOTD, *SMALL, "--out", str(local), "--workers", "2", "--json"], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    port = free_port()
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    dask_cli = os.path.join(os.path.dirname(sys.executable), "dask")
+    procs = [subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs.append(subprocess.Popen([dask_cli, "worker", f"tcp://127.0.0.1:{port}", "--nworkers", "2", "--nthreads",
+                                   "1", "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL))
+    try:
+        r = subprocess.run([*ROBOTD, *SMALL, "--out", str(dask), "--executor", f"tcp://127.0.0.1:{port}", "--json"],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+    finally:
+        for p in procs:
+            p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    a, b = _results(local), _results(dask)
+    assert len(a) == 4 and a == b  # every job, field for field
+    summary = json.loads(r.stdout)
+    assert {row["params"]["place.rt"] for row in summary} == {0.95, 0.97} and all(s["seeds"] == 2 for s in summary)
+
+
+def test_a_killed_sweep_resumes_without_redoing_finished_jobs(tmp_path):
+    out = tmp_path / "sweep"
+    args = [*ROBOTD, *SMALL[:-4], "--cycles", "3000", "--animats", "1", "--out", str(out), "--workers", "1"]
+    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert wait_until(lambda: len(_results(out)) >= 1 if out.exists() else False, timeout=120, interval=0.05)
+        p.send_signal(signal.SIGKILL)
+        p.wait(10)
+    finally:
+        p.kill()
+    done = _results(out)
+    assert 1 <= len(done) < 4  # killed halfway
+    stamps = {f: os.stat(out / f).st_mtime_ns for f in done}
+    time.sleep(0.05)
+    r = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{len(done)} done already, {4 - len(done)} to run" in r.stderr
+    after = _results(out)
+    assert len(after) == 4 and all(os.stat(out / f).st_mtime_ns == t for f, t in stamps.items())
+    assert all(after[f] == done[f] for f in done)
