@@ -252,39 +252,53 @@ def cmd_send(args: argparse.Namespace) -> int:
 
 
 def _send_all(args: argparse.Namespace) -> int:
-    """``send --all``: the command to every robot on the network (``robot/*/<key>``), one line per answer."""
+    """``send --all``: the command to every robot on the network, one line per answer. The robots are those
+    whose liveliness token ``robot/<name>`` is there; one query ``robot/*/<key>`` first, then each robot that
+    has not answered yet on its own key until ``--timeout`` (a session just opened may not have every route
+    yet: measured, a fleet query through the hub sometimes reached no one), so none is sent a command twice."""
     import json as _json
 
     import zenoh
 
     from .bus import client_config
 
-    key = f"robot/*/{args.key}"
     answers: dict[str, tuple[bool, str]] = {}
+    end = time.monotonic() + args.timeout
+
+    def ask(key: str) -> None:
+        left = max(0.1, min(1.0, end - time.monotonic()))
+        for r in session.get(key, payload=args.json, timeout=left, target=zenoh.QueryTarget.ALL,
+                             consolidation=zenoh.ConsolidationMode.NONE):  # each answer as it arrives
+            if r.ok is not None:
+                answers[str(r.ok.key_expr).split("/")[1]] = (True, r.ok.payload.to_string())
+            elif r.err is not None and key != f"robot/*/{args.key}":
+                answers[key.split("/")[1]] = (False, r.err.payload.to_string())
+            elif r.err is not None:
+                answers[f"(unnamed {len(answers)})"] = (False, r.err.payload.to_string())
+
     with zenoh.open(client_config(args.connect)) as session:
-        # every answer as it arrives, not consolidated (measured: with zenoh's default consolidation no answer at
-        # all came back through the hub once one robot had been killed)
-        for r in session.get(key, payload=args.json, timeout=args.timeout, target=zenoh.QueryTarget.ALL,
-                             consolidation=zenoh.ConsolidationMode.NONE):
-            sample = r.ok if r.ok is not None else r.err
-            if sample is None:
-                continue
-            name = str(r.ok.key_expr).split("/")[1] if r.ok is not None else f"(error {len(answers)})"
-            answers[name] = (r.ok is not None, sample.payload.to_string())
+        robots = {str(r.ok.key_expr).split("/")[1] for r in session.liveliness().get("robot/*", timeout=1.0)
+                  if r.ok is not None}
+        ask(f"robot/*/{args.key}")
+        while time.monotonic() < end and robots - set(answers):
+            for name in sorted(robots - set(answers)):
+                ask(f"robot/{name}/{args.key}")
+    missing = sorted(robots - set(answers))
     if not answers:
-        print(f"robotd send --all: no robot answered {key} on {', '.join(args.connect)}", file=sys.stderr)
+        print(f"robotd send --all: no robot answered robot/*/{args.key} on {', '.join(args.connect)}",
+              file=sys.stderr)
         return 1
     for name in sorted(answers):
         ok, text = answers[name]
         print(_json.dumps({"robot": name, "ok": ok, "reply": _json.loads(text) if text else None}))
-    return 0 if all(ok for ok, _ in answers.values()) else 1
+    for name in missing:
+        print(f"robotd send --all: {name} is on the network but did not answer within {args.timeout:g} s",
+              file=sys.stderr)
+    return 0 if not missing and all(ok for ok, _ in answers.values()) else 1
 
 
 def cmd_hub(args: argparse.Namespace) -> int:
     """A zenoh router for a fleet (``robotd hub``), until SIGINT or SIGTERM."""
-    import signal
-    import threading
-
     import zenoh
 
     from . import config as C
@@ -298,15 +312,23 @@ def cmd_hub(args: argparse.Namespace) -> int:
     except zenoh.ZError as e:
         print(f"robotd hub: cannot listen on {', '.join(zc.listen)}: {_zenoh_reason(e)}", file=sys.stderr)
         return 1
+    print(f"robotd hub: zenoh router {session.info.zid()} listening on {', '.join(zc.listen)}; robots connect "
+          f"with [zenoh] connect = {list(zc.listen)}", flush=True)
+    return _serve(args.duration, session.close)
+
+
+def _serve(duration: float | None, close) -> int:
+    """Until SIGINT or SIGTERM (or ``duration`` seconds), then ``close()``: the hub's and the bridge's life."""
+    import signal
+    import threading
+
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    print(f"robotd hub: zenoh router {session.info.zid()} listening on {', '.join(zc.listen)}; robots connect "
-          f"with [zenoh] connect = {list(zc.listen)}", flush=True)
     try:
-        stop.wait(args.duration if args.duration else None)
+        stop.wait(duration if duration else None)
     finally:
-        session.close()
+        close()
     return 0
 
 
@@ -392,9 +414,6 @@ def cmd_map_show(args: argparse.Namespace) -> int:
 
 def cmd_foxglove(args: argparse.Namespace) -> int:
     """Serve a robot to Foxglove / Lichtblick (the Foxglove WebSocket protocol) until SIGINT or SIGTERM."""
-    import signal
-    import threading
-
     import zenoh
 
     from .bus import client_config
@@ -423,9 +442,6 @@ def cmd_foxglove(args: argparse.Namespace) -> int:
     if (tls[0] is None) != (tls[1] is None):
         print("robotd foxglove: --tls-cert and --tls-key go together", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
     with zenoh.open(client_config(args.connect)) as session:
         try:
             bridge = FoxgloveBridge(session, name=args.name, host=args.host, port=args.port, tls_cert=tls[0],
@@ -437,11 +453,7 @@ def cmd_foxglove(args: argparse.Namespace) -> int:
         print(f"robotd foxglove: serving {args.name or 'the first robot seen'} from {', '.join(args.connect)} "
               f"on {scheme}://{args.host}:{bridge.port} (open it in Foxglove: Open connection, "
               f"Foxglove WebSocket; layout: foxglove/robotd-layout.json)", flush=True)
-        try:
-            stop.wait(args.duration if args.duration else None)
-        finally:
-            bridge.close()
-    return 0
+        return _serve(args.duration, bridge.close)
 
 
 STALE_S = 1.0  # watch marks a state older than this as stale

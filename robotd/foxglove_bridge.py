@@ -116,6 +116,12 @@ def scene_update(fg, m: dict, stamp_ns: int):
                                                        spheres=spheres, lines=lines)])
 
 
+def _now(fg):
+    """(epoch ns, its foxglove Timestamp): Foxglove's clocks are wall clocks."""
+    ns = time.time_ns()
+    return ns, fg.messages.Timestamp(sec=ns // 10**9, nsec=ns % 10**9)
+
+
 def _quaternion(fg, yaw: float):
     return fg.messages.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
@@ -197,8 +203,8 @@ class FoxgloveBridge:
         if not (self.pose.has_sinks() or self.tf.has_sinks() or self.ir.has_sinks()):
             return
         st = json.loads(raw)
-        msgs, now = self.fg.messages, time.time_ns()
-        ts = msgs.Timestamp(sec=now // 10**9, nsec=now % 10**9)
+        msgs = self.fg.messages
+        now, ts = _now(self.fg)
         p = st["pose"]
         position, rotation = msgs.Vector3(x=p["x"], y=p["y"], z=0.0), _quaternion(self.fg, p["theta"])
         self.pose.log(msgs.PoseInFrame(timestamp=ts, frame_id="map",
@@ -220,19 +226,19 @@ class FoxgloveBridge:
         lv = self.fg.messages.LogLevel
         fl = lv.Error if level >= logging.ERROR else lv.Warning if level >= logging.WARNING else \
             lv.Info if level >= logging.INFO else lv.Debug
-        now = time.time_ns()
+        now, ts = _now(self.fg)
         detail = " ".join(f"{k}={v}" for k, v in ev.items() if k not in ("t", "cycle", "event", "schema_version"))
         self.log_channel.log(self.fg.messages.Log(
-            timestamp=self.fg.messages.Timestamp(sec=now // 10**9, nsec=now % 10**9), level=fl,
+            timestamp=ts, level=fl,
             message=f"{ev['event']} {detail}".strip(), name=f"robotd/{self.name}"), log_time=now)
 
     def _on_camera(self, sample) -> None:
         if not self._mine(sample):
             return
         self.counts["camera"] += 1
-        now = time.time_ns()
+        now, ts = _now(self.fg)
         self.camera.log(self.fg.messages.CompressedImage(
-            timestamp=self.fg.messages.Timestamp(sec=now // 10**9, nsec=now % 10**9), frame_id="camera",
+            timestamp=ts, frame_id="camera",
             format="jpeg", data=sample.payload.to_bytes()), log_time=now)
 
     def _on_model(self, sample) -> None:

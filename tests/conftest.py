@@ -19,6 +19,21 @@ class ManualClock:
         self.t += dt
 
 
+def stop_processes(procs, timeout: float = 10.0) -> None:
+    """SIGTERM every process still running, then wait for each (SIGKILL after ``timeout``)."""
+    import signal
+    import subprocess
+
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
 def wait_until(predicate, timeout: float = 3.0, interval: float = 0.01):
     """Poll a condition (not a timing assertion: the timeout only bounds a hang)."""
     end = time.monotonic() + timeout

@@ -12,7 +12,7 @@ import zenoh
 
 from robotd.bus import client_config
 from robotd.fleet import FleetView
-from tests.conftest import wait_until
+from tests.conftest import stop_processes, wait_until
 from tests.test_daemon import free_port
 
 ROBOTD = [sys.executable, "-m", "robotd"]
@@ -38,14 +38,7 @@ def fleet():
              "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", "--zenoh-connect", hub_ep, "--no-status"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
     yield hub_ep, procs
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    for p in procs:
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+    stop_processes(procs)
 
 
 def test_hub_fleet_view_a_killed_robot_and_a_fleet_stop(fleet):

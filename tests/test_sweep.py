@@ -12,7 +12,7 @@ import pytest
 
 from robotd import sweep as S
 from robotd.errors import UsageError
-from tests.conftest import wait_until
+from tests.conftest import stop_processes, wait_until
 from tests.test_daemon import free_port
 
 SMALL = ["--experiment", "table1", "--landmarks", "abstract", "--param", "place.rt=0.95,0.97", "--seeds", "2",
@@ -55,13 +55,7 @@ def test_a_sweep_on_a_loopback_dask_cluster_equals_the_local_one(tmp_path):
                            capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr
     finally:
-        for p in procs:
-            p.send_signal(signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs, 20)
     a, b = _results(local), _results(dask)
     assert len(a) == 4 and a == b  # every job, field for field
     summary = json.loads(r.stdout)
