@@ -144,6 +144,8 @@ class Agent:
         it was no longer holds. Forgets the current place (the next one starts no transition), the encoder
         baseline and the integrated vector (the carry is no movement of a transition), and the field's state."""
         self.place = -1
+        self.places.current[:] = -1  # no place holds against a challenger, and no count of unfamiliar frames
+        self.places.unrecognised[:] = 0
         self._last_enc = None
         self.motor.reset()
         self.field.reset()
