@@ -86,7 +86,9 @@ class PlaceParams:
     # (x3.2 -> x2.4 over the clean run). At visited spots seen again at random headings no frame fails when clean;
     # with the perturbations 13 % fail, 40 % of those below the quorum and the rest with a mean azimuth error just
     # over RT's 5.4 degrees: those failures last several frames (the same spot, a persistent occluder), so they
-    # are not all filtered out
+    # are not all filtered out. With both rules (this and keep_margin), robotd experiment recognition, 50,000
+    # cycles, one / two / four rooms: 194 / 354 / 500 -> 126 / 223 / 346 cells, second half recruited 12.4 / 13.6 /
+    # 14.2 -> 11.1 / 7.2 / 13.3 %, new poses recognised 99.5 / 99.5 / 100 -> 98.5 / 99.0 / 97.5 %
     keep_margin: float = 0.005  # chosen: the place the agent is in stays the winner while it is at RT and within
     # this of the most active cell. Between two neighbouring cells the frame decides which is the more active: at a
     # spot seen in 10 frames at random headings the difference of the two most active cells' P varies from frame
