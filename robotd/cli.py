@@ -574,7 +574,7 @@ def cmd_log_recover(args: argparse.Namespace) -> int:
 def cmd_config_check(args: argparse.Namespace) -> int:
     from . import config as C
 
-    cfg = C.load(args.file)
+    cfg = C.ros2_network(C.load(args.file))  # the effective configuration, as `run` uses it
     if cfg.robot.backend == "sim":  # what `run` would load: a world that does not exist fails here too
         from sim_backend.world import World
 

@@ -68,13 +68,23 @@ def test_ir_range_inverts_the_reflectance_curve():
     assert 0.3 < r.limits[1] < 0.5
 
 
-def test_ros2_config_joins_the_router_instead_of_listening_on_its_port():
+def test_ros2_config_joins_the_router_instead_of_listening_on_its_port(tmp_path):
     cfg = C.from_dict({"ros2": {"enabled": True, "namespace": "/robot1", "distro": "humble"}})
     eff = C.ros2_network(cfg)
     assert eff.zenoh.connect == ("tcp/127.0.0.1:7447",) and eff.zenoh.listen == ("tcp/127.0.0.1:0",)
     assert C.ros2_network(C.from_dict({})).zenoh == C.ZenohConfig()  # off: unchanged
     mine = C.from_dict({"ros2": {"enabled": True}, "zenoh": {"listen": ["tcp/127.0.0.1:7500"]}})
     assert C.ros2_network(mine).zenoh.listen == ("tcp/127.0.0.1:7500",)  # an explicit listen is kept
+    import json
+    import subprocess
+    import sys
+
+    toml = tmp_path / "ros.toml"
+    toml.write_text('[ros2]\nenabled = true\nnamespace = "/robot1"\n')
+    out = subprocess.run([sys.executable, "-m", "robotd", "config", "check", str(toml)], capture_output=True,
+                         text=True, timeout=30)
+    shown = json.loads(out.stdout)["zenoh"]
+    assert shown["connect"] == ["tcp/127.0.0.1:7447"] and shown["listen"] == ["tcp/127.0.0.1:0"]
     for bad, key in (({"distro": "iron"}, "distro"), ({"namespace": "robot1"}, "namespace"),
                      ({"domain_id": 300}, "domain_id"), ({"node": "my-node"}, "node")):
         with pytest.raises(C.ConfigError, match=rf"\[ros2\] {key}"):
