@@ -238,7 +238,11 @@ def cmd_send(args: argparse.Namespace) -> int:
     if args.all:
         return _send_all(args)
     with zenoh.open(client_config(args.connect)) as session:
-        replies = list(session.get(f"robot/{args.name}/{args.key}", payload=args.json, timeout=args.timeout))
+        end = time.monotonic() + args.timeout
+        replies: list = []
+        while not replies and time.monotonic() < end:  # (a route through a hub may take a moment to come)
+            replies = list(session.get(f"robot/{args.name}/{args.key}", payload=args.json,
+                                       timeout=max(0.1, min(1.0, end - time.monotonic()))))
     if not replies:
         print(f"robotd send: no answer from robot/{args.name}/{args.key} on {', '.join(args.connect)}",
               file=sys.stderr)
@@ -254,8 +258,8 @@ def cmd_send(args: argparse.Namespace) -> int:
 def _send_all(args: argparse.Namespace) -> int:
     """``send --all``: the command to every robot on the network, one line per answer. The robots are those
     whose liveliness token ``robot/<name>`` is there; one query ``robot/*/<key>`` first, then each robot that
-    has not answered yet on its own key until ``--timeout`` (a session just opened may not have every route
-    yet: measured, a fleet query through the hub sometimes reached no one), so none is sent a command twice."""
+    has not answered yet on its own key until ``--timeout`` (measured: a fleet query through the hub right
+    after the session opened sometimes reached no one), so none is sent a command twice."""
     import json as _json
 
     import zenoh
@@ -277,8 +281,22 @@ def _send_all(args: argparse.Namespace) -> int:
                 answers[f"(unnamed {len(answers)})"] = (False, r.err.payload.to_string())
 
     with zenoh.open(client_config(args.connect)) as session:
-        robots = {str(r.ok.key_expr).split("/")[1] for r in session.liveliness().get("robot/*", timeout=1.0)
-                  if r.ok is not None}
+        # The robots: their tokens, as they arrive (a session just opened through a hub learns its routes over a
+        # few hundred ms: measured, a liveliness get right after opening listed one robot of two), until no new
+        # one came for half a second.
+        robots: set[str] = set()
+        seen = [time.monotonic()]
+
+        def on_token(sample) -> None:
+            if sample.kind != zenoh.SampleKind.DELETE:
+                robots.add(str(sample.key_expr).split("/")[1])
+                seen[0] = time.monotonic()
+
+        tokens = session.liveliness().declare_subscriber("robot/*", on_token, history=True)
+        settle_end = time.monotonic() + min(2.0, args.timeout / 2)
+        while time.monotonic() < settle_end and time.monotonic() - seen[0] < 0.5:
+            time.sleep(0.05)
+        tokens.undeclare()
         ask(f"robot/*/{args.key}")
         while time.monotonic() < end and robots - set(answers):
             for name in sorted(robots - set(answers)):
