@@ -137,7 +137,10 @@ def test_a_relocated_robot_links_nothing_to_where_it_was():
             agent.relocated()
         before = int(agent.transitions.count[0])
         trial = SimRun("one-room", seed=4, pose=(3.4, 3.4, 2.0), agent=agent)
-        _, d = trial.step()
+        for _ in range(agent.params.place.recruit_after):  # an unfamiliar view is a place after that many cycles
+            _, d = trial.step()
+            if d.place >= 0:
+                break
         assert d.place >= 0 and d.place != run.agent.place
         if relocate:
             assert d.transition == -1 and int(agent.transitions.count[0]) == before
