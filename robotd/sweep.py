@@ -126,13 +126,22 @@ def run_job(job: Job) -> dict:
 
         from .experiments import goals
 
-        r = goals(job.cycles, job.trials, job.seed, job.world, out=io.StringIO(), params=mp, landmarks=job.landmarks)
-        figures = {f"{kind}_{mode}_success": m[mode]["success"]
-                   for kind, m in sorted(r["motivations"].items()) for mode in sorted(m)}
+        figures = goal_figures(goals(job.cycles, job.trials, job.seed, job.world, out=io.StringIO(), params=mp,
+                                     landmarks=job.landmarks))
     else:
         raise UsageError(f"--experiment {job.experiment!r}: one of {EXPERIMENTS}")
     return {"job": job.name, "experiment": job.experiment, "world": job.world, "params": dict(job.params),
             "seed": job.seed, "landmarks": job.landmarks, "cycles": job.cycles, "figures": figures}
+
+
+def goal_figures(r: dict) -> dict:
+    """A goals result's figures per need and mode: success rate and median path over the geodesic."""
+    figures = {}
+    for kind, by_mode in sorted(r["motivations"].items()):
+        for mode, m in sorted(by_mode.items()):
+            figures[f"{kind}_{mode}_success"] = m["success_rate"]
+            figures[f"{kind}_{mode}_path_over_geodesic"] = m["path_over_geodesic_median"]
+    return figures
 
 
 def executor(where: str | None, workers: int | None = None):

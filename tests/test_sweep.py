@@ -36,6 +36,15 @@ def test_parameters_are_read_as_their_fields_type_and_refused_by_name():
             S.parse_param(bad)
 
 
+def test_goal_figures_are_read_from_the_goals_experiments_own_summary():
+    from robotd.experiments import summarise_trials
+
+    recs = [{"reached": True, "path_over_geodesic": 1.2, "heading_errors": [3.0], "collisions": 0},
+            {"reached": False, "path_over_geodesic": None, "heading_errors": [], "collisions": 4}]
+    figs = S.goal_figures({"motivations": {"eat": {"soft": summarise_trials(recs)}}})
+    assert figs == {"eat_soft_success": 0.5, "eat_soft_path_over_geodesic": 1.2}
+
+
 def test_a_sweep_on_a_loopback_dask_cluster_equals_the_local_one(tmp_path):
     pytest.importorskip("distributed")
     local, dask = tmp_path / "local", tmp_path / "dask"
