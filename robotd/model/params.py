@@ -81,8 +81,9 @@ class PlaceParams:
     # noise alone, q^3 of such failures recruit instead of q. The cost is the delay: two cycles, 5 cm at the
     # exploration speed (0.25 m/s, 10 Hz), a tenth of a place field's half-width (P stays >= RT out to ~25 cm):
     # in abstract mode, where there is no noise, this delay alone gives 11 % fewer cells (one room, 50,000 cycles:
-    # 139 -> 124). Measured (vision, one room, 10,000 cycles, seed 1), 1 / 2 / 3 / 5 cycles: 148 / 113 / 99 / 81
-    # cells; all four perturbations of ``robotd experiment recognition --noise`` at once: 468 -> 236 cells with 3
+    # 139 -> 124; abstract mode keeps the paper's rule: abstract_frame_rules). Measured (vision, one room, 10,000
+    # cycles, seed 1), 1 / 2 / 3 / 5 cycles: 148 / 113 / 99 / 81 cells; all four perturbations of ``robotd
+    # experiment recognition --noise`` at once: 468 -> 236 cells with 3
     # (x3.2 -> x2.4 over the clean run). At visited spots seen again at random headings no frame fails when clean;
     # with the perturbations 13 % fail, 40 % of those below the quorum and the rest with a mean azimuth error just
     # over RT's 5.4 degrees: those failures last several frames (the same spot, a persistent occluder), so they
@@ -127,10 +128,19 @@ class PlaceParams:
     # robot to them: every goal trial starting in the far room failed (eat, seed 1: 3 / 10). With 180 degrees:
     # 0 of 913 transitions longer than 1.5 m, the winner within 0.22 m of the robot (90th percentile) everywhere
 
+    abstract_frame_rules: bool = True  # chosen: with abstract landmarks, the paper's rule frame by frame
+    # (recruit_after 1, keep_margin 0). The two rules in time answer a camera frame's noise; abstract identities
+    # and azimuths are exact, and there the rules only moved the map's places by a few cm, which goal reaching
+    # through a door does not forgive. Measured (robotd experiment sweep --experiment goals --landmarks abstract
+    # --worlds two-rooms --seeds 1, 30 trials a competition): soft / strict success 100 / 100 % with the paper's
+    # rule, 57 / 57 % with recruit_after 3 alone, 60 / 67 % with keep_margin 0.005 alone (one and four rooms, both
+    # rules: 100 / 100 %). False: the vision parameters in abstract mode too
+
     def for_abstract_landmarks(self) -> PlaceParams:
         """These parameters for a front end whose landmark identities are exact: the window is
-        ``abstract_window_deg``."""
-        return replace(self, window_deg=self.abstract_window_deg)
+        ``abstract_window_deg``, and (``abstract_frame_rules``) recognition is the paper's, frame by frame."""
+        p = replace(self, window_deg=self.abstract_window_deg)
+        return replace(p, recruit_after=1, keep_margin=0.0) if self.abstract_frame_rules else p
 
 
 @dataclass(frozen=True)
