@@ -213,7 +213,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         what = daemon.start()
         print(f"robotd {cfg.robot.name}: {what} ({daemon.kernel.landmarks} landmarks); "
               f"zenoh {', '.join(cfg.zenoh.listen)}; "
-              f"keys robot/{cfg.robot.name}/{{state,cmd,map,events}}", flush=True)
+              f"keys robot/{cfg.robot.name}/{{state,cmd,map,events,camera,model}}", flush=True)
         stats = daemon.run(duration_s=args.duration)
     finally:
         bus.close()
