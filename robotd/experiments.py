@@ -185,7 +185,10 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
             rows[w]["curve"] = points
     ratios = [rows[w]["ratio"] for w in worlds]
     return {"animats": animats, "cycles": cycles, "rt": rt, "seed": seed, "workers": workers,
-            "run": run.__dict__, "place": place.__dict__, "worlds": rows,
+            "run": run.__dict__,
+            # the place-cell rule the animats ran (abstract landmarks: their window and the paper's frame rule)
+            "place": (place.for_abstract_landmarks() if run.landmarks == "abstract" else place).__dict__,
+            "worlds": rows,
             "ratio_max_over_min": max(ratios) / min(ratios), "seconds": time.perf_counter() - t0}
 
 
