@@ -25,6 +25,7 @@ import platform
 import statistics
 import sys
 import time
+from dataclasses import replace
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -75,9 +76,18 @@ def dense_rule(pc: PlaceCells, L: np.ndarray, th: np.ndarray) -> np.ndarray:
     k, p = int(pc.count[0]), pc.p
     act = np.nonzero(L > 0)[0]
     w, t = pc.omega[0, :k][:, act], pc.theta[0, :k][:, act]
-    x = np.abs(t - th[act].astype(np.float32))
-    x = np.minimum(x, np.float32(2 * np.pi) - x)
-    found = w & (x <= np.float32(np.radians(p.window_deg)))
+    x = t - th[act].astype(np.float32)
+    x = np.mod(x + np.float32(np.pi), np.float32(2 * np.pi)) - np.float32(np.pi)  # signed, learned - seen
+    window, tol = np.float32(np.radians(p.window_deg)), np.float32(np.radians(p.compass_tolerance_deg))
+    shift = np.zeros((k, 1), np.float32)
+    found = w & (np.abs(x) <= window)
+    if tol > 0:  # the compass's error: each cell's median difference near the window, then over those found
+        for band in (window + tol, window):
+            found = w & (np.abs(x - shift) <= band)
+            with np.errstate(all="ignore"):
+                med = np.nanmedian(np.where(found, x, np.nan), axis=1, keepdims=True)
+            shift = np.clip(np.nan_to_num(med), -tol, tol).astype(np.float32)
+    x = np.abs(x - shift)
     num = np.where(found, np.maximum(1.0 - x / (p.d * np.pi), 0.0), 0.0) @ L[act]
     return num / np.maximum(np.maximum(found.sum(axis=1), p.quorum * pc.length[0, :k]), 1.0)
 
@@ -204,6 +214,9 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
             "place_cells_ms": 1e3 * places}
 
 
+COMPASS_OFF_DEG = 6.0
+
+
 def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> dict:
     """Which reference place is this? Ours (vision + one place cell per reference) vs ORB matching. (400
     queries: with 120, an accuracy had a standard error of 2.5 points, as large as the difference measured.)"""
@@ -219,17 +232,20 @@ def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> d
         x, y = free[rng.integers(len(free))]
         vision.process(cam.panorama(x, y, rng.uniform(-3, 3), frame=k), 0.0, is_panorama=True)
     pc = PlaceCells(vision.n)
+    literal = PlaceCells(vision.n, replace(pc.p, compass_tolerance_deg=0.0))  # the control: no compass tolerance
     orb = cv2.ORB_create(nfeatures=500)
     ref_desc = []
     for k, (x, y) in enumerate(refs):
         th = rng.uniform(-np.pi, np.pi)
         pano = cam.panorama(x, y, th, frame=k)
         L, t = vision.process(pano, heading(th), learn=False, is_panorama=True)
-        pc.grow_landmarks(len(L))
-        pc.learn_cell(L, t)
+        for cells in (pc, literal):
+            cells.grow_landmarks(len(L))
+            cells.learn_cell(L, t)
         ref_desc.append(orb.detectAndCompute(pano, None)[1])
     matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
-    ours_ok, orb_ok, ours_t, orb_t = [], [], [], []
+    ours_ok, orb_ok, ours_t, orb_t, off_ok, off_literal_ok = [], [], [], [], [], []
+    signs = np.random.default_rng(7)  # (its own generator: the queries are those of the runs before)
     for q in range(n_queries):
         i = int(rng.integers(n_refs))
         for _ in range(50):  # 5 to 25 cm from a reference, in free space
@@ -254,9 +270,15 @@ def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> d
         orb_t.append(time.perf_counter() - t0)
         ours_ok.append(ours == truth)
         orb_ok.append(orb_best == truth)
+        # the same query with the compass 6 degrees off (two readings of a compass of 3-4 degrees' accuracy)
+        L, t = vision.process(pano, heading(th) + COMPASS_OFF_DEG * signs.choice([-1, 1]), learn=False,
+                              is_panorama=True)
+        off_ok.append(int(np.argmax(pc.activity(L, t))) == truth)
+        off_literal_ok.append(int(np.argmax(literal.activity(L, t))) == truth)
     return {"references": n_refs, "queries": n_queries, "ours_accuracy": float(np.mean(ours_ok)),
-            "peer_orb_accuracy": float(np.mean(orb_ok)), "ours_ms": 1e3 * statistics.median(ours_t),
-            "peer_orb_ms": 1e3 * statistics.median(orb_t),
+            "peer_orb_accuracy": float(np.mean(orb_ok)), "ours_compass_off_accuracy": float(np.mean(off_ok)),
+            "ours_compass_off_no_tolerance_accuracy": float(np.mean(off_literal_ok)),
+            "ours_ms": 1e3 * statistics.median(ours_t), "peer_orb_ms": 1e3 * statistics.median(orb_t),
             "orb_over_ours": statistics.median(orb_t) / statistics.median(ours_t)}
 
 
@@ -299,6 +321,9 @@ def main() -> int:
     print(f"    ours: {100 * rc['ours_accuracy']:5.1f}% right, {rc['ours_ms']:6.2f} ms a query")
     print(f"    peer: ORB 500 + ratio test {100 * rc['peer_orb_accuracy']:5.1f}% right, {rc['peer_orb_ms']:6.2f} ms "
           f"a query   ORB/ours {rc['orb_over_ours']:.1f}x (goal: as accurate, >= 10x)")
+    print(f"    the compass {COMPASS_OFF_DEG:g} degrees off: ours {100 * rc['ours_compass_off_accuracy']:5.1f}% right; "
+          f"without the compass tolerance {100 * rc['ours_compass_off_no_tolerance_accuracy']:5.1f}%; "
+          f"ORB reads no compass")
     return 0
 
 

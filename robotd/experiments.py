@@ -65,6 +65,7 @@ class SimRig:
 
         self.sim = Simulation(world, KOALA, n, poses=None if poses is None else np.asarray(poses, float),
                               noise=noise, seed=seed, camera=camera)
+        self.noise = noise  # the bodies' sensing noise (BodyNoise or None): a probe of the learned model reads it too
         self.backends = [SimBackend(sim=self.sim, index=i, vision=vision, deadman_s=0) for i in range(n)]
         for b in self.backends:
             b.connect()

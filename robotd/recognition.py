@@ -42,7 +42,9 @@ class Perturbation:
     ``lamp`` lights the room from one side, this much brighter there and darker opposite (the side changes
     every 500 cycles: the light of another time of day).
     Abstract: ``miss`` is the chance a visible landmark is not recognised, ``azimuth_deg`` the noise
-    on its azimuth."""
+    on its azimuth. Both: ``compass_deg``, the compass errs by up to this much depending on the heading
+    (its deviation curve: this amplitude times the sine of the true heading), in the exploration and in
+    the questions asked after it alike."""
 
     miss: float = 0.0
     gain: float = 0.0
@@ -50,6 +52,7 @@ class Perturbation:
     occluder: bool = False
     azimuth_deg: float = 0.0
     lamp: float = 0.0
+    compass_deg: float = 0.0
 
     @property
     def clean(self) -> bool:
@@ -57,7 +60,7 @@ class Perturbation:
 
     @classmethod
     def parse(cls, text: str | None) -> Perturbation:
-        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4`` (any subset)."""
+        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,compass_deg=5`` (any subset)."""
         from .errors import UsageError
 
         if not text:
@@ -73,7 +76,7 @@ class Perturbation:
             except ValueError:
                 raise UsageError(f"--noise: {key}={val!r} is not a number") from None
             limits = {"miss": (0.0, 0.99), "gain": (0.0, 0.9), "sensor_sd": (0.0, 100.0), "occluder": (0.0, 1.0),
-                      "azimuth_deg": (0.0, 180.0), "lamp": (0.0, 0.9)}[key]
+                      "azimuth_deg": (0.0, 180.0), "lamp": (0.0, 0.9), "compass_deg": (0.0, 90.0)}[key]
             if not limits[0] <= x <= limits[1]:
                 raise UsageError(f"--noise: {key}={x:g} is outside [{limits[0]:g}, {limits[1]:g}]")
             values[key] = bool(x) if key == "occluder" else x
@@ -86,8 +89,9 @@ def _rig(world: str, vision: bool, seed: int, noise: Perturbation, params: Model
     from .experiments import SimRig, exploring
 
     camera = {"noise_sd": noise.sensor_sd, "gain_jitter": noise.gain, "post_miss": noise.miss} if vision else None
-    body = BodyNoise() if vision else BodyNoise(detect_probability=1.0 - noise.miss,
-                                                azimuth_noise_deg=noise.azimuth_deg)
+    body = (BodyNoise(compass_deviation_deg=noise.compass_deg) if vision else
+            BodyNoise(detect_probability=1.0 - noise.miss, azimuth_noise_deg=noise.azimuth_deg,
+                      compass_deviation_deg=noise.compass_deg))
     return SimRig(world, 1, seed=seed, params=exploring(params), vision=vision, noise=body, camera=camera)
 
 
@@ -129,16 +133,19 @@ class Probe:
         self.vision = self.agent.vision is not None
         self.world = rig.sim.world
         self.frame = 10_000  # camera noise frames not used by the exploration's first frames
+        self.compass = rig.noise  # its questions read the exploration's compass
 
     def view(self, x: float, y: float, theta: float):
-        heading = math.degrees(math.pi / 2 - theta) % 360.0
+        true = math.degrees(math.pi / 2 - theta) % 360.0
+        err = float(self.compass.compass_error_deg(np.array(true))) if self.compass is not None else 0.0
+        heading = (true + err) % 360.0
         if self.vision:
             self.frame += 1
             img = self.rig.sim.camera_model().render(x, y, theta, frame=self.frame)
             obs = Observation(0, heading, (0, 0), None, frame=img)
         else:
             vis, bearing, _ = self.world.landmark_view(np.array([[x, y]]))
-            az = np.degrees(np.mod(math.pi / 2 - bearing[0], 2 * math.pi))
+            az = np.degrees(np.mod(math.pi / 2 - bearing[0], 2 * math.pi)) + err
             obs = Observation(0, heading, (0, 0), None, landmark_ids=(self.world.landmark_ids[vis[0]], az[vis[0]]))
         v = self.agent.perceive(obs)
         assert v is not None

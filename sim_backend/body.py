@@ -38,6 +38,15 @@ class BodyNoise:
     ir_range_m: float = 0.03  # IR reading halves at this distance from the body surface
     compass_noise_deg: float = 0.0
     compass_offset_deg: float = 0.0  # a fixed bias (magnetic disturbance, misalignment)
+    compass_deviation_deg: float = 0.0  # an error that depends on the heading: this amplitude times the sine of
+    # the true heading (the one-cycle deviation curve of a compass with an uncorrected hard-iron field nearby)
+
+    def compass_error_deg(self, heading_deg: np.ndarray) -> np.ndarray:
+        """The compass's systematic error at these true headings (degrees; noise not included)."""
+        h = np.asarray(heading_deg, float)
+        if not self.compass_deviation_deg:
+            return np.full(h.shape, self.compass_offset_deg)
+        return self.compass_offset_deg + self.compass_deviation_deg * np.sin(np.radians(h))
     azimuth_noise_deg: float = 0.0  # abstract mode: per-landmark azimuth noise
     detect_probability: float = 1.0  # abstract mode: chance a visible landmark is recognised
     max_landmark_range_m: float = math.inf
@@ -164,7 +173,8 @@ class Animats:
         return np.clip(np.rint(v), 0, vmax).astype(int)
 
     def compass_heading(self) -> np.ndarray:
-        h = heading_from_theta(self.pose[:, 2]) + self.noise.compass_offset_deg
+        h = heading_from_theta(self.pose[:, 2])
+        h = h + self.noise.compass_error_deg(h)
         if self.noise.compass_noise_deg:
             h = h + self.rng.normal(0.0, self.noise.compass_noise_deg, h.shape)
         return np.mod(h, 360.0)
@@ -177,7 +187,8 @@ class Animats:
         seen = visible & (dist <= nz.max_landmark_range_m)
         if nz.detect_probability < 1.0:
             seen &= self.rng.random(seen.shape) < nz.detect_probability
-        az = heading_from_theta(bearing) + nz.compass_offset_deg
+        # (an azimuth is the compass heading plus the bearing from the robot's front: it carries the compass's error)
+        az = heading_from_theta(bearing) + nz.compass_error_deg(heading_from_theta(self.pose[:, 2]))[:, None]
         if nz.azimuth_noise_deg:
             az = az + self.rng.normal(0.0, nz.azimuth_noise_deg, az.shape)
         return seen, np.where(seen, np.mod(az, 360.0), np.nan)
@@ -186,7 +197,8 @@ class Animats:
         """As :meth:`landmark_sightings`, azimuths in radians and 0 where unseen (the fast path
         for experiments feeding place cells directly)."""
         nz = self.noise
-        if nz.detect_probability < 1.0 or nz.azimuth_noise_deg or math.isfinite(nz.max_landmark_range_m):
+        if (nz.detect_probability < 1.0 or nz.azimuth_noise_deg or nz.compass_deviation_deg
+                or math.isfinite(nz.max_landmark_range_m)):
             seen, az = self.landmark_sightings()
             return seen, np.where(seen, np.radians(np.nan_to_num(az)), 0.0)
         visible, bearing, _ = self.world.landmark_view(self.pose[:, :2])

@@ -91,6 +91,22 @@ def test_compass_convention_and_noise_seed():
     assert h1[0] == pytest.approx(100.0, abs=10)
 
 
+def test_a_compass_deviation_follows_the_heading_and_carries_into_the_azimuths():
+    dev = BodyNoise(compass_deviation_deg=5.0)
+    for theta in (0.0, math.pi / 2, math.pi, -math.pi / 2):  # headings 90, 0, 270, 180
+        a = animat(noise=dev, world=World.load("one-room"))
+        a.pose[0, 2] = theta
+        true = heading_from_theta(theta)
+        err = 5.0 * math.sin(math.radians(true))
+        assert a.compass_heading()[0] == pytest.approx((true + err) % 360.0, abs=1e-9)
+        vis, bearing, _ = a.world.landmark_view(a.pose[:, :2])
+        seen, az = a.landmark_sightings()
+        assert seen.sum() >= 3
+        np.testing.assert_allclose(az[seen], np.mod(heading_from_theta(bearing[seen]) + err, 360.0))
+        _, rad = a.landmark_sightings_rad()
+        np.testing.assert_allclose(np.degrees(rad[seen]), az[seen], atol=1e-9)
+
+
 def test_abstract_landmark_sightings():
     w = World.load("one-room")
     a = Animats(w, KOALA, 1)

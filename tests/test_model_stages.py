@@ -1,6 +1,7 @@
 """The paper's claims, stage by stage, each a test that can fail."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,7 +25,8 @@ def test_f_s_and_g_d_as_written():
         [1.0, 0.5, 0.0, 0.0])
 
 
-EQ1 = {"quorum": 1.0, "window_deg": 180.0, "recruit_after": 1, "keep_margin": 0.0}  # Eq. 1 and its rule exactly
+EQ1 = {"quorum": 1.0, "window_deg": 180.0, "recruit_after": 1, "keep_margin": 0.0,
+       "compass_tolerance_deg": 0.0}  # Eq. 1 and its rule exactly
 
 
 def test_eq1_hand_computed():
@@ -61,7 +63,7 @@ def test_recruitment_exactly_at_rt():
 
 def test_missed_landmarks_count_only_below_the_quorum():
     # a cell of 4 landmarks; quorum 0.5: up to 2 may be missed without loss, then P falls as 1/l_k would
-    pc = PlaceCells(4, PlaceParams(quorum=0.5, window_deg=30.0, d=1.0, min_landmarks=1))
+    pc = PlaceCells(4, PlaceParams(quorum=0.5, window_deg=30.0, d=1.0, min_landmarks=1, compass_tolerance_deg=0.0))
     az = np.array([0.1, 1.0, 2.0, 3.0])
     pc.learn_cell(np.ones(4), az)
     assert pc.activity(np.array([1.0, 1.0, 1.0, 0.0]), az)[0] == pytest.approx(1.0)
@@ -103,21 +105,49 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
 def _windowed_rule(pc, L, th):
     """The place-cell rule of places.py written out cell by cell (the oracle for its index)."""
     out = []
+    window, tol = math.radians(pc.p.window_deg), math.radians(pc.p.compass_tolerance_deg)
     for k in range(int(pc.count[0])):
         w, t = pc.omega[0, k], pc.theta[0, k].astype(float)
-        x = np.abs(t - th)
-        x = np.minimum(x, 2 * math.pi - x)
-        found = w & (L > 0) & (x <= math.radians(pc.p.window_deg) + 1e-6)
+        dx = np.mod(t - th + math.pi, 2 * math.pi) - math.pi  # signed, learned minus seen
+        seen = w & (L > 0)
+        shift = 0.0
+        if tol > 0:  # the compass's error: the median difference, near the window then within it, clipped
+            near = seen & (np.abs(dx) <= window + tol + 1e-6)
+            shift = float(np.clip(np.median(dx[near]), -tol, tol)) if near.any() else 0.0
+            found = seen & (np.abs(dx - shift) <= window + 1e-6)
+            shift = float(np.clip(np.median(dx[found]), -tol, tol)) if found.any() else 0.0
+        else:
+            found = seen & (np.abs(dx) <= window + 1e-6)
+        x = np.abs(dx - shift)
         num = (np.maximum(1 - x / (pc.p.d * math.pi), 0) * L)[found].sum()
         out.append(num / max(found.sum(), pc.p.quorum * w.sum(), 1.0))
     return np.array(out)
 
 
-@pytest.mark.parametrize("window", [5.0, 15.0, 100.0, 180.0])
-def test_the_pair_index_gives_every_cell_its_windowed_rule(window):
+def test_a_compass_error_common_to_the_view_is_taken_out_up_to_the_tolerance():
+    az = np.linspace(0.2, 6.0, 12)
+    p = PlaceParams(d=1.0, min_landmarks=1)
+    assert p.compass_tolerance_deg == 8.0 and p.for_abstract_landmarks().compass_tolerance_deg == 0.0
+    pc, eq1 = PlaceCells(12, p), PlaceCells(12, replace(p, compass_tolerance_deg=0.0))
+    for c in (pc, eq1):
+        c.learn_cell(np.ones(12), az)
+    turned = np.mod(az - math.radians(6.0), 2 * math.pi)  # the compass reads 6 degrees too much
+    assert pc.activity(np.ones(12), turned)[0] == pytest.approx(1.0, abs=1e-6)
+    assert eq1.activity(np.ones(12), turned)[0] == pytest.approx(1 - 6 / 180) and p.rt > 1 - 6 / 180
+    # beyond the tolerance only the rest counts: 12 degrees off is 4 degrees of error
+    assert pc.activity(np.ones(12), np.mod(az - math.radians(12.0), 2 * math.pi))[0] == pytest.approx(
+        1 - 4 / 180, abs=1e-6)
+    # a move turns landmarks on either side opposite ways: no common rotation, nothing is taken out
+    moved = az + np.radians(np.where(np.arange(12) % 2 == 0, 7.0, -7.0))
+    assert pc.activity(np.ones(12), moved)[0] == pytest.approx(1 - 7 / 180, abs=1e-6)
+    assert p.rt > 1 - 7 / 180
+
+
+@pytest.mark.parametrize(("window", "tol"), [(5.0, 0.0), (15.0, 0.0), (15.0, 8.0), (100.0, 8.0), (180.0, 0.0)])
+def test_the_pair_index_gives_every_cell_its_windowed_rule(window, tol):
     rng = np.random.default_rng(int(window))
     nl = 120
-    pc = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0))
+    pc = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol))
     for k in range(700):  # the index is built at the first query, then cells pile up beyond it, then rebuilt
         pc.learn_cell((rng.random(nl) < 0.15).astype(float), rng.uniform(0, 2 * math.pi, nl))
         if k in (5, 300, 699):
@@ -128,7 +158,7 @@ def test_the_pair_index_gives_every_cell_its_windowed_rule(window):
             k_new = pc.learn_cell(L, th)
             assert pc.activity(L, th)[k_new] == pytest.approx(1.0)
     # the same cells indexed at once (as after loading a saved model) give the same values to the last bit
-    fresh = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0))
+    fresh = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol))
     fresh.load_state(pc.state())
     L, th = (rng.random(nl) < 0.4).astype(float), rng.uniform(0, 2 * math.pi, nl)
     assert np.array_equal(fresh.activity(L, th), pc.activity(L, th))
@@ -216,7 +246,9 @@ def test_a_new_cell_only_after_recruit_after_cycles_without_a_place():
 
 
 def test_the_current_place_holds_against_a_challenger_within_keep_margin():
-    pc = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.01, recruit_after=1))
+    # (two cells learned 0.06 rad apart at every landmark: with no compass tolerance, which would take that out)
+    pc = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.01, recruit_after=1,
+                                   compass_tolerance_deg=0.0))
     pc.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
     pc.learn_cell(np.ones(3), np.array([0.06, 1.06, 2.06]))
     L = np.ones((1, 3))

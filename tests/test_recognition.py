@@ -105,7 +105,7 @@ def test_place_activity_falls_off_with_distance(world):
 
 
 def test_revisiting_a_path_saturates_the_place_cells(world):
-    """Back and forth along 40 cm, six times, seeing new frames at new headings: the second to sixth passes add
+    """Back and forth along 80 cm, six times, seeing new frames at new headings: the second to sixth passes add
     few cells to those of the first."""
     from firmware_protocol.profiles import KOALA
     from robotd.model.agent import Agent, BodyGeometry, Observation
@@ -113,7 +113,7 @@ def test_revisiting_a_path_saturates_the_place_cells(world):
     cam = PanoramicCamera(world, seed=6)
     agent = Agent(BodyGeometry.of(KOALA), vision=LandmarkVision())
     rng = np.random.default_rng(7)
-    xs = np.linspace(1.4, 1.8, 17)
+    xs = np.linspace(1.2, 2.0, 25)
     counts, c = [], 0
     for p in range(6):
         for x in (xs if p % 2 == 0 else xs[::-1]):
@@ -149,3 +149,20 @@ def test_the_lamp_perturbation_lights_the_room_from_a_side():
     for bad in ((math.nan, 0.4), (0.0, 1.0), (1.0,)):
         with pytest.raises(ValueError, match="camera lamp"):
             PanoramicCamera(rig.sim.world, lamp=bad)
+
+
+@pytest.mark.parametrize("compass_error_deg", [-6.0, 6.0])
+def test_the_place_survives_a_compass_off_by_a_few_degrees(world, compass_error_deg):
+    """A compass indoors errs by several degrees, and differently at another heading: the cell learned with one
+    reading is recognised with another 6 degrees off (PlaceParams.compass_tolerance_deg); Eq. 1's azimuths as
+    they are lose it (the control)."""
+    from dataclasses import replace
+
+    cam = PanoramicCamera(world, seed=8)
+    x, y, th = 4.6, 1.2, 1.1
+    v, pc, k = learned(world, cam, x, y, th, seed=3)
+    L, t = v.process(cam.render(x, y, th - 2.0, frame=500), heading(th - 2.0) + compass_error_deg, learn=False)
+    assert pc.activity(L, t)[k] >= RT
+    literal = PlaceCells(pc.n_landmarks, replace(pc.p, compass_tolerance_deg=0.0))
+    literal.load_state(pc.state())
+    assert literal.activity(L, t)[k] < RT

@@ -118,6 +118,25 @@ class PlaceParams:
     # (Table 1, abstract, 10 x 50,000 cycles: nbp 123 / 212 / 292 with 30 degrees, 83 / 131 / 147 with 15;
     # nbt/nbp 5.27 / 4.71 / 4.66 -> 6.22 / 6.55 / 8.70, the paper's 5.49 / 5.59 / 5.09). That was a mistake
     # for abstract landmarks: see ``abstract_window_deg``
+    compass_tolerance_deg: float = 8.0  # chosen: the compass error the place cells take out. Eq. 1 compares
+    # azimuths "relative to the north given by a compass" (section 2), so a heading error shifts every landmark of
+    # the view by the same angle, and g_d charges it to every one: with d = 1, RT = 0.97 is lost at 5.4 degrees,
+    # the whole budget. A magnetic compass is not that good indoors: the CMPS03's maker states 3-4 degrees of
+    # accuracy and warns that a building's field "can vary hugely" (robot-electronics.co.uk, CMPS03 FAQ), and the
+    # heading a cell was learned with and the one it is recognised with are two readings: 8 degrees apart at that
+    # accuracy. So each cell takes the median signed difference of its found landmarks (at most this much) as the
+    # compass's error and takes it out before the window and g_d (the median: g_d is linear in the error, so it
+    # is the common rotation that maximises the cell's sum, and a look-alike far off does not pull it): a common
+    # rotation is no evidence of another place, a move is (the landmarks on either side turn opposite ways).
+    # 0: Eq. 1's azimuths as they are (abstract landmarks, whose simulated compass is exact: for_abstract_landmarks).
+    # Measured (vision, one cell per reference panorama as a photograph check learns them, two rooms, queries at
+    # the references' spots at random headings; 0 -> 8): 60 references 0.5 m apart, the compass 4 / 8 degrees
+    # off: the right reference wins 93 / 49 % -> 100 / 100 %, P >= RT 100 / 0 % -> 100 / 100 %; no compass
+    # error: 100 % either way, and 68 -> 65 % right 20-40 cm from a reference. The cost, where the compass is
+    # exact (robotd experiment recognition, one room, 10,000 cycles, seed 1): wider place fields, 99 -> 66 cells,
+    # recognised 95.5 -> 98.5 %, the same winner at two headings 76 -> 70.5 %, the winner learned within 50 cm
+    # 97 -> 85 % (a cell's far landmarks, turned together as the robot moves, pass for a compass error). A fit of
+    # the rotation beside a move's sine of the bearing did not help (77 cells, same winner 71.5 %, 78 %)
     abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
     # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
     # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,
@@ -139,7 +158,7 @@ class PlaceParams:
     def for_abstract_landmarks(self) -> PlaceParams:
         """These parameters for a front end whose landmark identities are exact: the window is
         ``abstract_window_deg``, and (``abstract_frame_rules``) recognition is the paper's, frame by frame."""
-        p = replace(self, window_deg=self.abstract_window_deg)
+        p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0)
         return replace(p, recruit_after=1, keep_margin=0.0) if self.abstract_frame_rules else p
 
 

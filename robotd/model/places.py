@@ -69,6 +69,21 @@ def angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.mod(a - b + math.pi, 2 * math.pi) - math.pi
 
 
+def _median_shift(cell: np.ndarray, x: np.ndarray, k: int, tol: np.float32) -> np.ndarray:
+    """Per cell, the median of the signed azimuth differences ``x`` of its pairs, clipped to +-``tol``
+    (float32, (k,); 0 for a cell with no pair). The median: g_d is linear in the error, so of all common
+    rotations of the view it is the one that maximises the cell's sum (a look-alike far off does not pull it)."""
+    order = np.lexsort((x, cell))
+    xs = x[order]
+    n = np.bincount(cell, minlength=k)
+    start = np.cumsum(n) - n
+    has = n > 0
+    lo, hi = (start + (n - 1) // 2)[has], (start + n // 2)[has]
+    out = np.zeros(k, np.float32)
+    out[has] = np.clip(0.5 * (xs[lo] + xs[hi]), -tol, tol)
+    return out
+
+
 class _PairIndex:
     """The learned (landmark, azimuth) pairs of cells ``0 .. cells - 1`` of one agent, sorted by
     ``landmark * bins + azimuth bin``; ``indptr`` delimits each (landmark, bin)."""
@@ -137,6 +152,8 @@ class PlaceCells:
             raise ValueError(f"place.recruit_after={self.p.recruit_after} must be at least 1 cycle")
         if not 0.0 < self.p.window_deg <= 180.0:
             raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
+        if not 0.0 <= self.p.compass_tolerance_deg <= 45.0:
+            raise ValueError(f"place.compass_tolerance_deg={self.p.compass_tolerance_deg} must be in [0, 45]")
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
@@ -180,9 +197,11 @@ class PlaceCells:
         if k == 0 or len(act) == 0:
             return out
         window = np.float32(math.radians(self.p.window_deg))
+        tol = np.float32(math.radians(self.p.compass_tolerance_deg))
         index = self._index[b]
         if index is None or k - index.cells > max(64, index.cells // 8):
-            index = self._index[b] = _PairIndex(self._w[b], self._t[b], k, math.radians(self.p.window_deg))
+            index = self._index[b] = _PairIndex(self._w[b], self._t[b], k,
+                                                math.radians(self.p.window_deg + self.p.compass_tolerance_deg))
         row, cell, learned = index.pairs(act, th)
         # the cells recruited since the index was built, from the dense matrices
         lo = index.cells
@@ -192,11 +211,23 @@ class PlaceCells:
             row = np.concatenate([row, r])
             cell = np.concatenate([cell, c + lo])
             learned = np.concatenate([learned, self._t[b, act[r], c + lo]])
-        # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off
-        x = np.abs(learned - th[act[row]].astype(np.float32))
-        x = np.minimum(x, np.float32(2 * math.pi) - x)  # azimuths are in [0, 2 pi): the wrapped |difference|
-        found = x <= window
-        row, cell, x = row[found], cell[found], x[found]
+        # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off; the signed
+        # difference wrapped to [-pi, pi) (azimuths are in [0, 2 pi))
+        x = learned - th[act[row]].astype(np.float32)
+        x = np.where(x >= np.float32(math.pi), x - np.float32(2 * math.pi),
+                     np.where(x < np.float32(-math.pi), x + np.float32(2 * math.pi), x))
+        if tol > 0:
+            # the compass's own error, common to every landmark of the view (PlaceParams.compass_tolerance_deg):
+            # each cell's median difference over the pairs near its azimuths, at most the tolerance, is taken
+            # out before the window and g_d; then once more over the pairs found with that correction
+            near = np.abs(x) <= window + tol
+            shift = _median_shift(cell[near], x[near], k, tol)
+            found = np.abs(x - shift[cell]) <= window
+            shift = _median_shift(cell[found], x[found], k, tol)
+            row, cell, x = row[found], cell[found], np.abs(x[found] - shift[cell[found]])
+        else:
+            found = np.abs(x) <= window
+            row, cell, x = row[found], cell[found], np.abs(x[found])
         # each cell's pairs come in landmark order on both paths (a cell is indexed or pending, not both), so
         # its sum is the same to the last bit whichever path it took
         g = np.maximum(1.0 - x.astype(float) / (self.p.d * math.pi), 0.0)
