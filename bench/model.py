@@ -25,6 +25,7 @@ import platform
 import statistics
 import sys
 import time
+import warnings
 from dataclasses import replace
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -82,10 +83,13 @@ def dense_rule(pc: PlaceCells, L: np.ndarray, th: np.ndarray) -> np.ndarray:
     shift = np.zeros((k, 1), np.float32)
     found = w & (np.abs(x) <= window)
     if tol > 0:  # the compass's error: each cell's median difference near the window, then over those found
+        near = (w & (np.abs(x) <= window + tol)).sum(axis=1) * float(L[act].max())
+        hopeful = near >= p.rt * np.maximum(p.quorum * pc.length[0, :k], 1.0)  # (others cannot reach RT)
         for band in (window + tol, window):
             found = w & (np.abs(x - shift) <= band)
-            with np.errstate(all="ignore"):
-                med = np.nanmedian(np.where(found, x, np.nan), axis=1, keepdims=True)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # (a cell with no pair: its median is NaN)
+                med = np.nanmedian(np.where(found & hopeful[:, None], x, np.nan), axis=1, keepdims=True)
             shift = np.clip(np.nan_to_num(med), -tol, tol).astype(np.float32)
     x = np.abs(x - shift)
     num = np.where(found, np.maximum(1.0 - x / (p.d * np.pi), 0.0), 0.0) @ L[act]

@@ -111,8 +111,10 @@ def _windowed_rule(pc, L, th):
         dx = np.mod(t - th + math.pi, 2 * math.pi) - math.pi  # signed, learned minus seen
         seen = w & (L > 0)
         shift = 0.0
-        if tol > 0:  # the compass's error: the median difference, near the window then within it, clipped
-            near = seen & (np.abs(dx) <= window + tol + 1e-6)
+        near = seen & (np.abs(dx) <= window + tol + 1e-6)
+        # (a cell that cannot reach RT whatever the compass error is not corrected: places.py's shortcut)
+        hopeful = near.sum() * L[L > 0].max() >= pc.p.rt * max(pc.p.quorum * w.sum(), 1.0)
+        if tol > 0 and hopeful:  # the compass's error: the median difference, near the window then within it
             shift = float(np.clip(np.median(dx[near]), -tol, tol)) if near.any() else 0.0
             found = seen & (np.abs(dx - shift) <= window + 1e-6)
             shift = float(np.clip(np.median(dx[found]), -tol, tol)) if found.any() else 0.0

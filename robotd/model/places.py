@@ -219,11 +219,18 @@ class PlaceCells:
         if tol > 0:
             # the compass's own error, common to every landmark of the view (PlaceParams.compass_tolerance_deg):
             # each cell's median difference over the pairs near its azimuths, at most the tolerance, is taken
-            # out before the window and g_d; then once more over the pairs found with that correction
+            # out before the window and g_d; then once more over the pairs found with that correction. Only
+            # for the cells that can reach RT at all: P <= (pairs near the window) x max f_s / max(quorum l, 1),
+            # whatever the correction, so a cell below RT by that bound keeps its azimuths as they are (the
+            # median costs a sort of the pairs; this keeps it to the few cells near the current place)
             near = np.abs(x) <= window + tol
-            shift = _median_shift(cell[near], x[near], k, tol)
+            bound = np.bincount(cell[near], minlength=k) * float(fl[act].max())
+            hopeful = bound >= self.p.rt * np.maximum(self.p.quorum * self.length[b, :k], 1.0)
+            sel = near & hopeful[cell]
+            shift = _median_shift(cell[sel], x[sel], k, tol)
             found = np.abs(x - shift[cell]) <= window
-            shift = _median_shift(cell[found], x[found], k, tol)
+            sel = found & hopeful[cell]
+            shift = _median_shift(cell[sel], x[sel], k, tol)
             row, cell, x = row[found], cell[found], np.abs(x[found] - shift[cell[found]])
         else:
             found = np.abs(x) <= window
