@@ -135,8 +135,12 @@ class PlaceParams:
     # error: 100 % either way, and 68 -> 65 % right 20-40 cm from a reference. The cost, where the compass is
     # exact (robotd experiment recognition, one room, 10,000 cycles, seed 1): wider place fields, 99 -> 66 cells,
     # recognised 95.5 -> 98.5 %, the same winner at two headings 76 -> 70.5 %, the winner learned within 50 cm
-    # 97 -> 85 % (a cell's far landmarks, turned together as the robot moves, pass for a compass error). A fit of
-    # the rotation beside a move's sine of the bearing did not help (77 cells, same winner 71.5 %, 78 %)
+    # 97 -> 85 % (a cell's far landmarks, turned together as the robot moves, pass for a compass error; two rooms
+    # 97 -> 85 % too). Tried and not kept, same runs: a fit of the rotation beside a move's sine of the bearing
+    # (77 cells, same winner 71.5 %, within 50 cm 78 %); the smallest of the view's four quarters' medians where
+    # they agree in sign (a move turns the two sides opposite ways): within 50 cm 90 / 85 % in one / two rooms,
+    # and where opposite quarters must both be seen 75-90 % of the compass-off views kept RT (many views have
+    # their landmarks on one side). The median alone is the simplest rule that keeps every compass-off view
     abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
     # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
     # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,
