@@ -26,6 +26,16 @@ reason for taking "a greater number" of landmarks, section 2), down to
 ``quorum`` of them; below that P falls in proportion. With ``quorum = 1`` and
 ``window_deg = 180`` this is Eq. 1 exactly (tests check both).
 
+The azimuths come from a compass (section 2), whose error turns every landmark of a view alike: each
+cell takes the median signed difference of its found landmarks, at most ``compass_tolerance_deg``, as
+that error and measures the rest (``PlaceParams.compass_tolerance_deg``; 0 for abstract landmarks):
+
+    c_k = clip(median_{i in S_k} (theta^L_ik - theta_i), +-tolerance),  g_d(theta^L_ik - theta_i - c_k)
+
+with S_k taken within the window of the corrected azimuths. (A cell that cannot reach RT whatever
+c_k is, by the count of its landmarks near the window, keeps c_k = 0: the medians are only sorted for
+the cells near the current place.)
+
 Two rules in time, where the paper speaks of one view: a cycle with no cell at
 RT is no place yet (winner -1, the agent stays in the place it was in), and a
 new cell is recruited only after ``recruit_after`` such cycles in a row (a
