@@ -24,7 +24,7 @@ so a place stays recognised when some of its landmarks are missed (occlusion,
 lighting, a detector that ranks other points first this frame: the paper's
 reason for taking "a greater number" of landmarks, section 2), down to
 ``quorum`` of them; below that P falls in proportion. With ``quorum = 1`` and
-``window_deg = 180`` this is Eq. 1 exactly (tests check both).
+``window_deg = 180`` (and no compass tolerance, below) this is Eq. 1 exactly (tests check both).
 
 The azimuths come from a compass (section 2), whose error turns every landmark of a view alike: each
 cell takes the median signed difference of its found landmarks, at most ``compass_tolerance_deg``, as
