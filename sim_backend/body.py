@@ -40,6 +40,9 @@ class BodyNoise:
     compass_offset_deg: float = 0.0  # a fixed bias (magnetic disturbance, misalignment)
     compass_deviation_deg: float = 0.0  # an error that depends on the heading: this amplitude times the sine of
     # the true heading (the one-cycle deviation curve of a compass with an uncorrected hard-iron field nearby)
+    azimuth_noise_deg: float = 0.0  # abstract mode: per-landmark azimuth noise
+    detect_probability: float = 1.0  # abstract mode: chance a visible landmark is recognised
+    max_landmark_range_m: float = math.inf
 
     def compass_error_deg(self, heading_deg: np.ndarray) -> np.ndarray:
         """The compass's systematic error at these true headings (degrees; noise not included)."""
@@ -47,9 +50,6 @@ class BodyNoise:
         if not self.compass_deviation_deg:
             return np.full(h.shape, self.compass_offset_deg)
         return self.compass_offset_deg + self.compass_deviation_deg * np.sin(np.radians(h))
-    azimuth_noise_deg: float = 0.0  # abstract mode: per-landmark azimuth noise
-    detect_probability: float = 1.0  # abstract mode: chance a visible landmark is recognised
-    max_landmark_range_m: float = math.inf
 
 
 def heading_from_theta(theta: np.ndarray | float) -> np.ndarray:
