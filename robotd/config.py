@@ -16,7 +16,8 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     joystick_timeout_s = 0.5  # joystick commands expire: resend faster than this (0 = never)
 
     [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's), start_timeout_s
-    [compass]                 # port ("" = none), format, mode, baudrate
+    [compass]                 # port ("" = none), format, mode, baudrate; tolerance_deg = 8.0: the compass
+                              # error the place cells take out of a view (about twice its stated accuracy)
     [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or
                               # "abstract" (simulator only: exact landmark ids, with abstract_miss and
                               # abstract_azimuth_noise_deg as realistic noise); the old vision = true/false
@@ -40,6 +41,7 @@ from firmware_protocol.compass import FORMATS as COMPASS_FORMATS
 
 from .backends import BACKENDS as _BACKENDS
 from .errors import UsageError
+from .model.params import ModelParams, PlaceParams
 
 BACKENDS = tuple(_BACKENDS)  # the registry in robotd.backends
 
@@ -76,6 +78,14 @@ class CompassConfig:
     format: str = "hmr3000"
     mode: str = "stream"
     baudrate: int = 19200
+    # the compass error the place cells take out of a view (model.params.PlaceParams.compass_tolerance_deg):
+    # about twice the compass's stated accuracy (a cell is learned with one reading, recognised with another)
+    tolerance_deg: float = PlaceParams.compass_tolerance_deg
+
+    def model_params(self) -> ModelParams:
+        """The model's parameters with this compass's tolerance (the daemon's and its replay's)."""
+        mp = ModelParams()
+        return replace(mp, place=replace(mp.place, compass_tolerance_deg=self.tolerance_deg))
 
 
 LANDMARK_MODES = ("vision", "abstract")
@@ -198,6 +208,8 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (b.baudrate >= 0, "base", "baudrate", b.baudrate, ">= 0 (0 = the profile's)"),
         (c.format in COMPASS_FORMATS, "compass", "format", c.format, f"one of {COMPASS_FORMATS}"),
         (c.mode in ("stream", "poll"), "compass", "mode", c.mode, "stream or poll"),
+        (0.0 <= c.tolerance_deg <= 45.0, "compass", "tolerance_deg", c.tolerance_deg,
+         "in [0, 45] degrees (0: the azimuths as read, Eq. 1)"),
         (cfg.camera.landmarks in LANDMARK_MODES, "camera", "landmarks", cfg.camera.landmarks,
          f"one of {LANDMARK_MODES}"),
         (r.backend == "sim" or cfg.camera.landmarks == "vision", "camera", "landmarks", cfg.camera.landmarks,

@@ -44,6 +44,7 @@ from .mapview import map_message
 from .messages import Command
 from .metrics import Metrics
 from .model.agent import Agent, BodyGeometry, Decision
+from .model.params import ModelParams
 from .seams import Backend, Bus, Recorder
 from .systemd import Notifier
 
@@ -84,7 +85,8 @@ class Daemon:
                  save_every_s: float = 60.0, publish_every: int = 1, seed: int = 0,
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None,
-                 recorder: Recorder | None = None, joystick_timeout_s: float = 0.5) -> None:
+                 recorder: Recorder | None = None, joystick_timeout_s: float = 0.5,
+                 params: ModelParams | None = None) -> None:
         self.backend = backend
         self.name = name
         self.period = 1.0 / rate_hz
@@ -95,7 +97,7 @@ class Daemon:
             self.kernel = Cycle(agent, prof.mm_per_pulse, joystick)
         else:
             self.kernel = Cycle.create(body, seed=seed, vision=bool(getattr(backend, "vision", False)),
-                                       joystick_timeout=joystick)
+                                       params=params, joystick_timeout=joystick)
         self.agent = self.kernel.agent
         self.bus = bus
         self.notifier = notifier or Notifier()

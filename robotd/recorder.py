@@ -165,6 +165,7 @@ def replay(path: str, progress=None) -> dict:
 
     from firmware_protocol.profiles import get_profile
 
+    from .config import CompassConfig
     from .model.agent import BodyGeometry
 
     if not os.path.isfile(path):
@@ -180,8 +181,11 @@ def replay(path: str, progress=None) -> dict:
     prof = get_profile("koala" if backend == "sim" else backend)
     # the joystick timeout as the recorded daemon counted it (absent before robotd had one: none)
     jt, rate = cfg["robot"].get("joystick_timeout_s", 0.0), cfg["robot"]["rate_hz"]
+    # the compass tolerance the recorded daemon ran with (a recording from before it had one: the default)
+    compass = CompassConfig(tolerance_deg=float(cfg.get("compass", {}).get("tolerance_deg",
+                                                                           CompassConfig.tolerance_deg)))
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          joystick_timeout=Cycle.cycles_for(jt, rate))
+                          params=compass.model_params(), joystick_timeout=Cycle.cycles_for(jt, rate))
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:
             tmp.write(model)

@@ -54,6 +54,7 @@ def test_defaults_and_a_full_file(tmp_path):
         ("[robot]\nbackend = \"roomba\"\n", r"\[robot\] backend = 'roomba'"),
         ("[robot]\nbackend = \"koala\"\n", r"\[robot\] port = '': must be set for a hardware backend"),
         ("[compass]\nformat = \"kvh\"\n", r"\[compass\] format = 'kvh'"),
+        ("[compass]\ntolerance_deg = 60\n", r"\[compass\] tolerance_deg = 60.0: must be in \[0, 45\]"),
         ("[zenoh]\nlisten = \"tcp/x\"\n", r"\[zenoh\] listen = 'tcp/x': must be a list of strings"),
         ("[robot\n", "not valid TOML"),
     ],

@@ -243,3 +243,23 @@ def test_an_unwritable_path_is_refused_at_start_in_one_line(tmp_path, option):
                         "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=60,
                        env=dict(os.environ, PYTHONPATH=os.getcwd()))
     assert r.returncode == 2 and option in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_a_replay_runs_the_recorded_compass_tolerance(tmp_path):
+    """[compass] tolerance_deg reaches the place cells, and a replay runs the one the recording was made with
+    (with another, the recorded decisions would not come out: checked by replaying with the default)."""
+    from robotd.config import CompassConfig, Config
+
+    cfg = dataclasses.replace(Config(), compass=CompassConfig(tolerance_deg=0.0))
+    path = tmp_path / "tol.mcap"
+    ft = FakeTime()
+    rec = Recorder(str(path), config=cfg.as_dict(), seed=3)
+    d = Daemon(SimBackend("one-room", seed=3, vision=True), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep,
+               recorder=rec, params=cfg.compass.model_params())
+    assert d.agent.places.p.compass_tolerance_deg == 0.0 and d.agent.vision is not None
+    d.start()
+    for _ in range(200):
+        d.cycle()
+    d.shutdown()
+    res = replay(str(path))
+    assert res["cycles"] == 200 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
