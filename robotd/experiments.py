@@ -12,6 +12,7 @@ cycle for all of them), and worlds run in parallel processes.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -46,6 +47,27 @@ class ExplorationRun:
 def exploring(params: ModelParams) -> ModelParams:
     """Pure exploration: no motivation ever triggers (satisfaction does not fall)."""
     return replace(params, motivation=replace(params.motivation, fall=0.0))
+
+
+def local_pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes for experiment jobs that end with the process that started them: a killed sweep or
+    table must not leave its workers running (measured: a sweep killed by SIGKILL left its forked worker
+    blocked on its own copy of the executor's pipes 44 minutes later)."""
+    return ProcessPoolExecutor(workers, initializer=_die_with_parent)
+
+
+def _die_with_parent() -> None:
+    """Linux: SIGKILL this worker when the process that forked it dies (prctl PR_SET_PDEATHSIG)."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1 = PR_SET_PDEATHSIG
+    if os.getppid() == 1:  # the parent died before the call took effect
+        os._exit(1)
 
 
 class SimRig:
@@ -153,7 +175,7 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
             parts[j[0]].append(explore_world(*j[:6], progress=lambda w, c: print(f"  {w}: {c}/{cycles}", file=out),
                                              curve_every=curve_every))
     else:
-        with ProcessPoolExecutor(workers) as pool:
+        with local_pool(workers) as pool:
             futures = [pool.submit(_job, j) for j in jobs]
             for fut in as_completed(futures):
                 r = fut.result()

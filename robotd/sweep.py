@@ -147,9 +147,9 @@ def goal_figures(r: dict) -> dict:
 def executor(where: str | None, workers: int | None = None):
     """Local processes, or (``tcp://scheduler:8786``) a Dask cluster's executor."""
     if not where:
-        from concurrent.futures import ProcessPoolExecutor
+        from .experiments import local_pool
 
-        return ProcessPoolExecutor(workers or os.cpu_count() or 1)
+        return local_pool(workers or os.cpu_count() or 1)
     try:
         from distributed import Client
     except ImportError:

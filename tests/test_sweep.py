@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -71,16 +72,44 @@ def test_a_sweep_on_a_loopback_dask_cluster_equals_the_local_one(tmp_path):
     assert {row["params"]["place.rt"] for row in summary} == {0.95, 0.97} and all(s["seeds"] == 2 for s in summary)
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc: children, their children, ...)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            kids = [int(c) for t in os.listdir(f"/proc/{p}/task")
+                    for c in Path(f"/proc/{p}/task/{t}/children").read_text().split()]
+        except OSError:
+            continue
+        out += kids
+        todo += kids
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[-1][0] != "Z"  # (a zombie has exited; its parent, init, reaps it)
+    except OSError:
+        return False
+
+
 def test_a_killed_sweep_resumes_without_redoing_finished_jobs(tmp_path):
     out = tmp_path / "sweep"
     args = [*ROBOTD, *SMALL[:-4], "--cycles", "3000", "--animats", "1", "--out", str(out), "--workers", "1"]
     p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         assert wait_until(lambda: len(_results(out)) >= 1 if out.exists() else False, timeout=120, interval=0.05)
+        family = _descendants(p.pid)
+        assert family  # its worker processes
         p.send_signal(signal.SIGKILL)
         p.wait(10)
     finally:
         p.kill()
+    # no worker outlives the killed sweep (forked ones used to wait for ever on their own end of its pipes)
+    assert wait_until(lambda: not any(_alive(q) for q in family), timeout=20, interval=0.1), \
+        [q for q in family if _alive(q)]
     done = _results(out)
     assert 1 <= len(done) < 4  # killed halfway
     stamps = {f: os.stat(out / f).st_mtime_ns for f in done}
