@@ -136,7 +136,9 @@ class PlaceParams:
     # exact (robotd experiment recognition, one room, 10,000 cycles, seed 1): wider place fields, 99 -> 66 cells,
     # recognised 95.5 -> 98.5 %, the same winner at two headings 76 -> 70.5 %, the winner learned within 50 cm
     # 97 -> 85 % (a cell's far landmarks, turned together as the robot moves, pass for a compass error; two rooms
-    # 97 -> 85 % too). Tried and not kept, same runs: a fit of the rotation beside a move's sine of the bearing
+    # 97 -> 85 % too). At 50,000 cycles, one / two / four rooms: 126 / 223 / 346 -> 85 / 155 / 256 cells, the same
+    # winner at two headings 81 / 80.5 / 85 -> 70 / 67 / 81.5 %, recognised 98.5 / 99 / 97.5 -> 97.5 / 98.5 / 98.5 %.
+    # Tried and not kept, same runs: a fit of the rotation beside a move's sine of the bearing
     # (77 cells, same winner 71.5 %, within 50 cm 78 %); the smallest of the view's four quarters' medians where
     # they agree in sign (a move turns the two sides opposite ways): within 50 cm 90 / 85 % in one / two rooms,
     # and where opposite quarters must both be seen 75-90 % of the compass-off views kept RT (many views have
