@@ -142,7 +142,9 @@ class PlaceParams:
     # (77 cells, same winner 71.5 %, within 50 cm 78 %); the smallest of the view's four quarters' medians where
     # they agree in sign (a move turns the two sides opposite ways): within 50 cm 90 / 85 % in one / two rooms,
     # and where opposite quarters must both be seen 75-90 % of the compass-off views kept RT (many views have
-    # their landmarks on one side). The median alone is the simplest rule that keeps every compass-off view
+    # their landmarks on one side); a dead zone (only the median's part beyond 2 degrees taken out): 70 cells, the
+    # same winner 73 %, within 50 cm 85 %. The median alone is the simplest rule that keeps every compass-off view
+    # at RT
     abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
     # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
     # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,
