@@ -1,0 +1,139 @@
+"""Place recognition with a compass that errs, the way a photograph check runs it: one place cell per reference
+panorama (``LandmarkVision().process(pano, heading, learn=True, is_panorama=True)`` then ``learn_cell``), queries
+at the references' spots and 20-40 cm away at random headings, the compass reading off by +-E degrees (random sign).
+
+Ours (``place.compass_tolerance_deg``, 8 by default) beside the same cells without the tolerance (Eq. 1's azimuths
+as they are) and beside ORB (500 features, ratio test: it reads no compass, so its figure does not move with E).
+Figures: how often the right reference wins (the nearest one) and how often its P reaches RT at its own spot.
+
+    python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--world two-rooms] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import replace
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robotd.model.places import PlaceCells  # noqa: E402
+from robotd.model.vision import LandmarkVision  # noqa: E402
+from sim_backend.camera import PanoramicCamera  # noqa: E402
+from sim_backend.world import World  # noqa: E402
+
+
+def heading(theta: float) -> float:
+    return float(np.degrees(np.pi / 2 - theta) % 360.0)
+
+
+def spread(free: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` reference positions spread over the free floor (farthest-point sampling)."""
+    idx = [int(rng.integers(len(free)))]
+    d = np.hypot(*(free - free[idx[0]]).T)
+    for _ in range(n - 1):
+        j = int(np.argmax(d))
+        idx.append(j)
+        d = np.minimum(d, np.hypot(*(free - free[j]).T))
+    return free[idx]
+
+
+def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> dict:
+    cv2.setNumThreads(1)
+    world = World.load(world_name)
+    cam = PanoramicCamera(world, seed=5)
+    rng = np.random.default_rng(0)
+    refs = spread(world.free_cells(0.3), n_refs, rng)
+    vision = LandmarkVision()
+    views = []
+    orb, descs = cv2.ORB_create(nfeatures=500), []
+    for k, (x, y) in enumerate(refs):
+        th = rng.uniform(-np.pi, np.pi)
+        pano = cam.panorama(x, y, th, frame=k)
+        views.append(vision.process(pano, heading(th), learn=True, is_panorama=True))
+        descs.append(orb.detectAndCompute(pano, None)[1])
+    ours = PlaceCells(vision.n)
+    literal = PlaceCells(vision.n, replace(ours.p, compass_tolerance_deg=0.0))
+    for L, t in views:
+        for cells in (ours, literal):
+            cells.grow_landmarks(vision.n)
+            cells.learn_cell(L, t)
+    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+
+    def orb_best(pano: np.ndarray) -> int:
+        _, d = orb.detectAndCompute(pano, None)
+        good = [sum(1 for m in matcher.knnMatch(d, rd, k=2) if len(m) == 2 and m[0].distance < 0.75 * m[1].distance)
+                if d is not None and rd is not None else 0 for rd in descs]
+        return int(np.argmax(good))
+
+    # the same query poses and frames for every error: only the compass reading changes
+    q = np.random.default_rng(100)
+    queries = []
+    for i in range(n_queries):
+        k = int(q.integers(n_refs))
+        x, y = refs[k]
+        for _ in range(50):
+            r, a = q.uniform(0.2, 0.4), q.uniform(0, 2 * np.pi)
+            nx, ny = x + r * np.cos(a), y + r * np.sin(a)
+            if world.clearance(np.array([[nx, ny]]))[0] >= 0.2:
+                break
+        near = int(np.argmin(np.hypot(refs[:, 0] - nx, refs[:, 1] - ny)))
+        at = (k, cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i), heading(th))
+        off = (near, cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i), heading(th2))
+        queries.append((at, off, float(q.choice([-1.0, 1.0]))))
+    orb_at = float(np.mean([orb_best(a[1]) == a[0] for a, _, _ in queries]))
+    orb_off = float(np.mean([orb_best(o[1]) == o[0] for _, o, _ in queries]))
+    rt = ours.p.rt
+    rows = []
+    for err in errors:
+        row: dict = {"compass_error_deg": err}
+        for name, cells in (("ours", ours), ("no_tolerance", literal)):
+            win_at, rt_at, win_off = [], [], []
+            for (k, pano, h), (near, pano2, h2), sign in queries:
+                p = cells.activity(*vision.process(pano, h + sign * err, learn=False, is_panorama=True))
+                win_at.append(int(np.argmax(p)) == k)
+                rt_at.append(p[k] >= rt)
+                p = cells.activity(*vision.process(pano2, h2 + sign * err, learn=False, is_panorama=True))
+                win_off.append(int(np.argmax(p)) == near)
+            row[name] = {"right_at_spot": float(np.mean(win_at)), "rt_at_spot": float(np.mean(rt_at)),
+                         "right_20_40cm": float(np.mean(win_off))}
+        rows.append(row)
+    return {"world": world_name, "references": n_refs, "queries": n_queries,
+            "tolerance_deg": ours.p.compass_tolerance_deg, "rows": rows,
+            "peer_orb": {"right_at_spot": orb_at, "right_20_40cm": orb_off}}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--world", default="two-rooms")
+    ap.add_argument("--refs", type=int, default=60)
+    ap.add_argument("--queries", type=int, default=80)
+    ap.add_argument("--errors", default="0,4,8")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    res = run(a.world, a.refs, a.queries, [float(e) for e in a.errors.split(",")])
+    if a.json:
+        print(json.dumps(res))
+        return 0
+    print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
+          f"{res['queries']} queries (right reference wins / P >= RT at its spot; right one 20-40 cm away)")
+    print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
+          f"{'without the tolerance':>28}")
+    for r in res["rows"]:
+        cells = [f"{100 * r[n]['right_at_spot']:5.1f} / {100 * r[n]['rt_at_spot']:5.1f} ; "
+                 f"{100 * r[n]['right_20_40cm']:5.1f} %" for n in ("ours", "no_tolerance")]
+        print(f"  {r['compass_error_deg']:>9g}°  {cells[0]:>28}  {cells[1]:>28}")
+    o = res["peer_orb"]
+    print(f"  peer: ORB 500 + ratio test (no compass): {100 * o['right_at_spot']:5.1f} % at the spot, "
+          f"{100 * o['right_20_40cm']:5.1f} % 20-40 cm away")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
