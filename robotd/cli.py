@@ -643,6 +643,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from . import sweep as S
 
     params = [S.parse_param(p) for p in args.param]
+    S.check_params(params, args.landmarks)
     worlds = [w.strip() for w in args.worlds.split(",") if w.strip()]
     from sim_backend.world import World
 

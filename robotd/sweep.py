@@ -103,6 +103,24 @@ def jobs(experiment: str, worlds: list[str], params: list[tuple[str, list]], see
             for w in worlds for combo in grid for s in range(seeds)]
 
 
+def check_params(params: list[tuple[str, list]], landmarks: str) -> None:
+    """Every combination of the values builds the model (each stage checks its own parameters): a bad value is
+    refused by name before any job starts, not by a worker's traceback halfway through the sweep."""
+    from firmware_protocol.profiles import KOALA
+
+    from .cycle import Cycle
+    from .model.agent import BodyGeometry
+
+    keys = [k for k, _ in params]
+    for combo in itertools.product(*[vs for _, vs in params]):
+        values = dict(zip(keys, combo, strict=True))
+        try:
+            Cycle.create(BodyGeometry.of(KOALA), seed=0, vision=landmarks == "vision", params=with_params(values))
+        except ValueError as e:
+            given = ", ".join(f"{k}={v}" for k, v in values.items())
+            raise UsageError(f"--param {given}: {e}") from None
+
+
 def run_job(job: Job) -> dict:
     """One job, anywhere (a local process or a Dask worker): its figures, without timings (the result is the
     same whichever executor ran it)."""

@@ -35,6 +35,12 @@ def test_parameters_are_read_as_their_fields_type_and_refused_by_name():
                       ("place.rt=x", "not a float")):
         with pytest.raises(UsageError, match=says):
             S.parse_param(bad)
+    # a value its stage refuses is refused before any job starts, naming the combination
+    S.check_params([S.parse_param("place.rt=0.95,0.97"), S.parse_param("plan.strict=true,false")], "vision")
+    for bad, says in (("place.rt=0.97,1.5", r"place.rt=1.5: .*must be in \(0, 1\]"),
+                      ("place.compass_tolerance_deg=60", r"compass_tolerance_deg=60.0 must be in \[0, 45\]")):
+        with pytest.raises(UsageError, match=says):
+            S.check_params([S.parse_param(bad)], "vision")
 
 
 def test_goal_figures_are_read_from_the_goals_experiments_own_summary():

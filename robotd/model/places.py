@@ -152,6 +152,8 @@ class PlaceCells:
     def __init__(self, n_landmarks: int, params: PlaceParams | None = None, batch: int = 1,
                  capacity: int = 64) -> None:
         self.p = params or PlaceParams()
+        if not 0.0 < self.p.rt <= 1.0:
+            raise ValueError(f"place.rt={self.p.rt} must be in (0, 1] (P is at most 1)")
         if not 0.0 <= self.p.s < 1.0:
             raise ValueError(f"place.s={self.p.s} must be in [0, 1)")
         if not 0.0 < self.p.d <= 4.0:
