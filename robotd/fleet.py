@@ -56,6 +56,8 @@ class FleetView:
             st = json.loads(sample.payload.to_bytes())
         except ValueError:
             return
+        if not isinstance(st, dict):  # (not a robotd state: another program on the key, or another version)
+            return
         with self._lock:
             e = self._entry(name)
             e["state"], e["at"] = st, self.clock()
@@ -69,10 +71,11 @@ class FleetView:
             for name in sorted(self._robots):
                 e = self._robots[name]
                 st = e["state"] or {}
+                base, loop = (v if isinstance(v, dict) else {} for v in (st.get("base"), st.get("loop")))
                 rows.append({
                     "name": name, "alive": e["alive"], "mode": st.get("mode"),
                     "place_cells": st.get("place_cells"), "transitions": st.get("transitions"),
-                    "base_ok": (st.get("base") or {}).get("ok"), "rate_hz": (st.get("loop") or {}).get("rate_hz"),
+                    "base_ok": base.get("ok"), "rate_hz": loop.get("rate_hz"),
                     "state_age_s": None if e["at"] is None else round(now - e["at"], 3),
                 })
         return rows
@@ -90,7 +93,12 @@ def format_fleet(rows: list[dict]) -> str:
     lines = [head]
     for r in rows:
         def f(v, fmt: str) -> str:
-            return "-" if v is None else format(v, fmt)
+            if v is None:
+                return "-"
+            try:
+                return format(v, fmt)
+            except (TypeError, ValueError):  # a field of another type than robotd publishes: shown as it is
+                return str(v)[:9]
         base = "-" if r["base_ok"] is None else "ok" if r["base_ok"] else "LOST"
         lines.append(f"{r['name']:<14} {'' if r['alive'] else 'GONE':<5} {f(r['mode'], ''):<9} "
                      f"{f(r['place_cells'], 'd'):>6} {f(r['transitions'], 'd'):>6} {base:<5} "

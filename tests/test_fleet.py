@@ -64,3 +64,30 @@ def test_hub_fleet_view_a_killed_robot_and_a_fleet_stop(fleet):
     answers = [json.loads(line) for line in r.stdout.splitlines()]
     assert {a["robot"] for a in answers} == {"r1", "r3"} and all(a["ok"] for a in answers)
     assert wait_until(lambda: {r["mode"] for n, r in _fleet(hub).items() if r["alive"]} == {"stop"}, timeout=10)
+
+
+def test_the_view_ignores_what_is_not_a_robot_state():
+    """Another program (or another version) on robot/*/state: a non-object, bytes that are no JSON, fields of
+    other types. The view keeps what it can and the screen still draws."""
+    from robotd.bus import zenoh_config
+    from robotd.config import ZenohConfig
+    from robotd.fleet import format_fleet
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    with zenoh.open(zenoh_config(ZenohConfig(listen=(ep,)))) as a, zenoh.open(client_config([ep])) as b:
+        view = FleetView(b)
+        pub = a.declare_publisher("robot/x/state")
+        good = a.declare_publisher("robot/y/state")
+
+        def sent() -> bool:
+            for payload in (b"[1, 2]", b"\xff\xfe", b'{"mode": 3, "place_cells": "many", "base": [1]}'):
+                pub.put(payload)
+            good.put(json.dumps({"mode": "explore", "place_cells": 5, "transitions": 9}))
+            return {r["name"] for r in view.robots()} == {"x", "y"}
+
+        assert wait_until(sent, timeout=10)
+        rows = {r["name"]: r for r in view.robots()}
+        assert rows["y"]["place_cells"] == 5 and rows["y"]["mode"] == "explore"
+        assert rows["x"]["place_cells"] == "many" and rows["x"]["base_ok"] is None
+        assert "many" in format_fleet(view.robots())
+        view.close()
