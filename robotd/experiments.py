@@ -53,11 +53,11 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
     """Worker processes for experiment jobs that end with the process that started them: a killed sweep or
     table must not leave its workers running (measured: a sweep killed by SIGKILL left its forked worker
     blocked on its own copy of the executor's pipes 44 minutes later)."""
-    return ProcessPoolExecutor(workers, initializer=_die_with_parent)
+    return ProcessPoolExecutor(workers, initializer=_die_with_parent, initargs=(os.getpid(),))
 
 
-def _die_with_parent() -> None:
-    """Linux: SIGKILL this worker when the process that forked it dies (prctl PR_SET_PDEATHSIG)."""
+def _die_with_parent(parent: int) -> None:
+    """Linux: SIGKILL this worker when the process that forked it (``parent``) dies (prctl PR_SET_PDEATHSIG)."""
     import ctypes
     import signal
     import sys
@@ -66,7 +66,8 @@ def _die_with_parent() -> None:
         return
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1 = PR_SET_PDEATHSIG
-    if os.getppid() == 1:  # the parent died before the call took effect
+    # the parent died before the call took effect (its pid is compared, not 1: in a container it may be process 1)
+    if os.getppid() != parent:
         os._exit(1)
 
 
