@@ -18,7 +18,6 @@ import json
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,6 +25,8 @@ import time
 from dataclasses import dataclass
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from common import free_port  # noqa: E402
 
 from drivers import BaudMismatch, open_base  # noqa: E402
 from drivers.compass import Compass  # noqa: E402
@@ -47,12 +48,6 @@ class Row:
     lost: str
     said: str
     ok: bool
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait(pred, timeout: float) -> float | None:

@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 import platform
-import socket
 import statistics
 import sys
 import tempfile
@@ -24,18 +23,13 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np  # noqa: E402
 import zenoh  # noqa: E402
+from common import free_port  # noqa: E402
 
 from robotd.backends import HardwareBackend, SimBackend  # noqa: E402
 from robotd.bus import Bus, client_config  # noqa: E402
 from robotd.config import ZenohConfig  # noqa: E402
 from robotd.loop import STAGES, Daemon  # noqa: E402
 from sim_backend.firmware import PtyCompass, PtyFirmware  # noqa: E402
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def run(backend, seconds: float, rate: float, measure_publish: bool) -> dict:
