@@ -138,7 +138,11 @@ def run_job(job: Job) -> dict:
 
         r = recognition(job.world, job.landmarks, job.cycles, job.seed, params=mp)
         figures = {k: r[k] for k in ("place_cells", "transitions", "second_half_recruited", "recognised",
-                                     "same_winner", "rotation_p_median")}
+                                     "same_winner", "rotation_p_median", "rotation_p_p5")
+                   if r.get(k) is not None}
+        if r.get("winner_learned_within_50cm") is not None:  # None when no pose was recognised
+            figures["winner_within_50cm"] = r["winner_learned_within_50cm"]
+        figures.update({f"p_{d}cm": v for d, v in r["p_by_distance_cm"].items() if v is not None})
     elif job.experiment == "goals":
         import io
 
@@ -224,7 +228,7 @@ def summarise(results: dict[str, dict]) -> list[dict]:
     rows = []
     for (experiment, world, params), figs in sorted(cells.items(), key=lambda kv: str(kv[0])):
         row = {"experiment": experiment, "world": world, "params": dict(params), "seeds": len(figs)}
-        for k in figs[0]:
+        for k in dict.fromkeys(k for f in figs for k in f):  # every figure any seed has (in first-seen order)
             xs = np.array([f[k] for f in figs if f.get(k) is not None], float)
             row[k] = {"mean": float(xs.mean()), "std": float(xs.std())} if len(xs) else None
         rows.append(row)
