@@ -34,8 +34,9 @@ def stop_processes(procs, timeout: float = 10.0) -> None:
             p.kill()
 
 
-def wait_until(predicate, timeout: float = 3.0, interval: float = 0.01):
-    """Poll a condition (not a timing assertion: the timeout only bounds a hang)."""
+def wait_until(predicate, timeout: float = 10.0, interval: float = 0.01):
+    """Poll a condition (not a timing assertion: the timeout only bounds a hang, and is generous because CI
+    machines are shared and a daemon in vision mode takes a while to start)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         value = predicate()

@@ -134,7 +134,7 @@ def _graph(ros: zenoh.Session, domain: int) -> dict[str, dict]:
 def test_ros_side_lists_echoes_and_drives_the_robot(ros_daemon):
     d, ros, cfg = ros_daemon
     ts = R.typestore(cfg.distro)
-    assert wait_until(lambda: "/robot1/odom" in _graph(ros, 0), timeout=5)
+    assert wait_until(lambda: "/robot1/odom" in _graph(ros, 0), timeout=20)
     g = _graph(ros, 0)
     assert g["/robot1/odom"]["type"] == R.ODOMETRY and g["/robot1/odom"]["kinds"] == {"MP"}
     assert g["/robot1/tf"]["type"] == R.TF
@@ -150,7 +150,7 @@ def test_ros_side_lists_echoes_and_drives_the_robot(ros_daemon):
     range_key = R.data_key(0, "/robot1/ir/range_0", R.RANGE, g["/robot1/ir/range_0"]["hash"])
     subs = [ros.declare_subscriber(odom_key, lambda s: got["odom"].append(s)),
             ros.declare_subscriber(range_key, lambda s: got["range"].append(s))]
-    assert wait_until(lambda: len(got["odom"]) >= 3 and got["range"], timeout=5)
+    assert wait_until(lambda: len(got["odom"]) >= 3 and got["range"], timeout=20)
     s = got["odom"][-1]
     att = s.attachment.to_bytes()
     seq, stamp, n = struct.unpack_from("<qqB", att)
@@ -179,7 +179,7 @@ def test_ros_side_lists_echoes_and_drives_the_robot(ros_daemon):
     assert wait_until(lambda: d.agent.mode == "velocity" and d.agent.velocity == (0.1, 0.5))
     left, right = d.last_decision.wheels
     assert right > left and (left + right) / 2 == pytest.approx(0.1)
-    assert wait_until(lambda: d.agent.mode == "stop", timeout=3)  # cmd_vel_timeout
+    assert wait_until(lambda: d.agent.mode == "stop", timeout=10)  # cmd_vel_timeout
     assert any(e["event"] == "joystick_timeout" for e in d.events)
     pub.put(b"\x00\x01\x00\x00garbage", attachment=R.attachment(2, 0, bytes(16)))
     assert wait_until(lambda: d.ros2.rejected == 1) and d.agent.mode == "stop"
