@@ -129,3 +129,17 @@ def test_a_full_landmark_vocabulary_is_said_once_and_stays_at_its_bound(cam):
         said += [e for e in d.events if "landmark neurons full" in e]
     assert agent.vision.n == 20 and agent.vision.dropped > 0
     assert len(said) == 1
+
+
+@pytest.mark.parametrize("width", [1024, 1023, 2])
+def test_the_snapshots_row_median_is_numpys_bit_for_bit(width):
+    from robotd.model.vision import _row_median
+
+    rng = np.random.default_rng(width)
+    for dtype in (np.float32, np.float64):
+        a = rng.random((32, width)).astype(dtype)
+        ties = np.round(a * 4).astype(dtype)  # many equal values at the middle
+        for x in (a, ties, -a):
+            want = np.median(x, axis=1, keepdims=True)
+            got = _row_median(x)
+            assert got.dtype == want.dtype and np.array_equal(got, want)
