@@ -74,7 +74,9 @@ class PlaceParams:
     # robotd experiment recognition, 20,000 cycles, one / two rooms): d = 2 halves the cells (249 -> 108,
     # 441 -> 217: wider fields, the paper's one-room count) but the winner is learned within 50 cm less often
     # (0.965 -> 0.91, 0.974 -> 0.915) and the same spot at two headings has the same winner less often
-    # (0.74 -> 0.68, 0.75 -> 0.705): with tolerance doubled the 15-degree window decides instead of g_d
+    # (0.74 -> 0.68, 0.75 -> 0.705): with tolerance doubled the 15-degree window decides instead of g_d.
+    # Narrower is no steadier (with the compass tolerance, one room, 10,000 cycles, d = 0.5 / 0.7 / 1): 242 / 127 /
+    # 66 cells, the same winner at two headings 63 / 68.5 / 70.5 %, new poses recognised 82 / 95 / 98.5 %
     recruit_after: int = 3  # chosen: a new cell is recruited after this many cycles in a row with no cell at RT,
     # not on the first. A camera frame is one noisy sample of the place (sensor noise, exposure, a landmark missed
     # this frame); a place really new stays new as the robot moves on. If a frame fails with probability q by
