@@ -143,3 +143,23 @@ def test_the_snapshots_row_median_is_numpys_bit_for_bit(width):
             want = np.median(x, axis=1, keepdims=True)
             got = _row_median(x)
             assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_look_alike_snapshots_of_one_frame_are_two_landmarks_each_keeping_its_own_view():
+    """Two unknown snapshots of one frame that look alike (two posts) get a neuron each; seen again, each
+    neuron's best match is its own snapshot, so each keeps its own azimuth (process: the best match wins)."""
+    rng = np.random.default_rng(3)
+    a = np.sign(rng.standard_normal(1024)).astype(np.float32)
+    b = a.copy()
+    b[:40] = -b[:40]  # 92 % alike: above vigilance
+    a, b = a / 32.0, b / np.linalg.norm(b)
+    v = LandmarkVision()
+    assert float(a @ b) >= v.p.vigilance
+    pairs, _, _ = v.recognise(np.stack([a, b]), learn=True)
+    assert v.n == 2 and sorted(map(tuple, pairs.tolist())) == [(0, 0), (1, 1)]
+    a2, b2 = a.copy(), b.copy()
+    a2[500:510], b2[600:610] = -a2[500:510], -b2[600:610]  # the next frame's noise
+    pairs, _, match = v.recognise(np.stack([a2, b2]), learn=False)
+    best = {int(j): int(pairs[np.flatnonzero(pairs[:, 1] == j)][np.argmax(match[pairs[:, 1] == j]), 0])
+            for j in set(pairs[:, 1].tolist())}
+    assert best == {0: 0, 1: 1}

@@ -57,7 +57,16 @@ class VisionParams:
     snapshot_blur_px: float = 1.5  # chosen: the gradient is smoothed before sampling the snapshots (measured on
     # textured frames: the same point, a new noise frame and a sub-pixel turn, matches its first view at
     # 0.94 median instead of 0.92, 0.88 instead of 0.84 at the 10th percentile)
-    vigilance: float = 0.80  # chosen: a snapshot whose best landmark neuron matches less recruits a new neuron
+    vigilance: float = 0.80  # chosen: a snapshot whose best landmark neuron matches less recruits a new neuron,
+    # one for each such snapshot of a frame, even where two of them look alike (two posts, two panes): they are two
+    # landmarks at two azimuths. Taught to one neuron (the second snapshot answering the neuron the first had just
+    # made), the neuron held one azimuth, and later frames gave it either, as its best match went one way or the
+    # other; with a neuron each, each has its own best match. Measured (robotd experiment recognition, vision,
+    # 50,000 cycles; one neuron -> one each), one room / two rooms (seed 1) / four rooms (seeds 1 and 2): place cells
+    # 85 / 155 / 256, 266 -> 69 / 148 / 282, 257; recruited in the second half 10.6 / 12.3 / 16.4, 16.9 -> 7.2 / 7.4 /
+    # 19.9, 17.1 %; the same winner at two headings 70 / 67 / 81.5, 76.5 -> 68.5 / 73.5 / 77.5, 84 %; new poses
+    # recognised 97.5 / 98.5 / 98.5, 98.5 -> 97 / 100 / 96, 98 %; the winner learned within 50 cm 93 / 80 / 98, 96 ->
+    # 89 / 89.5 / 99.5, 98.5 %: a little better on the whole, not everywhere (200 poses: ~3 points of standard error)
     soft_margin: float = 0.05  # chosen: neurons within this of the best also respond (several interpretations)
     max_landmarks: int = 4096
     # A neuron answering several snapshots of one frame takes the azimuth of its best match (measured against

@@ -221,19 +221,12 @@ class LandmarkVision:
                 proto = (self._protos[w] * uses + total) / (uses + cnt[:, None])
                 self._protos[w] = proto / np.maximum(1e-9, np.linalg.norm(proto, axis=1, keepdims=True))
                 self._uses[w] += cnt
-            first_new = self._n
-            for v in np.nonzero(~known)[0].tolist():  # new landmarks (few, once the world is known)
+            # new landmarks (few, once the world is known): one neuron for each unknown snapshot, even where two
+            # of one frame look alike (VisionParams.vigilance: they are two landmarks at two azimuths)
+            for v in np.nonzero(~known)[0].tolist():
                 if self.n >= p.max_landmarks:  # full: this view and the frame's other new ones are not learned
                     self.dropped += int(np.count_nonzero(~known[v:]))
                     break
-                if self._n > first_new:  # a snapshot earlier in this frame may have just taught this very view
-                    taught = self._protos[first_new:self._n] @ views[v]
-                    j = int(np.argmax(taught))
-                    if float(taught[j]) >= p.vigilance:
-                        pairs.append(np.array([[v, first_new + j]]))
-                        act_list.append(np.array([1.0]))
-                        match_list.append(np.array([float(taught[j])]))
-                        continue
                 pairs.append(np.array([[v, self._add(views[v])]]))
                 act_list.append(np.array([1.0]))
                 match_list.append(np.array([1.0]))
