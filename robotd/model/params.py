@@ -120,7 +120,7 @@ class PlaceParams:
     # The cost: 20-40 cm from where it learned, a cell finds ~40 % of its landmarks, just above the quorum, and one
     # more missed drops its P by ~0.1: the heavy tail of the frame-to-frame noise between neighbouring cells (README,
     # the same winner). Re-scored on the same views (one room, 100 spots x 6 headings), the same winner 75 % as it
-    # is, 64 % with a quorum of 1/4, 73 % with P falling as (found / quorum)^0.25 below it: the cliff is not the cause
+    # is, 64 % with a quorum of 1/4, 73 % with P falling as (found / quorum)^0.25 below it: softening it does not help
     window_deg: float = 15.0  # chosen: a landmark found further than this from its learned azimuth is a look-alike,
     # not this landmark displaced. RT = 0.97 with d = 1 tolerates a mean error of (1 - RT) * d * 180 = 5.4 degrees
     # over a cell's landmarks, so one landmark 3x as far off as that average is already no part of a recognised
