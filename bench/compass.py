@@ -22,15 +22,17 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from common import OrbPeer  # noqa: E402
 
 from robotd.model.places import PlaceCells  # noqa: E402
 from robotd.model.vision import LandmarkVision  # noqa: E402
+from sim_backend.body import heading_from_theta  # noqa: E402
 from sim_backend.camera import PanoramicCamera  # noqa: E402
 from sim_backend.world import World  # noqa: E402
 
 
 def heading(theta: float) -> float:
-    return float(np.degrees(np.pi / 2 - theta) % 360.0)
+    return float(heading_from_theta(theta))
 
 
 def spread(free: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -51,27 +53,18 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> di
     rng = np.random.default_rng(0)
     refs = spread(world.free_cells(0.3), n_refs, rng)
     vision = LandmarkVision()
-    views = []
-    orb, descs = cv2.ORB_create(nfeatures=500), []
+    views, panos = [], []
     for k, (x, y) in enumerate(refs):
         th = rng.uniform(-np.pi, np.pi)
-        pano = cam.panorama(x, y, th, frame=k)
-        views.append(vision.process(pano, heading(th), learn=True, is_panorama=True))
-        descs.append(orb.detectAndCompute(pano, None)[1])
+        panos.append(cam.panorama(x, y, th, frame=k))
+        views.append(vision.process(panos[-1], heading(th), learn=True, is_panorama=True))
+    peer = OrbPeer(panos)
     ours = PlaceCells(vision.n)
     literal = PlaceCells(vision.n, replace(ours.p, compass_tolerance_deg=0.0))
     for L, t in views:
         for cells in (ours, literal):
             cells.grow_landmarks(vision.n)
             cells.learn_cell(L, t)
-    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
-
-    def orb_best(pano: np.ndarray) -> int:
-        _, d = orb.detectAndCompute(pano, None)
-        good = [sum(1 for m in matcher.knnMatch(d, rd, k=2) if len(m) == 2 and m[0].distance < 0.75 * m[1].distance)
-                if d is not None and rd is not None else 0 for rd in descs]
-        return int(np.argmax(good))
-
     # the same query poses and frames for every error: only the compass reading changes
     q = np.random.default_rng(100)
     queries = []
@@ -87,8 +80,8 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> di
         at = (k, cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i), heading(th))
         off = (near, cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i), heading(th2))
         queries.append((at, off, float(q.choice([-1.0, 1.0]))))
-    orb_at = float(np.mean([orb_best(a[1]) == a[0] for a, _, _ in queries]))
-    orb_off = float(np.mean([orb_best(o[1]) == o[0] for _, o, _ in queries]))
+    orb_at = float(np.mean([peer.best(a[1]) == a[0] for a, _, _ in queries]))
+    orb_off = float(np.mean([peer.best(o[1]) == o[0] for _, o, _ in queries]))
     rt = ours.p.rt
     rows = []
     for err in errors:
@@ -117,7 +110,13 @@ def main() -> int:
     ap.add_argument("--errors", default="0,4,8")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    res = run(a.world, a.refs, a.queries, [float(e) for e in a.errors.split(",")])
+    if a.refs < 2 or a.queries < 1:
+        ap.error(f"--refs {a.refs} --queries {a.queries}: at least 2 references and 1 query")
+    try:
+        errors = [float(e) for e in a.errors.split(",")]
+    except ValueError:
+        ap.error(f"--errors {a.errors!r}: degrees, comma-separated (e.g. 0,4,8)")
+    res = run(a.world, a.refs, a.queries, errors)
     if a.json:
         print(json.dumps(res))
         return 0

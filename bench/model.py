@@ -32,6 +32,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from common import OrbPeer  # noqa: E402
 from scipy.sparse import csgraph  # noqa: E402
 
 from robotd.model.field import NeuralField  # noqa: E402
@@ -39,7 +40,7 @@ from robotd.model.params import PlaceParams  # noqa: E402
 from robotd.model.places import PlaceCells  # noqa: E402
 from robotd.model.planner import diffuse_literal, goal_activity  # noqa: E402
 from robotd.model.vision import LandmarkVision  # noqa: E402
-from sim_backend.body import Animats  # noqa: E402
+from sim_backend.body import Animats, heading_from_theta  # noqa: E402
 from sim_backend.camera import PanoramicCamera  # noqa: E402
 from sim_backend.world import World  # noqa: E402
 
@@ -231,23 +232,21 @@ def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> d
     free = world.free_cells(0.3)
     refs = free[rng.choice(len(free), n_refs, replace=False)]
     vision = LandmarkVision()
-    heading = lambda th: float(np.degrees(np.pi / 2 - th) % 360.0)  # noqa: E731
+    heading = lambda th: float(heading_from_theta(th))  # noqa: E731
     for k in range(200):  # a vocabulary of landmark neurons from a walk through the world (as after exploring)
         x, y = free[rng.integers(len(free))]
         vision.process(cam.panorama(x, y, rng.uniform(-3, 3), frame=k), 0.0, is_panorama=True)
     pc = PlaceCells(vision.n)
     literal = PlaceCells(vision.n, replace(pc.p, compass_tolerance_deg=0.0))  # the control: no compass tolerance
-    orb = cv2.ORB_create(nfeatures=500)
-    ref_desc = []
+    panos = []
     for k, (x, y) in enumerate(refs):
         th = rng.uniform(-np.pi, np.pi)
-        pano = cam.panorama(x, y, th, frame=k)
-        L, t = vision.process(pano, heading(th), learn=False, is_panorama=True)
+        panos.append(cam.panorama(x, y, th, frame=k))
+        L, t = vision.process(panos[-1], heading(th), learn=False, is_panorama=True)
         for cells in (pc, literal):
             cells.grow_landmarks(len(L))
             cells.learn_cell(L, t)
-        ref_desc.append(orb.detectAndCompute(pano, None)[1])
-    matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+    peer = OrbPeer(panos)
     ours_ok, orb_ok, ours_t, orb_t, off_ok, off_literal_ok = [], [], [], [], [], []
     signs = np.random.default_rng(7)  # (its own generator: the queries are those of the runs before)
     for q in range(n_queries):
@@ -265,12 +264,7 @@ def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> d
         ours = int(np.argmax(pc.activity(L, t)))
         ours_t.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        _, d = orb.detectAndCompute(pano, None)
-        good = []
-        for rd in ref_desc:
-            pairs = matcher.knnMatch(d, rd, k=2) if d is not None and rd is not None else []
-            good.append(sum(1 for m in pairs if len(m) == 2 and m[0].distance < 0.75 * m[1].distance))
-        orb_best = int(np.argmax(good))
+        orb_best = peer.best(pano)
         orb_t.append(time.perf_counter() - t0)
         ours_ok.append(ours == truth)
         orb_ok.append(orb_best == truth)
