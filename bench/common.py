@@ -29,3 +29,15 @@ class OrbPeer:
             pairs = self.matcher.knnMatch(d, rd, k=2) if d is not None and rd is not None else []
             good.append(sum(1 for m in pairs if len(m) == 2 and m[0].distance < 0.75 * m[1].distance))
         return int(max(range(len(good)), key=good.__getitem__))
+
+
+def best_cell(cells, L, theta) -> int:
+    """The reference cell ours takes a view for: the model's winner (``places.compete``: the highest Eq. 1
+    activity among the cells at RT), where no cell is at RT the most active one (a best guess, as ORB's)."""
+    import numpy as np
+
+    from robotd.model.places import compete
+
+    p, e = cells.scores(L, theta)
+    w = compete(p, e, cells.p.rt)
+    return w if w >= 0 else int(np.argmax(p))

@@ -22,7 +22,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-from common import OrbPeer  # noqa: E402
+from common import OrbPeer, best_cell  # noqa: E402
 
 from robotd.model.places import PlaceCells  # noqa: E402
 from robotd.model.vision import LandmarkVision  # noqa: E402
@@ -89,11 +89,11 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> di
         for name, cells in (("ours", ours), ("no_tolerance", literal)):
             win_at, rt_at, win_off = [], [], []
             for (k, pano, h), (near, pano2, h2), sign in queries:
-                p = cells.activity(*vision.process(pano, h + sign * err, learn=False, is_panorama=True))
-                win_at.append(int(np.argmax(p)) == k)
-                rt_at.append(p[k] >= rt)
-                p = cells.activity(*vision.process(pano2, h2 + sign * err, learn=False, is_panorama=True))
-                win_off.append(int(np.argmax(p)) == near)
+                view = vision.process(pano, h + sign * err, learn=False, is_panorama=True)
+                win_at.append(best_cell(cells, *view) == k)
+                rt_at.append(cells.activity(*view)[k] >= rt)
+                win_off.append(best_cell(cells, *vision.process(pano2, h2 + sign * err, learn=False,
+                                                                is_panorama=True)) == near)
             row[name] = {"right_at_spot": float(np.mean(win_at)), "rt_at_spot": float(np.mean(rt_at)),
                          "right_20_40cm": float(np.mean(win_off))}
         rows.append(row)

@@ -32,7 +32,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-from common import OrbPeer  # noqa: E402
+from common import OrbPeer, best_cell  # noqa: E402
 from scipy.sparse import csgraph  # noqa: E402
 
 from robotd.model.field import NeuralField  # noqa: E402
@@ -261,7 +261,7 @@ def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> d
         pano = cam.panorama(x, y, th, frame=1000 + q)
         t0 = time.perf_counter()
         L, t = vision.process(pano, heading(th), learn=False, is_panorama=True)
-        ours = int(np.argmax(pc.activity(L, t)))
+        ours = best_cell(pc, L, t)
         ours_t.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         orb_best = peer.best(pano)
@@ -271,8 +271,8 @@ def bench_recognition(repeats: int, n_refs: int = 30, n_queries: int = 400) -> d
         # the same query with the compass 6 degrees off (two readings of a compass of 3-4 degrees' accuracy)
         L, t = vision.process(pano, heading(th) + COMPASS_OFF_DEG * signs.choice([-1, 1]), learn=False,
                               is_panorama=True)
-        off_ok.append(int(np.argmax(pc.activity(L, t))) == truth)
-        off_literal_ok.append(int(np.argmax(literal.activity(L, t))) == truth)
+        off_ok.append(best_cell(pc, L, t) == truth)
+        off_literal_ok.append(best_cell(literal, L, t) == truth)
     return {"references": n_refs, "queries": n_queries, "ours_accuracy": float(np.mean(ours_ok)),
             "peer_orb_accuracy": float(np.mean(orb_ok)), "ours_compass_off_accuracy": float(np.mean(off_ok)),
             "ours_compass_off_no_tolerance_accuracy": float(np.mean(off_literal_ok)),

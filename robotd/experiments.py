@@ -562,9 +562,7 @@ def _place_regions(run, cell: float):
     free = (world.clearance(pts) >= 0.05) & ~world.inside_obstacle(pts)
     win = np.full(len(pts), -1)
     for i in np.nonzero(free)[0]:
-        act = probe.activity(pts[i, 0], pts[i, 1], 0.0)
-        if len(act):
-            win[i] = int(np.argmax(act))
+        win[i] = probe.winner(pts[i, 0], pts[i, 1], 0.0)[0]
     return win.reshape(nx, ny), cell
 
 

@@ -11,7 +11,8 @@ learning off, the learned model is asked about poses it was not given:
   and 50 cm away in a random direction (median over spots: Fig. 2's profile);
 - ``recognised``: the fraction of random poses (random position not on the path, random heading)
   where some cell reaches RT; ``same_winner``: the fraction where two random headings at the same
-  spot give the same winning cell; the control: how far from the query the winning cell was learned
+  spot give the same winner (``places.compete``: Eq. 1 decides among the cells at RT; beside it,
+  ``same_most_active``, the most active cell's); the control: how far from the query the winning cell was learned
   (``winner_learned_m_median``, ``winner_learned_within_50cm``) beside a cell taken at random
   (``chance_learned_m_median``): a recognition by a look-alike far away is no recognition;
 - ``place_cells`` and ``second_half_recruited`` (the fraction of the cells recruited in the second
@@ -32,6 +33,7 @@ import numpy as np
 
 from .model.agent import Observation
 from .model.params import ModelParams
+from .model.places import compete
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,18 @@ class Probe:
         L, th = self.view(x, y, theta)
         return self.agent.places.activity(L, th)
 
+    def winner(self, x: float, y: float, theta: float) -> tuple[int, int, float]:
+        """(the winner by the model's rule, the most active cell, the best P) for one frame here: the
+        winner is the cell of highest Eq. 1 activity among those at RT (``places.compete``), where none is
+        at RT the most active (the model's best guess); -1, -1, 0 with no cell at all."""
+        L, th = self.view(x, y, theta)
+        p, e = self.agent.places.scores(L, th)
+        if len(p) == 0:
+            return -1, -1, 0.0
+        most = int(np.argmax(p))
+        w = compete(p, e, self.agent.places.p.rt)
+        return (w if w >= 0 else most), most, float(p[most])
+
 
 def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20) -> dict:
     probe = Probe(rig)
@@ -168,16 +182,19 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
     far = cKDTree(traj).query(free)[0] >= 0.02
     pool = free[far] if far.sum() >= poses else free
     pts = pool[rng.choice(len(pool), poses, replace=len(pool) < poses)] + rng.uniform(-0.01, 0.01, (poses, 2))
-    recognised, same, near, chance = [], [], [], []
+    recognised, same, same_most, near, near_most, chance = [], [], [], [], [], []
     cells_xy = np.asarray(getattr(rig, "recruited_at", []), float).reshape(-1, 2)
+    n_cells = int(probe.agent.places.count[0])
     for x, y in pts:
-        a1 = probe.activity(x, y, rng.uniform(-math.pi, math.pi))
-        a2 = probe.activity(x, y, rng.uniform(-math.pi, math.pi))
-        recognised.append(len(a1) > 0 and a1.max() >= rt)
-        same.append(len(a1) > 0 and len(a2) > 0 and int(np.argmax(a1)) == int(np.argmax(a2)))
-        if recognised[-1] and len(cells_xy) == len(a1):
+        w1, m1, p1 = probe.winner(x, y, rng.uniform(-math.pi, math.pi))
+        w2, m2, _ = probe.winner(x, y, rng.uniform(-math.pi, math.pi))
+        recognised.append(p1 >= rt)
+        same.append(w1 >= 0 and w1 == w2)
+        same_most.append(m1 >= 0 and m1 == m2)  # the control: the most active cell, the rule before
+        if recognised[-1] and len(cells_xy) == n_cells:
             # the control: where the winning cell was learned, against where a cell taken at random was
-            near.append(float(np.hypot(*(cells_xy[int(np.argmax(a1))] - (x, y)))))
+            near.append(float(np.hypot(*(cells_xy[w1] - (x, y)))))
+            near_most.append(float(np.hypot(*(cells_xy[m1] - (x, y)))))
             chance.append(float(np.hypot(*(cells_xy[int(rng.integers(len(cells_xy)))] - (x, y)))))
     # a fresh cell per spot: its P under rotation and with distance
     rot36, rot100 = [], []
@@ -208,8 +225,10 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
     rotation = np.array(rot36 + rot100)
     return {
         "recognised": float(np.mean(recognised)), "same_winner": float(np.mean(same)),
+        "same_most_active": float(np.mean(same_most)),
         "winner_learned_m_median": float(np.median(near)) if near else None,
         "winner_learned_within_50cm": float(np.mean(np.array(near) <= 0.5)) if near else None,
+        "most_active_learned_within_50cm": float(np.mean(np.array(near_most) <= 0.5)) if near_most else None,
         "chance_learned_m_median": float(np.median(chance)) if chance else None,
         "p_by_distance_cm": {str(d): float(np.median(v)) if v else None for d, v in dist.items()},
         "rotation_p_median": float(np.median(rotation)), "rotation_p_p5": float(np.percentile(rotation, 5)),
@@ -252,7 +271,8 @@ def format_recognition(r: dict) -> str:
              f"({100 * r['second_half_recruited']:.1f}% recruited in the second half), "
              f"transitions {r['transitions']}, landmark neurons {r['landmark_neurons']}",
              f"  recognised {100 * r['recognised']:.1f}% of {r['poses']} new poses, same winner at two headings "
-             f"{100 * r['same_winner']:.1f}%",
+             f"{100 * r['same_winner']:.1f}% (control, the most active cell: "
+             f"{_f(r.get('same_most_active'), '.1%')})",
              f"  control: the winning cell was learned {_f(r['winner_learned_m_median'], '.2f')} m away (median; "
              f"{_f(r['winner_learned_within_50cm'], '.0%')} within 50 cm), a cell taken at random "
              f"{_f(r['chance_learned_m_median'], '.2f')} m",

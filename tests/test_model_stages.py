@@ -187,7 +187,29 @@ def test_winner_take_all_among_cells_above_rt():
     assert act[0] == pytest.approx(pc.activity(np.ones(3), np.array([0.09, 1.09, 2.09])).max())
 
 
-def test_batched_recognition_picks_each_agents_most_active_cell():  # (each agent its own pair index)
+def test_among_cells_at_rt_eq1_decides_so_the_cell_finding_more_of_its_landmarks_wins():
+    # cell 0 learned landmarks 0-11, cell 1 landmarks 0-5 and 12-17 (learned from elsewhere). Here 0-11 are seen,
+    # 0-5 a little nearer to cell 1's azimuths: both are at RT (cell 1 through its quorum), cell 1 the more
+    # active by P; but cell 0 finds all twelve of its landmarks and cell 1 half of its own: Eq. 1 (over l_k)
+    # makes cell 0 the winner, as the paper's competition would
+    pc = PlaceCells(18, PlaceParams(rt=0.97, d=1.0, quorum=1 / 3, window_deg=15.0, compass_tolerance_deg=0.0,
+                                    recruit_after=1, keep_margin=0.0))
+    az = np.radians(np.arange(18) * 20.0)
+    seen = np.zeros(18)
+    seen[:12] = 1.0
+    other = np.zeros(18)
+    other[:6], other[12:] = 1.0, 1.0
+    pc.learn_cell(seen, az + np.radians(3.0) * (np.arange(18) < 6))  # its 0-5 learned 3 degrees off
+    pc.learn_cell(other, az)
+    p, e = pc.scores(seen, az)
+    assert p[1] > p[0] >= 0.97 and e[0] > 0.97 > 0.6 > e[1]
+    assert pc.winner(seen, az) == 0
+    win, act, _ = pc.recognise(seen[None], az[None])
+    assert win[0] == 0 and act[0] == pytest.approx(p[0])
+    assert pc.winner(np.zeros(18), az) == -1  # nothing seen: no cell at RT, no winner
+
+
+def test_batched_recognition_picks_each_agents_winner():  # (each agent its own pair index)
     rng = np.random.default_rng(3)
     for d in (0.3, 1.0, 2.0):
         pc = PlaceCells(25, PlaceParams(rt=0.9, d=d, recruit_after=1, keep_margin=0.0), batch=4)
@@ -199,8 +221,8 @@ def test_batched_recognition_picks_each_agents_most_active_cell():  # (each agen
             th = np.mod(th + rng.normal(0, 0.04, th.shape), 2 * np.pi)
             expected = []
             for b in range(4):
-                a = pc.activity(L[b], th[b], b) if pc.count[b] else np.zeros(0)
-                expected.append(int(np.argmax(a)) if len(a) and a.max() >= 0.9 else int(pc.count[b]))
+                w = pc.winner(L[b], th[b], b) if pc.count[b] else -1
+                expected.append(w if w >= 0 else int(pc.count[b]))
             win, _, _ = pc.recognise(L, th)
             assert win.tolist() == expected
 

@@ -109,6 +109,17 @@ class PlaceParams:
     # is a transition of the map (section 4): 15 % of the transitions of a one-room exploration (vision, 10,000
     # cycles, 529 -> 451, the same 99 cells). A challenger must beat the current place by more than that noise
     # (1.5 sd). Abstract landmarks have no noise: there the margin only delays a change of winner by a few cm
+    eq1_competition: bool = True  # chosen: among the cells at RT the winner is the one of highest Eq. 1 activity
+    # as the paper writes it, over l_k (every learned landmark counts, a missed one as 0); the quorum's P decides
+    # only who is at RT (places.py). Two neighbouring cells at RT differ in P by less than a frame's noise, while
+    # the share of its landmarks a cell finds falls with the distance from where it learned (quorum, below).
+    # False: the most active cell by P (the control). Measured (robotd experiment recognition, vision, 50,000
+    # cycles, seed 1, the same views scored both ways; one / two / four rooms): the same winner at two headings
+    # 68.5 / 73.5 / 77.5 -> 76 / 81 / 86.5 %, the winner learned within 50 cm of the query 89 / 89.5 / 99.5 ->
+    # 94 / 94.5 / 100 %; the same 69 / 148 / 282 place cells (who is at RT is unchanged, so is recruitment), and
+    # transitions 520 / 1051 / 1476 -> 480 / 972 / 1475 (fewer trades between neighbours). Re-scored on 10,000-cycle
+    # explorations (one / two rooms, 300 spots): P x found^0.5, x found^0.25 or found alone do as well (79-81 %),
+    # none better; Eq. 1 is the paper's
     min_landmarks: int = 3  # chosen: fewer recognised landmarks than this is no place (dark, occluded); section 2:
     # "if all landmarks were fully recognized, only three of them will be needed"
     quorum: float = 1 / 3  # chosen: a place stays recognised while a third of its landmarks are found where it

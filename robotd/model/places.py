@@ -26,6 +26,15 @@ reason for taking "a greater number" of landmarks, section 2), down to
 ``quorum`` of them; below that P falls in proportion. With ``quorum = 1`` and
 ``window_deg = 180`` (and no compass tolerance, below) this is Eq. 1 exactly (tests check both).
 
+That normalisation is for the threshold only: *which* cell at or above RT wins is decided by Eq. 1 as
+the paper writes it, every learned landmark counting, a missed one as 0:
+
+    E_k = sum_{i in S_k} f_s(L_i) g_d(theta^L_ik - theta_i) / l_k        (the winner: argmax E over P_k >= RT)
+
+Two neighbouring cells both at RT differ in their mean azimuth error by less than a frame's noise, while
+the share of their landmarks found here tells them apart: a cell learned nearer finds more of its own
+(PlaceParams.quorum: 0.81 at its spot, 0.49 10 cm away). ``activity`` is P; ``winner`` is this rule.
+
 The azimuths come from a compass (section 2), whose error turns every landmark of a view alike: each
 cell takes the median signed difference of its found landmarks, at most ``compass_tolerance_deg``, as
 that error and measures the rest (``PlaceParams.compass_tolerance_deg``; 0 for abstract landmarks):
@@ -40,8 +49,8 @@ Two rules in time, where the paper speaks of one view: a cycle with no cell at
 RT is no place yet (winner -1, the agent stays in the place it was in), and a
 new cell is recruited only after ``recruit_after`` such cycles in a row (a
 frame is one noisy sample; a new place stays new as the robot moves on); and
-the cell the agent is in stays the winner while it is at RT and within
-``keep_margin`` of the most active one (two neighbouring cells trade places by
+the cell the agent is in stays the winner while it is at RT and its E within
+``keep_margin`` of the winner's (two neighbouring cells trade places by
 the frame's noise, and each trade would be a transition). With
 ``recruit_after = 1`` and ``keep_margin = 0`` the rule is the paper's, frame by
 frame. (PlaceParams: the reasons and the measurements.)
@@ -92,6 +101,15 @@ def _median_shift(cell: np.ndarray, x: np.ndarray, k: int, tol: np.float32) -> n
     out = np.zeros(k, np.float32)
     out[has] = np.clip(0.5 * (xs[lo] + xs[hi]), -tol, tol)
     return out
+
+
+def compete(p: np.ndarray, e: np.ndarray, rt: float) -> int:
+    """Among the cells with P >= RT, the one of highest E (Eq. 1 over l_k; the first on a tie); -1 if none.
+    (With ``PlaceParams.eq1_competition`` off, ``scores`` gives E = P: the most active cell.)"""
+    at = p >= rt
+    if not at.any():
+        return -1
+    return int(np.argmax(np.where(at, e, -np.inf)))
 
 
 class _PairIndex:
@@ -201,13 +219,13 @@ class PlaceCells:
             L, th = np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
         return f_s(L, self.p.s), th
 
-    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray) -> np.ndarray:
-        """P_k of every cell of agent ``b`` for the view (f_s(L), theta): (count,), each exactly."""
+    def _scores(self, b: int, fl: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """P_k and E_k (Eq. 1 over l_k: the competition) of every cell of agent ``b`` for the view
+        (f_s(L), theta): two (count,), each exactly."""
         k = int(self.count[b])
         act = np.nonzero(fl > 0)[0]
-        out = np.zeros(k)
         if k == 0 or len(act) == 0:
-            return out
+            return np.zeros(k), np.zeros(k)
         window = np.float32(math.radians(self.p.window_deg))
         tol = np.float32(math.radians(self.p.compass_tolerance_deg))
         index = self._index[b]
@@ -253,12 +271,24 @@ class PlaceCells:
         num = np.bincount(cell, g * fl[act[row]], minlength=k)
         n_found = np.bincount(cell, minlength=k)
         # (never below 1: a cell learned from no landmark at all, by learn_cell, reads 0, not NaN)
-        return num / np.maximum(np.maximum(n_found, self.p.quorum * self.length[b, :k]), 1.0)
+        length = self.length[b, :k].astype(float)
+        p = num / np.maximum(np.maximum(n_found, self.p.quorum * length), 1.0)
+        return p, (num / np.maximum(length, 1.0) if self.p.eq1_competition else p)
 
     def activity(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> np.ndarray:
         """P_k for every cell of agent ``b``: (count,). ``L``, ``theta``: (n_landmarks,) or shorter."""
         fl, th = self._view(L, theta)
+        return self._scores(b, fl, th)[0]
+
+    def scores(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(P_k, E_k) for every cell of agent ``b``: the threshold's activity and the competition's."""
+        fl, th = self._view(L, theta)
         return self._scores(b, fl, th)
+
+    def winner(self, L: np.ndarray, theta: np.ndarray, b: int = 0) -> int:
+        """The cell this view alone makes the winner (no rule in time): the highest E_k among the cells
+        with P_k >= RT (first on a tie); -1 when none is at RT."""
+        return compete(*self.scores(L, theta, b), self.p.rt)
 
     def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
         """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
@@ -279,15 +309,17 @@ class PlaceCells:
             if np.count_nonzero(fl > 0) < self.p.min_landmarks:
                 self.last_activity[b] = np.zeros(int(self.count[b]))
                 continue
-            p = self._scores(b, fl, th)
+            p, e = self._scores(b, fl, th)
             self.last_activity[b] = p
             if len(p):
                 best[b] = float(p.max())
-            if len(p) and p.max() >= self.p.rt:
-                winner[b] = int(np.argmax(p))  # the most active cell at or above RT (first on a tie)
+            w = compete(p, e, self.p.rt)
+            if w >= 0:
+                winner[b] = w
                 c = int(self.current[b])
-                if 0 <= c < len(p) and c != winner[b] and p[c] >= self.p.rt and p[c] >= p.max() - self.p.keep_margin:
+                if 0 <= c < len(p) and c != w and p[c] >= self.p.rt and e[c] >= e[w] - self.p.keep_margin:
                     winner[b] = c  # the place it is in holds against a challenger within the frames' noise
+                best[b] = float(p[winner[b]])
                 self.current[b] = winner[b]
                 self.unrecognised[b] = 0
                 continue
