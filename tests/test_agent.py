@@ -45,6 +45,9 @@ def test_the_look_alike_window_is_the_vision_stages_alone():
     p = Agent(body).params.place
     assert Agent(body, vision=LandmarkVision()).places.p.window_deg == p.window_deg < 180.0
     assert Agent(body).places.p.window_deg == p.abstract_window_deg == 180.0
+    # the competition among cells at RT: Eq. 1 over l_k from images, the most active cell from abstract landmarks
+    assert Agent(body, vision=LandmarkVision()).places.p.eq1_competition and p.eq1_competition
+    assert Agent(body).places.p.eq1_competition == p.abstract_eq1_competition is False
 
 
 def test_exploration_learns_places_and_transitions_without_collisions(explored):

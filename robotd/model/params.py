@@ -181,6 +181,13 @@ class PlaceParams:
     # robot to them: every goal trial starting in the far room failed (eat, seed 1: 3 / 10). With 180 degrees:
     # 0 of 913 transitions longer than 1.5 m, the winner within 0.22 m of the robot (90th percentile) everywhere
 
+    abstract_eq1_competition: bool = False  # measured: with abstract landmarks the most active cell wins (P), not
+    # Eq. 1 over l_k (``eq1_competition``, which answers a camera frame's noise; abstract azimuths have none, and
+    # a cell's share of landmarks seen changes in steps at the walls and doors). Goal reaching, abstract, two
+    # rooms, seed 1, 10 starts a need, 50,000 exploration cycles, soft / strict: with Eq. 1 success 100 / 100 %
+    # (rest soft 90 %) and median path/geodesic 1.27-1.72 against 100 % and 1.05-1.37 with P; four rooms, mixed:
+    # success 100 % in all six need x competition cells against 70-100 % (eat soft 70, strict 90), path medians
+    # 1.11-2.19 against 1.06-1.97. Not enough to change the abstract mode's measured goal reaching (README)
     abstract_frame_rules: bool = True  # chosen: with abstract landmarks, the paper's rule frame by frame
     # (recruit_after 1, keep_margin 0). The two rules in time answer a camera frame's noise; abstract identities
     # and azimuths are exact, and there the rules only moved the map's places by a few cm, which goal reaching
@@ -191,8 +198,10 @@ class PlaceParams:
 
     def for_abstract_landmarks(self) -> PlaceParams:
         """These parameters for a front end whose landmark identities are exact: the window is
-        ``abstract_window_deg``, and (``abstract_frame_rules``) recognition is the paper's, frame by frame."""
-        p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0)
+        ``abstract_window_deg``, the competition ``abstract_eq1_competition``, and (``abstract_frame_rules``)
+        recognition is the paper's, frame by frame."""
+        p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0,
+                    eq1_competition=self.abstract_eq1_competition)
         return replace(p, recruit_after=1, keep_margin=0.0) if self.abstract_frame_rules else p
 
 
