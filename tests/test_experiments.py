@@ -120,6 +120,8 @@ def test_recognition_experiment_cli_reports_every_figure():
     assert 0.0 <= res["recognised"] <= 1.0 and res["place_cells"] > 5
     # the control: the winner is a cell learned near the query, far nearer than a cell taken at random
     assert res["winner_learned_m_median"] < 0.5 * res["chance_learned_m_median"]
+    # abstract landmarks: the most active cell is the winner (place.abstract_eq1_competition), so both agree
+    assert res["same_most_active"] == res["same_winner"]
 
 
 def test_a_relocated_robot_links_nothing_to_where_it_was():
