@@ -102,9 +102,10 @@ class PlaceParams:
     # cycles, one / two / four rooms: 194 / 354 / 500 -> 126 / 223 / 346 cells, second half recruited 12.4 / 13.6 /
     # 14.2 -> 11.1 / 7.2 / 13.3 %, new poses recognised 99.5 / 99.5 / 100 -> 98.5 / 99.0 / 97.5 %
     keep_margin: float = 0.005  # chosen: the place the agent is in stays the winner while it is at RT and within
-    # this of the most active cell. Between two neighbouring cells the frame decides which is the more active: at a
-    # spot seen in 10 frames at random headings the difference of the two most active cells' P varies from frame
-    # to frame with sd 0.0033 (median of 30 spots; one room, vision), while the mean difference is under 0.0084 at
+    # this of the winner (in the competition's activity: E with eq1_competition, else P). Measured on P, before
+    # eq1_competition: between two neighbouring cells the frame decides which is the more active: at a spot seen
+    # in 10 frames at random headings the difference of the two most active cells' P varies from frame to frame
+    # with sd 0.0033 (median of 30 spots; one room, vision), while the mean difference is under 0.0084 at
     # half the spots. Without a margin the winner alternates between them as the noise goes, and every alternation
     # is a transition of the map (section 4): 15 % of the transitions of a one-room exploration (vision, 10,000
     # cycles, 529 -> 451, the same 99 cells). A challenger must beat the current place by more than that noise
