@@ -31,13 +31,10 @@ class OrbPeer:
         return int(max(range(len(good)), key=good.__getitem__))
 
 
+
 def best_cell(cells, L, theta) -> int:
-    """The reference cell ours takes a view for: the model's winner (``places.compete``: the highest Eq. 1
-    activity among the cells at RT), where no cell is at RT the most active one (a best guess, as ORB's)."""
-    import numpy as np
+    """The reference cell ours takes a view for (``places.best_guess``: the model's winner, or where no cell is at
+    RT the most active one, as ORB always gives a best guess)."""
+    from robotd.model.places import best_guess
 
-    from robotd.model.places import compete
-
-    p, e = cells.scores(L, theta)
-    w = compete(p, e, cells.p.rt)
-    return w if w >= 0 else int(np.argmax(p))
+    return best_guess(*cells.scores(L, theta), cells.p.rt)

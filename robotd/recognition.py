@@ -33,7 +33,7 @@ import numpy as np
 
 from .model.agent import Observation
 from .model.params import ModelParams
-from .model.places import compete
+from .model.places import best_guess
 
 
 @dataclass(frozen=True)
@@ -166,8 +166,7 @@ class Probe:
         if len(p) == 0:
             return -1, -1, 0.0
         most = int(np.argmax(p))
-        w = compete(p, e, self.agent.places.p.rt)
-        return (w if w >= 0 else most), most, float(p[most])
+        return best_guess(p, e, self.agent.places.p.rt), most, float(p[most])
 
 
 def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20) -> dict:

@@ -12,7 +12,7 @@ from robotd.model.field import NeuralField
 from robotd.model.motivation import Motivation
 from robotd.model.motor import MotorTransitions
 from robotd.model.params import MapParams, MotivationParams, PlaceParams
-from robotd.model.places import PlaceCells, f_s, g_d
+from robotd.model.places import PlaceCells, best_guess, f_s, g_d
 from robotd.model.planner import Planner, diffuse_literal, goal_activity
 from robotd.model.transitions import TransitionCells
 
@@ -207,6 +207,12 @@ def test_among_cells_at_rt_eq1_decides_so_the_cell_finding_more_of_its_landmarks
     win, act, _ = pc.recognise(seen[None], az[None])
     assert win[0] == 0 and act[0] == pytest.approx(p[0])
     assert pc.winner(np.zeros(18), az) == -1  # nothing seen: no cell at RT, no winner
+    # the experiments' best guess: the winner where there is one, else the most active cell below RT
+    assert best_guess(p, e, 0.97) == 0
+    far = az + np.radians(12.0) * (np.arange(18) % 2)  # half the landmarks 12 degrees off: no cell at RT
+    p2, e2 = pc.scores(seen, far)
+    assert p2.max() < 0.97 and pc.winner(seen, far) == -1 and best_guess(p2, e2, 0.97) == int(np.argmax(p2))
+    assert best_guess(np.zeros(0), np.zeros(0), 0.97) == -1
 
 
 def test_batched_recognition_picks_each_agents_winner():  # (each agent its own pair index)

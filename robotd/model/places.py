@@ -112,6 +112,15 @@ def compete(p: np.ndarray, e: np.ndarray, rt: float) -> int:
     return int(np.argmax(np.where(at, e, -np.inf)))
 
 
+def best_guess(p: np.ndarray, e: np.ndarray, rt: float) -> int:
+    """The winner (``compete``), or where no cell is at RT the most active one (an answer for every view, as a
+    matcher gives: the experiments' and benches' question "which cell does it take this for?"); -1 with no cell."""
+    if len(p) == 0:
+        return -1
+    w = compete(p, e, rt)
+    return w if w >= 0 else int(np.argmax(p))
+
+
 class _PairIndex:
     """The learned (landmark, azimuth) pairs of cells ``0 .. cells - 1`` of one agent, sorted by
     ``landmark * bins + azimuth bin``; ``indptr`` delimits each (landmark, bin)."""
