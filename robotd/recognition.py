@@ -16,7 +16,10 @@ learning off, the learned model is asked about poses it was not given:
   (``winner_learned_m_median``, ``winner_learned_within_50cm``) beside a cell taken at random
   (``chance_learned_m_median``): a recognition by a look-alike far away is no recognition;
 - ``place_cells`` and ``second_half_recruited`` (the fraction of the cells recruited in the second
-  half of the exploration: saturation).
+  half of the exploration: saturation); its control, ``second_half_on_covered_ground``: those of them
+  recruited within ``COVERED_M`` of where the robot had been in the first half (a cell for new ground is
+  exploration, not a failure to recognise), beside ``coverage_first_half`` / ``coverage_end`` (the share
+  of the free floor within ``COVERED_M`` of the path by then).
 
 A :class:`Perturbation` runs the exploration under degraded sensing; with one, the clean run is made
 too and ``growth_over_clean`` is the ratio of the place-cell counts.
@@ -83,6 +86,28 @@ class Perturbation:
                 raise UsageError(f"--noise: {key}={x:g} is outside [{limits[0]:g}, {limits[1]:g}]")
             values[key] = bool(x) if key == "occluder" else x
         return cls(**values)
+
+
+COVERED_M = 0.25  # a place field's radius: P stays at RT out to ~25 cm from where a cell was learned (Fig. 2)
+
+
+def saturation(cells_xy: np.ndarray, traj: np.ndarray, n_half: int, free: np.ndarray,
+               radius: float = COVERED_M) -> dict:
+    """The saturation figure and its control. ``cells_xy``: where each cell was recruited, in order;
+    ``traj``: the path, one point a cycle; ``n_half``: the cells there were at half time; ``free``: points of
+    the free floor. Returns the fractions of all cells recruited in the second half, and of those made within
+    ``radius`` of the first half's path (ground covered already), and the share of ``free`` within ``radius``
+    of the first half's path and of the whole path."""
+    from scipy.spatial import cKDTree
+
+    n = len(cells_xy)
+    first = cKDTree(traj[: len(traj) // 2])
+    late = np.asarray(cells_xy[n_half:], float).reshape(-1, 2)
+    covered = first.query(late)[0] <= radius if len(late) else np.zeros(0, bool)
+    return {"second_half_recruited": (n - n_half) / max(1, n),
+            "second_half_on_covered_ground": float(covered.sum()) / max(1, n),
+            "coverage_first_half": float(np.mean(first.query(free)[0] <= radius)),
+            "coverage_end": float(np.mean(cKDTree(traj).query(free)[0] <= radius))}
 
 
 def _rig(world: str, vision: bool, seed: int, noise: Perturbation, params: ModelParams):
@@ -246,8 +271,8 @@ def recognition(world: str = "one-room", landmarks: str = "vision", cycles: int 
     n = int(agent.places.count[0])
     out = {"world": world, "landmarks": landmarks, "cycles": cycles, "seed": seed, "noise": asdict(noise),
            "place_cells": n, "transitions": int(agent.transitions.count[0]),
-           "landmark_neurons": agent.vision.n if agent.vision is not None else agent.abstract.n,
-           "second_half_recruited": (n - half) / max(1, n)}
+           "landmark_neurons": agent.vision.n if agent.vision is not None else agent.abstract.n}
+    out.update(saturation(np.asarray(rig.recruited_at), traj, half, rig.sim.world.free_cells(0.05)))
     out.update(measure(rig, traj, seed, poses=poses))
     if not noise.clean:
         clean, _, _ = explore(world, vision, cycles, seed, Perturbation(), params)
@@ -269,6 +294,10 @@ def format_recognition(r: dict) -> str:
              f"  place cells {r['place_cells']} "
              f"({100 * r['second_half_recruited']:.1f}% recruited in the second half), "
              f"transitions {r['transitions']}, landmark neurons {r['landmark_neurons']}",
+             f"  control: {_f(r.get('second_half_on_covered_ground'), '.1%')} recruited in the second half "
+             f"within {100 * COVERED_M:.0f} cm of the first half's path; the path covered "
+             f"{_f(r.get('coverage_first_half'), '.0%')} of the free floor at half time, "
+             f"{_f(r.get('coverage_end'), '.0%')} at the end",
              f"  recognised {100 * r['recognised']:.1f}% of {r['poses']} new poses, same winner at two headings "
              f"{100 * r['same_winner']:.1f}% (control, the most active cell: "
              f"{_f(r.get('same_most_active'), '.1%')})",

@@ -137,7 +137,8 @@ def run_job(job: Job) -> dict:
         from .recognition import recognition
 
         r = recognition(job.world, job.landmarks, job.cycles, job.seed, params=mp)
-        figures = {k: r[k] for k in ("place_cells", "transitions", "second_half_recruited", "recognised",
+        figures = {k: r[k] for k in ("place_cells", "transitions", "second_half_recruited",
+                                     "second_half_on_covered_ground", "coverage_first_half", "recognised",
                                      "same_winner", "rotation_p_median", "rotation_p_p5")
                    if r.get(k) is not None}
         if r.get("winner_learned_within_50cm") is not None:  # None when no pose was recognised

@@ -7,6 +7,7 @@ import sys
 
 import cv2
 import numpy as np
+import pytest
 
 from robotd.experiments import PAPER_TABLE1, ExplorationRun, format_table1, table1
 
@@ -114,7 +115,7 @@ def test_recognition_experiment_cli_reports_every_figure():
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     for key in ("recognised", "same_winner", "p_by_distance_cm", "rotation_p_median", "rotation_p_p5", "place_cells",
-                "second_half_recruited"):
+                "second_half_recruited", "second_half_on_covered_ground", "coverage_first_half", "coverage_end"):
         assert key in res
     assert res["landmarks"] == "abstract" and set(res["p_by_distance_cm"]) == {"0", "5", "10", "20", "50"}
     assert 0.0 <= res["recognised"] <= 1.0 and res["place_cells"] > 5
@@ -169,3 +170,18 @@ def test_table1_curve_and_rt_sweep(capsys, tmp_path):
             assert all(a["nbp"] <= b["nbp"] for a, b in zip(row["curve"], row["curve"][1:], strict=False))
     # a higher threshold recruits more places (section 3: "the higher the threshold, the more places")
     assert sum(w["nbp"] for w in sweep[1]["worlds"].values()) > sum(w["nbp"] for w in sweep[0]["worlds"].values())
+
+
+def test_saturation_control_separates_cells_for_new_ground_from_cells_for_ground_covered():
+    from robotd.recognition import saturation
+
+    # the first half of the path runs along y = 0 from x = 0 to 1, the second half along y = 1
+    traj = np.concatenate([np.column_stack([np.linspace(0, 1, 100), np.zeros(100)]),
+                           np.column_stack([np.linspace(0, 1, 100), np.ones(100)])])
+    # 4 cells at half time; then one beside the first half's path (covered) and two on the new ground
+    cells = np.array([[0, 0], [0.3, 0], [0.6, 0], [0.9, 0], [0.5, 0.1], [0.2, 1.0], [0.8, 1.0]])
+    free = np.array([[x, y] for x in np.linspace(0, 1, 11) for y in (0.0, 0.5, 1.0)])
+    s = saturation(cells, traj, n_half=4, free=free, radius=0.25)
+    assert s["second_half_recruited"] == pytest.approx(3 / 7)
+    assert s["second_half_on_covered_ground"] == pytest.approx(1 / 7)
+    assert s["coverage_first_half"] == pytest.approx(1 / 3) and s["coverage_end"] == pytest.approx(2 / 3)
