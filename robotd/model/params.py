@@ -67,7 +67,11 @@ class VisionParams:
     # 19.9, 17.1 %; the same winner at two headings 70 / 67 / 81.5, 76.5 -> 68.5 / 73.5 / 77.5, 84 %; new poses
     # recognised 97.5 / 98.5 / 98.5, 98.5 -> 97 / 100 / 96, 98 %; the winner learned within 50 cm 93 / 80 / 98, 96 ->
     # 89 / 89.5 / 99.5, 98.5 %: a little better on the whole, not everywhere (200 poses: ~3 points of standard error)
-    soft_margin: float = 0.05  # chosen: neurons within this of the best also respond (several interpretations)
+    soft_margin: float = 0.05  # chosen: neurons within this of the best also respond (several interpretations).
+    # Measured since (one room, 40 spots, a random turn): a snapshot matches its own point seen after the turn at
+    # 0.977 (median; 10th percentile 0.92) and its best look-alike among ~1,000 snapshots of spots more than 1 m
+    # away at 0.95, inside this margin: identities alone tell little, the azimuths (window, g_d) do the rest.
+    # At recognition, 0.08 / 0.12 gave the same winner at two headings 80 / 83 % against 79 % (300 spots, n.s.)
     max_landmarks: int = 4096
     # A neuron answering several snapshots of one frame takes the azimuth of its best match (measured against
     # dropping such look-alikes: P of a cell 10 cm from its spot 0.970 median vs 0.933, at 20 cm 0.945 vs 0.767).
