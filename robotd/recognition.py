@@ -95,9 +95,9 @@ def saturation(cells_xy: np.ndarray, traj: np.ndarray, n_half: int, free: np.nda
                radius: float = COVERED_M) -> dict:
     """The saturation figure and its control. ``cells_xy``: where each cell was recruited, in order;
     ``traj``: the path, one point a cycle; ``n_half``: the cells there were at half time; ``free``: points of
-    the free floor. Returns the fractions of all cells recruited in the second half, and of those made within
-    ``radius`` of the first half's path (ground covered already), and the share of ``free`` within ``radius``
-    of the first half's path and of the whole path."""
+    the free floor. Returns, as fractions of all the cells, those recruited in the second half and those of
+    them recruited within ``radius`` of the first half's path (ground covered already); and the share of
+    ``free`` within ``radius`` of the first half's path and of the whole path."""
     from scipy.spatial import cKDTree
 
     n = len(cells_xy)
