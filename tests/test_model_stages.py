@@ -304,6 +304,40 @@ def test_the_current_place_holds_against_a_challenger_within_keep_margin():
     assert free.recognise(L, np.array([[0.04, 1.04, 2.04]]))[0][0] == 1  # no margin: the frame decides
 
 
+def test_pruning_drops_a_landmark_a_cell_never_finds_again_near_its_spot_and_is_off_by_default():
+    # a cell learned with 12 landmarks, two of them a passer-by's (10, 11): afterwards only 0-9 are there to see
+    az = np.linspace(0.0, 5.5, 12)
+    seen_now = np.ones(12)
+    seen_now[10:] = 0.0
+    params = PlaceParams(rt=0.9, min_landmarks=3, recruit_after=1, keep_margin=0.0, compass_tolerance_deg=0.0,
+                         prune_below=0.2, prune_every=5, prune_near_e=0.5)
+    for on in (True, False):
+        pc = PlaceCells(12, params if on else replace(params, prune_below=0.0))
+        k = pc.learn_cell(np.ones(12), az)
+        for _ in range(4):
+            assert pc.recognise(seen_now[None], az[None])[0][0] == k
+        assert pc.omega[0, k].sum() == 12  # not yet: four wins of five
+        assert pc.recognise(seen_now[None], az[None])[0][0] == k
+        assert pc.omega[0, k, 10:].any() != on and pc.omega[0, k, :10].all()
+        assert pc.length[0, k] == (10 if on else 12)
+        assert pc.activity(seen_now, az)[0] == pytest.approx(1.0)
+    # nor does a cell recognised with learning off, or one that would keep fewer than 8 landmarks
+    pc = PlaceCells(12, params)
+    k = pc.learn_cell(np.ones(12), az)
+    for _ in range(10):
+        pc.recognise(seen_now[None], az[None], learn=False)
+    assert pc.length[0, k] == 12
+    few = np.zeros(12)
+    few[:7] = 1.0
+    pc = PlaceCells(12, replace(params, rt=0.5, quorum=0.5))
+    k = pc.learn_cell(np.ones(12), az)
+    for _ in range(10):
+        assert pc.recognise(few[None], az[None])[0][0] == k
+    assert pc.length[0, k] == 12
+    with pytest.raises(ValueError, match="prune_below"):
+        PlaceCells(3, PlaceParams(prune_below=1.0))
+
+
 # -- transitions ----------------------------------------------------------------------------------
 
 

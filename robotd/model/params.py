@@ -193,6 +193,18 @@ class PlaceParams:
     # (rest soft 90 %) and median path/geodesic 1.27-1.72 against 100 % and 1.05-1.37 with P; four rooms, mixed:
     # success 100 % in all six need x competition cells against 70-100 % (eat soft 70, strict 90), path medians
     # 1.11-2.19 against 1.06-1.97. Not enough to change the abstract mode's measured goal reaching (README)
+    prune_below: float = 0.0  # off (experimental, not the paper's: its cells learn once). With it on, a cell drops
+    # the landmarks it has found in fewer than this fraction of its wins near its spot (E >= prune_near_e), checked
+    # every prune_every such wins, never below 8 landmarks: a cell learned with a passer-by in view, or from one
+    # frame's chance focal points, keeps what is there to be found. Measured in a scratch copy with 0.2 / 10 / 0.5
+    # (robotd experiment recognition, vision, seed 1): one room, 10,000 cycles, 55 -> 44 cells, second half 9.1 ->
+    # 4.5 %, the same winner 78.5 -> 80 %, the winner learned within 50 cm 97 -> 92.5 % (wider fields); four rooms,
+    # 50,000 cycles, 282 -> 206 cells, second half 19.9 -> 11.2 %, recognised 96 -> 99 %, the same winner 86.5 ->
+    # 83 %, within 50 cm 100 -> 99 %; with a person beside the robot (4,000 cycles) 69 -> 60 cells, but 47 -> 38
+    # clean. Not measured in two rooms nor for Table 1: off until it is (robotd experiment sweep --param
+    # place.prune_below=0,0.2). The tallies are not saved with the model: after a load they start again
+    prune_every: int = 10
+    prune_near_e: float = 0.5
     abstract_frame_rules: bool = True  # chosen: with abstract landmarks, the paper's rule frame by frame
     # (recruit_after 1, keep_margin 0). The two rules in time answer a camera frame's noise; abstract identities
     # and azimuths are exact, and there the rules only moved the map's places by a few cm, which goal reaching

@@ -162,6 +162,8 @@ class PlaceCells:
     length: np.ndarray  # (batch, capacity) l_k
     _w: np.ndarray  # (batch, n_landmarks, capacity) bool
     _t: np.ndarray  # (batch, n_landmarks, capacity) float32
+    _seen: np.ndarray  # (batch, n_landmarks, capacity) int32 pruning tallies, or (batch, 0, 0) with pruning off
+    _wins: np.ndarray  # (batch, capacity) int32: wins near the spot, for the tallies
 
     # Stored landmark-major, (batch, n_landmarks, capacity): a view activates a few dozen landmarks, and
     # their rows are then contiguous runs over the cells. ``omega``/``theta`` are the (batch, cell, landmark)
@@ -193,6 +195,9 @@ class PlaceCells:
             raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
         if not 0.0 <= self.p.compass_tolerance_deg <= 45.0:
             raise ValueError(f"place.compass_tolerance_deg={self.p.compass_tolerance_deg} must be in [0, 45]")
+        if not 0.0 <= self.p.prune_below < 1.0 or self.p.prune_every < 1:
+            raise ValueError(f"place.prune_below={self.p.prune_below} must be in [0, 1) and place.prune_every="
+                             f"{self.p.prune_every} at least 1")
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
@@ -201,6 +206,8 @@ class PlaceCells:
         # each agent's P of every cell at its last recognise() (for live views; the rule never reads it back)
         self.last_activity: list[np.ndarray] = [np.zeros(0)] * batch
         self._index: list[_PairIndex | None] = [None] * batch  # per agent, rebuilt as cells are added
+        # (cell, landmark) of each pair the last _scores found, per agent (for the pruning tallies)
+        self._found: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0, np.int64), np.zeros(0, np.int64))] * batch
         self._alloc(capacity, n_landmarks)
 
     def _alloc(self, cap: int, nl: int) -> None:
@@ -208,10 +215,15 @@ class PlaceCells:
         w = np.zeros((self.batch, nl, cap), bool)
         t = np.zeros((self.batch, nl, cap), np.float32)  # radians; float32 halves the memory of vision maps
         length = np.full((self.batch, cap), np.inf, np.float32)  # unused rows: bounds of 0, never candidates
+        # pruning tallies (PlaceParams.prune_below; only when it is on): landmarks found / wins near the spot
+        seen = np.zeros((self.batch, nl, cap) if self.p.prune_below > 0 else (self.batch, 0, 0), np.int32)
+        wins = np.zeros((self.batch, cap), np.int32)
         if old is not None:
             n, c = old.shape[1], old.shape[2]
             w[:, :n, :c], t[:, :n, :c], length[:, :c] = self._w, self._t, self.length
-        self._w, self._t, self.length = w, t, length
+            seen[:, : self._seen.shape[1], : self._seen.shape[2]] = self._seen
+            wins[:, :c] = self._wins
+        self._w, self._t, self.length, self._seen, self._wins = w, t, length, seen, wins
         self.capacity, self.n_landmarks = cap, nl
 
     def grow_landmarks(self, n: int) -> None:
@@ -276,6 +288,7 @@ class PlaceCells:
             row, cell, x = row[found], cell[found], np.abs(x[found])
         # each cell's pairs come in landmark order on both paths (a cell is indexed or pending, not both), so
         # its sum is the same to the last bit whichever path it took
+        self._found[b] = (cell, act[row])
         g = np.maximum(1.0 - x.astype(float) / (self.p.d * math.pi), 0.0)
         num = np.bincount(cell, g * fl[act[row]], minlength=k)
         n_found = np.bincount(cell, minlength=k)
@@ -329,6 +342,8 @@ class PlaceCells:
                 if 0 <= c < len(p) and c != w and p[c] >= self.p.rt and e[c] >= e[w] - self.p.keep_margin:
                     winner[b] = c  # the place it is in holds against a challenger within the frames' noise
                 best[b] = float(p[winner[b]])
+                if learn and self.p.prune_below > 0 and e[winner[b]] >= self.p.prune_near_e:
+                    self._tally(b, int(winner[b]))
                 self.current[b] = winner[b]
                 self.unrecognised[b] = 0
                 continue
@@ -347,6 +362,25 @@ class PlaceCells:
             self.current[recruit] = winner[recruit]
             best[recruit] = 1.0
         return winner, best, recruit
+
+    def _tally(self, b: int, k: int) -> None:
+        """Cell ``k`` of agent ``b`` won near its spot: count the landmarks it found, and every ``prune_every``
+        such wins drop those found in fewer than ``prune_below`` of them (PlaceParams.prune_below: why)."""
+        cell, lm = self._found[b]
+        self._seen[b, lm[cell == k], k] += 1
+        self._wins[b, k] += 1
+        if self._wins[b, k] % self.p.prune_every:
+            return
+        learned = self._w[b, :, k]
+        drop = learned & (self._seen[b, :, k] < self.p.prune_below * self._wins[b, k])
+        if not drop.any() or np.count_nonzero(learned & ~drop) < max(self.p.min_landmarks, 8):
+            return
+        self._w[b, drop, k] = False
+        self._t[b, drop, k] = 0.0
+        self.length[b, k] = np.count_nonzero(self._w[b, :, k])
+        index = self._index[b]
+        if index is not None and k < index.cells:  # its indexed pairs are stale: rebuilt at the next view
+            self._index[b] = None
 
     def _recruit(self, bs: np.ndarray, seen: np.ndarray, th: np.ndarray) -> None:
         if (self.count[bs] >= self.capacity).any():
@@ -380,3 +414,6 @@ class PlaceCells:
         self.count[b] = k
         self.unrecognised[b], self.current[b] = 0, -1
         self._index[b] = None
+        if self._seen.size:
+            self._seen[b] = 0
+        self._wins[b] = 0  # (the pruning tallies are not saved: they start again)
