@@ -31,7 +31,6 @@ class OrbPeer:
         return int(max(range(len(good)), key=good.__getitem__))
 
 
-
 def best_cell(cells, L, theta) -> int:
     """The reference cell ours takes a view for (``places.best_guess``: the model's winner, or where no cell is at
     RT the most active one, as ORB always gives a best guess)."""

@@ -321,6 +321,8 @@ def test_pruning_drops_a_landmark_a_cell_never_finds_again_near_its_spot_and_is_
         assert pc.omega[0, k, 10:].any() != on and pc.omega[0, k, :10].all()
         assert pc.length[0, k] == (10 if on else 12)
         assert pc.activity(seen_now, az)[0] == pytest.approx(1.0)
+        # the pair index built before the pruning is not read again: the dropped landmarks, seen, count nowhere
+        assert pc.scores(np.ones(12), az)[1][0] == pytest.approx(1.0)
     # nor does a cell recognised with learning off, or one that would keep fewer than 8 landmarks
     pc = PlaceCells(12, params)
     k = pc.learn_cell(np.ones(12), az)
@@ -334,8 +336,10 @@ def test_pruning_drops_a_landmark_a_cell_never_finds_again_near_its_spot_and_is_
     for _ in range(10):
         assert pc.recognise(few[None], az[None])[0][0] == k
     assert pc.length[0, k] == 12
-    with pytest.raises(ValueError, match="prune_below"):
-        PlaceCells(3, PlaceParams(prune_below=1.0))
+    for bad, key in ((dict(prune_below=1.0), "prune_below"), (dict(prune_every=0), "prune_every"),
+                     (dict(prune_near_e=1.5), "prune_near_e")):
+        with pytest.raises(ValueError, match=key):
+            PlaceCells(3, PlaceParams(**bad))
 
 
 # -- transitions ----------------------------------------------------------------------------------

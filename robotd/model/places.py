@@ -195,9 +195,12 @@ class PlaceCells:
             raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
         if not 0.0 <= self.p.compass_tolerance_deg <= 45.0:
             raise ValueError(f"place.compass_tolerance_deg={self.p.compass_tolerance_deg} must be in [0, 45]")
-        if not 0.0 <= self.p.prune_below < 1.0 or self.p.prune_every < 1:
-            raise ValueError(f"place.prune_below={self.p.prune_below} must be in [0, 1) and place.prune_every="
-                             f"{self.p.prune_every} at least 1")
+        if not 0.0 <= self.p.prune_below < 1.0:
+            raise ValueError(f"place.prune_below={self.p.prune_below} must be in [0, 1)")
+        if self.p.prune_every < 1:
+            raise ValueError(f"place.prune_every={self.p.prune_every} must be at least 1 win")
+        if not 0.0 <= self.p.prune_near_e <= 1.0:
+            raise ValueError(f"place.prune_near_e={self.p.prune_near_e} must be in [0, 1] (E is at most 1)")
         self.batch = batch
         self.n_landmarks = n_landmarks
         self.count = np.zeros(batch, dtype=np.int64)
