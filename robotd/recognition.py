@@ -161,6 +161,10 @@ class Probe:
         self.world = rig.sim.world
         self.frame = 10_000  # camera noise frames not used by the exploration's first frames
         self.compass = rig.noise  # its questions read the exploration's compass
+        # abstract mode: the questions see the landmarks as the exploration did (missed ones, azimuth noise), as
+        # the vision probe's frames carry the camera's perturbation; its own generator, so the exploration's
+        # random stream is not read
+        self.rng = np.random.default_rng(20261221)
 
     def view(self, x: float, y: float, theta: float):
         true = math.degrees(math.pi / 2 - theta) % 360.0
@@ -172,8 +176,15 @@ class Probe:
             obs = Observation(0, heading, (0, 0), None, frame=img)
         else:
             vis, bearing, _ = self.world.landmark_view(np.array([[x, y]]))
+            seen = vis[0]
             az = np.degrees(np.mod(math.pi / 2 - bearing[0], 2 * math.pi)) + err
-            obs = Observation(0, heading, (0, 0), None, landmark_ids=(self.world.landmark_ids[vis[0]], az[vis[0]]))
+            nz = self.compass
+            if nz is not None and nz.detect_probability < 1.0:
+                seen = seen & (self.rng.random(seen.shape) < nz.detect_probability)
+            if nz is not None and nz.azimuth_noise_deg:
+                az = az + self.rng.normal(0.0, nz.azimuth_noise_deg, az.shape)
+            obs = Observation(0, heading, (0, 0), None,
+                              landmark_ids=(self.world.landmark_ids[seen], np.mod(az[seen], 360.0)))
         v = self.agent.perceive(obs)
         assert v is not None
         return v

@@ -166,3 +166,22 @@ def test_the_place_survives_a_compass_off_by_a_few_degrees(world, compass_error_
     literal = PlaceCells(pc.n_landmarks, replace(pc.p, compass_tolerance_deg=0.0))
     literal.load_state(pc.state())
     assert literal.activity(L, t)[k] < RT
+
+
+def test_the_abstract_probe_sees_the_landmarks_as_noisily_as_the_exploration_did():
+    """The questions asked of an explored abstract model carry the exploration's perturbation (the vision probe's
+    frames carry the camera's): missed landmarks and azimuth noise; a clean exploration's questions are exact."""
+    from robotd.recognition import Perturbation, Probe, explore
+
+    def views(noise):
+        rig, _, _ = explore("one-room", False, 200, seed=3, noise=noise)
+        probe = Probe(rig)
+        return [probe.view(2.0, 2.0, 0.3) for _ in range(20)]
+
+    clean, noisy = views(Perturbation()), views(Perturbation(miss=0.3, azimuth_deg=3))
+    seen_clean = [int(np.count_nonzero(L)) for L, _ in clean]
+    seen_noisy = [int(np.count_nonzero(L)) for L, _ in noisy]
+    assert len(set(seen_clean)) == 1 and all(np.array_equal(clean[0][1], t) for _, t in clean)
+    assert np.mean(seen_noisy) < 0.85 * seen_clean[0], (seen_clean[0], seen_noisy)
+    both = (noisy[0][0] > 0) & (noisy[1][0] > 0)
+    assert both.any() and not np.allclose(noisy[0][1][both], noisy[1][1][both])
