@@ -252,3 +252,50 @@ def test_learning_off_leaves_the_goal_links_as_they_are(explored):
     learner.run(800)
     counted = {k: v for k, v in learner.agent.motivation.state().items() if k.startswith("goal")}
     assert any(not np.array_equal(before[k], counted[k]) for k in before)
+
+
+def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explored):
+    """PlanParams.habituate_after: a transition followed out of its place whose whole learned movement was made,
+    but which entered another place than its target, failed; after habituate_after failures it is no longer a
+    candidate, until the goal changes. Leaving the place before the movement was made (two neighbouring places
+    flickering) or entering the target is no failure; with habituate_after = 0 nothing is left out."""
+    from dataclasses import replace
+
+    agent = explored.agent
+    agent.learning = False
+    agent.params = replace(agent.params, plan=replace(agent.params.plan, habituate_after=2))
+    goal = next(k for k, nodes in agent.motivation.goal_nodes.items() if nodes)
+    agent.set_mode("goal", goal=goal)
+    view = agent.perceive(explored.observation())
+    cands = agent._plan(view, 0, goal)
+    assert cands
+    agent.place = int(agent.transitions.source[0, cands[0].node])  # in the place the best candidate leaves
+    agent._plan(view, 0, goal)
+    assert agent._following == cands[0].node
+    f = agent._following
+    a, b = int(agent.transitions.source[0, f]), int(agent.transitions.target[0, f])
+    other = next(p for p in range(int(agent.places.count[0])) if p not in (a, b))
+    v = agent.motor.vec[f]
+
+    def failures() -> int:
+        return int(agent._failures[f]) if f < len(agent._failures) else 0
+
+    def leave(iv_fraction: float, entered: int) -> None:
+        agent.place, agent._following, agent.motor.iv = a, f, iv_fraction * v
+        agent._judge_following(entered)
+
+    leave(0.3, other)  # left early: a flicker, not a failure
+    leave(1.2, b)  # the target: a success
+    assert failures() == 0
+    leave(1.2, other)
+    assert failures() == 1 and f in [c.node for c in agent._plan(view, 0, goal)]
+    leave(1.2, other)
+    assert failures() == 2
+    assert f not in [c.node for c in agent._plan(view, 0, goal)]  # left out now
+    other_goal = next((k for k, nodes in agent.motivation.goal_nodes.items() if nodes and k != goal), None)
+    if other_goal is not None:
+        agent._plan(view, 0, other_goal)
+        assert failures() == 0  # counted for one goal only
+    agent._failures[f] = 5
+    agent.params = replace(agent.params, plan=replace(agent.params.plan, habituate_after=0))
+    assert f in [c.node for c in agent._plan(view, 0, goal)]  # off: everything is a candidate

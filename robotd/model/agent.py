@@ -119,6 +119,11 @@ class Agent:
         self._goal_track: tuple[str | None, float, int] | None = None  # (goal, best goal activity, since cycle)
         self._plan_cache: tuple | None = None
         self.strict = p.plan.strict
+        # goal mode: the transition being followed out of the current place, and how often each transition failed
+        # in this goal episode (PlanParams.habituate_after), for the goal they were counted for
+        self._following = -1
+        self._failures = np.zeros(64, np.int32)
+        self._failures_goal: str | None = None
 
     # -- commands from outside -----------------------------------------------------------------
     def set_mode(self, mode: str, heading_deg: float | None = None, goal: str | None = None,
@@ -137,6 +142,7 @@ class Agent:
             self.joystick_deg = float(heading_deg) % 360.0
         if mode == "goal":
             self.motivation.force(goal)
+            self._forget_failures(None)  # a new goal episode
         self.mode = mode
 
     def relocated(self) -> None:
@@ -152,6 +158,11 @@ class Agent:
         self._anchor = (-1, self.poses.position.copy())
         self._detour_until = -1
         self._goal_track = None
+        self._forget_failures(None)
+
+    def _forget_failures(self, goal: str | None) -> None:
+        self._failures[:] = 0
+        self._failures_goal, self._following = goal, -1
 
     # -- the cycle ---------------------------------------------------------------------------------
     def step(self, obs: Observation) -> Decision:
@@ -177,6 +188,7 @@ class Agent:
         elif self.mode == "goal" and active is None:
             self.mode = "explore"
             events.append("sated: exploring")
+            self._forget_failures(None)
 
         # perception -> places -> transitions -> map (sections 3-6)
         dec = Decision((0.0, 0.0), self.mode, goal=active if self.mode == "goal" else None, events=events)
@@ -269,6 +281,9 @@ class Agent:
             self.poses.recruited(w, obs.true_xy)
         if w < 0 or w == self.place:
             return
+        if self.place >= 0 and self._following >= 0:
+            self._judge_following(w)
+        self._following = -1
         if self.place >= 0:
             if self.learning:
                 t, created = self.transitions.observe(self.place, w)
@@ -284,6 +299,18 @@ class Agent:
             self.motor.reset()
         self.place = w
 
+    def _judge_following(self, entered: int) -> None:
+        """Leaving the place by another way than the transition followed out of it: a failure of that transition
+        if the robot made its whole learned movement on the way (PlanParams.habituate_after)."""
+        f = self._following
+        if int(self.transitions.source[0, f]) != self.place or int(self.transitions.target[0, f]) == entered:
+            return
+        v = self.motor.vec[f]
+        if float(np.dot(self.motor.iv, v)) >= float(np.dot(v, v)):
+            if f >= len(self._failures):
+                self._failures = np.concatenate([self._failures, np.zeros(f + 1, np.int32)])
+            self._failures[f] += 1
+
     def _targets(self, obs: Observation, view, dec: Decision) -> np.ndarray:
         f = self.field
         if self.mode == "joystick":
@@ -291,6 +318,7 @@ class Agent:
         if self.mode == "velocity":  # the wheels follow the command, not the field
             return np.zeros(f.p.n)
         resting = self.mode == "goal" and obs.on_source is not None and obs.on_source == dec.goal
+        self._following = -1  # (set again below when a plan is followed)
         if self.mode in ("explore", "goal") and self._stuck(obs.cycle, dec, resting):
             return f.target_input([self._explore_dir], [1.0])
         if self.mode == "goal" and view is not None and self.planning:
@@ -298,7 +326,7 @@ class Agent:
             dec.candidates = cands
             if cands and self._no_nearer(obs.cycle, dec.goal, max(c.goal for c in cands), resting):
                 self._detour(obs.cycle, dec, "no nearer the goal")
-                dec.candidates = []
+                dec.candidates, self._following = [], -1
                 return f.target_input([self._explore_dir], [1.0])
             if cands:
                 nodes = np.array([c.node for c in cands], dtype=np.int64)
@@ -334,8 +362,20 @@ class Agent:
             origin.extend([float(pact[place]) if place < len(pact) else 1.0] * len(out))
         if not nodes:
             return []
-        nodes_a = np.array(nodes, dtype=np.int64)
-        return self.planner.select(nodes_a, activity[nodes_a], np.array(origin), strict=self.strict)
+        nodes_a, origin_a = np.array(nodes, dtype=np.int64), np.array(origin)
+        if goal != self._failures_goal:
+            self._forget_failures(goal)
+        k = self.params.plan.habituate_after
+        if k > 0:
+            n = len(self._failures)
+            ok = self._failures[np.minimum(nodes_a, n - 1)] * (nodes_a < n) < k
+            nodes_a, origin_a = nodes_a[ok], origin_a[ok]
+            if not len(nodes_a):
+                return []
+        cands = self.planner.select(nodes_a, activity[nodes_a], origin_a, strict=self.strict)
+        out_here = [c.node for c in cands if int(self.transitions.source[0, c.node]) == self.place]
+        self._following = out_here[0] if out_here else -1
+        return cands
 
     def _wheels(self, heading: float, ir, on_source: str | None, active: str | None):
         fp = self.params.field_

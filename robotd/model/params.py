@@ -254,6 +254,15 @@ class PlanParams:
     # x 3 needs, soft + strict, seeds 1-3, successes of 180): 0.93 -> 0.97: two rooms 111 -> 132, four rooms
     # 84 -> 110, one room 152 -> 177. (At 0.8, earlier: soft competition mixed in far transitions.)
     strict: bool = False  # True: strict competition (argmax only), for comparison
+    habituate_after: int = 0  # chosen: a transition that has failed this many times in one goal episode is left
+    # out of the choice until the goal changes or the robot is put down elsewhere (0: never). It failed when the
+    # robot, following it out of its place (the first candidate from there), made the whole movement it learned
+    # (section 6) and entered another place than its target. The map holds a few transitions learned from a
+    # recognition across a wall or a door post (four rooms, abstract, seed 1, 30,000 cycles: 1.2 % of 941 lead
+    # through a wall, 2.7 % have a movement more than 90 degrees off the way between the two places); on the
+    # shortest way, one is chosen, leads elsewhere, the robot plans again from there and comes back to it: a loop
+    # the "no nearer the goal" detour (ExploreParams) leaves only to fall back in. A place left early (the
+    # robot flickering between two neighbouring places) is no failure, as the movement was not made.
 
 
 @dataclass(frozen=True)
