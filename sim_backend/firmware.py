@@ -544,6 +544,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     profile = get_profile(a.profile)
     body = WorldBody.in_world(profile, world)
+    # the handler before the "ready" line: a caller may stop us as soon as it reads it (a loaded machine ran the
+    # test's whole session between that line and a handler installed after it, and SIGTERM killed us uncleanly)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     dev = PtyFirmware(KTeamFirmware(profile, body), link_path=a.link, faults=Faults(noise_probability=a.noise))
     devices: list[PtyDevice] = [dev.start()]
     print(f"{profile.name} in {world.name}: {dev.path}", flush=True)
@@ -552,8 +556,6 @@ def main(argv: list[str] | None = None) -> int:
                           link_path=a.compass_link)
         devices.append(comp.start())
         print(f"{a.compass} compass: {comp.path}", flush=True)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         stop.wait()
     except KeyboardInterrupt:
