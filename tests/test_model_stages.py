@@ -25,7 +25,7 @@ def test_f_s_and_g_d_as_written():
         [1.0, 0.5, 0.0, 0.0])
 
 
-EQ1 = {"quorum": 1.0, "window_deg": 180.0, "recruit_after": 1, "keep_margin": 0.0,
+EQ1 = {"quorum": 1.0, "window_deg": 180.0, "recruit_after": 1, "keep_margin": 0.0, "enter_after": 1,
        "compass_tolerance_deg": 0.0}  # Eq. 1 and its rule exactly
 
 
@@ -218,7 +218,7 @@ def test_among_cells_at_rt_eq1_decides_so_the_cell_finding_more_of_its_landmarks
 def test_batched_recognition_picks_each_agents_winner():  # (each agent its own pair index)
     rng = np.random.default_rng(3)
     for d in (0.3, 1.0, 2.0):
-        pc = PlaceCells(25, PlaceParams(rt=0.9, d=d, recruit_after=1, keep_margin=0.0), batch=4)
+        pc = PlaceCells(25, PlaceParams(rt=0.9, d=d, recruit_after=1, keep_margin=0.0, enter_after=1), batch=4)
         L, th = (rng.random((4, 25)) < 0.6).astype(float), rng.uniform(0, 2 * np.pi, (4, 25))
         for step in range(300):
             if step % 4 == 0:
@@ -278,7 +278,7 @@ def test_a_new_cell_only_after_recruit_after_cycles_without_a_place():
 def test_the_current_place_holds_against_a_challenger_within_keep_margin():
     # (two cells learned 0.06 rad apart at every landmark: with no compass tolerance, which would take that out)
     pc = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.01, recruit_after=1,
-                                   compass_tolerance_deg=0.0))
+                                   compass_tolerance_deg=0.0, enter_after=1))
     pc.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
     pc.learn_cell(np.ones(3), np.array([0.06, 1.06, 2.06]))
     L = np.ones((1, 3))
@@ -297,11 +297,46 @@ def test_the_current_place_holds_against_a_challenger_within_keep_margin():
     win, p = at(0.02)
     assert p[0] > p[1] and p[0] - p[1] < 0.01 and win == 1
     assert at(0.0)[0] == 0
-    free = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1))
+    free = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1,
+                                     enter_after=1))
     free.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
     free.learn_cell(np.ones(3), np.array([0.06, 1.06, 2.06]))
     free.recognise(L, np.array([[0.0, 1.0, 2.0]]))
     assert free.recognise(L, np.array([[0.04, 1.04, 2.04]]))[0][0] == 1  # no margin: the frame decides
+
+
+def test_another_place_is_entered_only_after_winning_enter_after_cycles_in_a_row():
+    """PlaceParams.enter_after: a neighbouring cell that wins a frame or two (the frames' noise) is not entered;
+    one that goes on winning is, on its enter_after-th cycle in a row; with 1, the frame decides."""
+    def cells(enter_after):
+        pc = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1,
+                                       compass_tolerance_deg=0.0, enter_after=enter_after))
+        pc.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
+        pc.learn_cell(np.ones(3), np.array([0.3, 1.3, 2.3]))
+        return pc
+
+    L = np.ones((1, 3))
+    a, b = np.array([[0.0, 1.0, 2.0]]), np.array([[0.3, 1.3, 2.3]])  # cell 0's view, cell 1's view
+    pc = cells(3)
+    assert pc.recognise(L, a)[0][0] == 0
+    flicker = [int(pc.recognise(L, v)[0][0]) for v in (b, a, b, b, a)]
+    assert flicker == [0] * 5  # cell 1 wins one or two frames at a time: the agent stays in 0
+    assert pc.activity(L[0], b[0])[1] > pc.activity(L[0], b[0])[0]
+    stays = [int(pc.recognise(L, b)[0][0]) for _ in range(4)]
+    assert stays == [0, 0, 1, 1]  # entered on the third cycle in a row, then it is the place
+    gone = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1,
+                                     compass_tolerance_deg=0.0))
+    gone.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
+    gone.recognise(L, a)
+    none = np.array([[3.0, 4.0, 5.0]])  # no cell at RT between two frames of cell 1: the count starts again
+    gone.learn_cell(np.ones(3), np.array([0.3, 1.3, 2.3]))
+    seq = [int(gone.recognise(L, v, learn=False)[0][0]) for v in (b, b, none, b, b, b)]
+    assert seq == [0, 0, -1, 0, 0, 1]
+    frame_by_frame = cells(1)
+    frame_by_frame.recognise(L, a)
+    assert [int(frame_by_frame.recognise(L, v)[0][0]) for v in (b, a, b)] == [1, 0, 1]
+    with pytest.raises(ValueError, match="enter_after"):
+        PlaceCells(3, PlaceParams(enter_after=0))
 
 
 def test_pruning_drops_a_landmark_a_cell_never_finds_again_near_its_spot_and_is_off_by_default():

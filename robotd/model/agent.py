@@ -151,6 +151,7 @@ class Agent:
         baseline and the integrated vector (the carry is no movement of a transition), and the field's state."""
         self.place = -1
         self.places.current[:] = -1  # no place holds against a challenger, and no count of unfamiliar frames
+        self.places.challenger[:], self.places.challenges[:] = -1, 0
         self.places.unrecognised[:] = 0
         self._last_enc = None
         self.motor.reset()

@@ -114,6 +114,14 @@ class PlaceParams:
     # is a transition of the map (section 4): 15 % of the transitions of a one-room exploration (vision, 10,000
     # cycles, 529 -> 451, the same 99 cells). A challenger must beat the current place by more than that noise
     # (1.5 sd). Abstract landmarks have no noise: there the margin only delays a change of winner by a few cm
+    enter_after: int = 3  # chosen: the agent enters another place when that cell has won this many cycles in a
+    # row; until then it is in the place it was in (and the I.V. of section 6 goes on adding up). As recruit_after
+    # for a new place: a frame is one noisy sample, and a neighbouring cell that wins one frame has not been
+    # entered. Measured (vision, one room, 4,000 cycles of exploration, seed 1), without it: 550 changes of
+    # place, the median stay 2 cycles (abstract: 13), 61 % of the stays 2 cycles or less, 266 returns A -> B -> A
+    # within 5 cycles (abstract: 0); each change is a transition whose movement is the few cm since the last one
+    # (15,000 cycles: the median learned movement 4.4 cm, 54 % under 5 cm and pointing no better than chance;
+    # abstract 23.5 cm, all within 90 degrees of the way between the two places)
     eq1_competition: bool = True  # chosen: among the cells at RT the winner is the one of highest Eq. 1 activity
     # as the paper writes it, over l_k (every learned landmark counts, a missed one as 0); the quorum's P decides
     # only who is at RT (places.py). Two neighbouring cells at RT differ in P by less than a frame's noise, while
@@ -201,17 +209,19 @@ class PlaceParams:
     # 4.5 %, the same winner 78.5 -> 80 %, the winner learned within 50 cm 97 -> 92.5 % (wider fields); four rooms,
     # 50,000 cycles, 282 -> 206 cells, second half 19.9 -> 11.2 %, recognised 96 -> 99 %, the same winner 86.5 ->
     # 83 %, within 50 cm 100 -> 99 %; with a person beside the robot (4,000 cycles) 69 -> 60 cells, but 47 -> 38
-    # clean. Not measured in two rooms nor for Table 1: off until it is (robotd experiment sweep --param
-    # place.prune_below=0,0.2). The tallies are not saved with the model: after a load they start again
+    # clean. Two rooms (robotd experiment sweep --experiment recognition --param place.prune_below=0,0.2, 50,000
+    # cycles): 148 -> 115 cells, second half 7.4 -> 3.5 %, the same winner 81 % both, but the winner learned within
+    # 50 cm 94.5 -> 87.9 % (one room 94.3 -> 93.4): fewer cells for wider fields, four rooms still above 10 % in
+    # the second half; off. The tallies are not saved with the model: after a load they start again
     prune_every: int = 10
     prune_near_e: float = 0.5
     abstract_frame_rules: bool = True  # chosen: with abstract landmarks, the paper's rule frame by frame
-    # (recruit_after 1, keep_margin 0). The two rules in time answer a camera frame's noise; abstract identities
-    # and azimuths are exact, and there the rules only moved the map's places by a few cm, which goal reaching
-    # through a door does not forgive. Measured (robotd experiment sweep --experiment goals --landmarks abstract
-    # --worlds two-rooms --seeds 1, 30 trials a competition): soft / strict success 100 / 100 % with the paper's
-    # rule, 57 / 57 % with recruit_after 3 alone, 60 / 67 % with keep_margin 0.005 alone (one and four rooms, both
-    # rules: 100 / 100 %). False: the vision parameters in abstract mode too
+    # (recruit_after 1, keep_margin 0, enter_after 1). The rules in time answer a camera frame's noise; abstract
+    # identities and azimuths are exact, and there the rules only moved the map's places by a few cm, which goal
+    # reaching through a door does not forgive. Measured (robotd experiment sweep --experiment goals --landmarks
+    # abstract --worlds two-rooms --seeds 1, 30 trials a competition): soft / strict success 100 / 100 % with the
+    # paper's rule, 57 / 57 % with recruit_after 3 alone, 60 / 67 % with keep_margin 0.005 alone (one and four
+    # rooms, both rules: 100 / 100 %). False: the vision parameters in abstract mode too
 
     def for_abstract_landmarks(self) -> PlaceParams:
         """These parameters for a front end whose landmark identities are exact: the window is
@@ -219,7 +229,7 @@ class PlaceParams:
         recognition is the paper's, frame by frame."""
         p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0,
                     eq1_competition=self.abstract_eq1_competition)
-        return replace(p, recruit_after=1, keep_margin=0.0) if self.abstract_frame_rules else p
+        return replace(p, recruit_after=1, keep_margin=0.0, enter_after=1) if self.abstract_frame_rules else p
 
 
 @dataclass(frozen=True)
@@ -262,7 +272,11 @@ class PlanParams:
     # through a wall, 2.7 % have a movement more than 90 degrees off the way between the two places); on the
     # shortest way, one is chosen, leads elsewhere, the robot plans again from there and comes back to it: a loop
     # the "no nearer the goal" detour (ExploreParams) leaves only to fall back in. A place left early (the
-    # robot flickering between two neighbouring places) is no failure, as the movement was not made.
+    # robot flickering between two neighbouring places) is no failure, as the movement was not made. Measured
+    # (robotd experiment sweep --experiment goals --landmarks abstract --param plan.habituate_after=0,2 --worlds
+    # four-rooms --seeds 3, 10 starts x 3 needs): soft / strict successes 86 / 84 -> 84 / 87 of 90, path medians
+    # no shorter: it fixes the loops it was made for (seed 1's three strict "eat" failures) and loses as many
+    # trials elsewhere (the map explored with it differs too: goal episodes happen while exploring). Off.
 
 
 @dataclass(frozen=True)

@@ -45,15 +45,16 @@ with S_k taken within the window of the corrected azimuths. (A cell that cannot 
 c_k is, by the count of its landmarks near the window, keeps c_k = 0: the medians are only sorted for
 the cells near the current place.)
 
-Two rules in time, where the paper speaks of one view: a cycle with no cell at
+Rules in time, where the paper speaks of one view: a cycle with no cell at
 RT is no place yet (winner -1, the agent stays in the place it was in), and a
 new cell is recruited only after ``recruit_after`` such cycles in a row (a
-frame is one noisy sample; a new place stays new as the robot moves on); and
-the cell the agent is in stays the winner while it is at RT and its E within
+frame is one noisy sample; a new place stays new as the robot moves on); the
+cell the agent is in stays the winner while it is at RT and its E within
 ``keep_margin`` of the winner's (two neighbouring cells trade places by
-the frame's noise, and each trade would be a transition). With
-``recruit_after = 1`` and ``keep_margin = 0`` the rule is the paper's, frame by
-frame. (PlaceParams: the reasons and the measurements.)
+the frame's noise, and each trade would be a transition); and another cell is
+entered only once it has won ``enter_after`` cycles in a row. With
+``recruit_after = 1``, ``keep_margin = 0`` and ``enter_after = 1`` the rule is
+the paper's, frame by frame. (PlaceParams: the reasons and the measurements.)
 
 Cost: P_k depends only on the cell's landmarks found within the window of
 where it learned them. An index of the learned (landmark, azimuth) pairs,
@@ -191,6 +192,8 @@ class PlaceCells:
             raise ValueError(f"place.quorum={self.p.quorum} must be in (0, 1]")
         if self.p.recruit_after < 1:
             raise ValueError(f"place.recruit_after={self.p.recruit_after} must be at least 1 cycle")
+        if self.p.enter_after < 1:
+            raise ValueError(f"place.enter_after={self.p.enter_after} must be at least 1 cycle")
         if not 0.0 < self.p.window_deg <= 180.0:
             raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
         if not 0.0 <= self.p.compass_tolerance_deg <= 45.0:
@@ -206,6 +209,9 @@ class PlaceCells:
         self.count = np.zeros(batch, dtype=np.int64)
         self.unrecognised = np.zeros(batch, dtype=np.int64)  # consecutive cycles with no cell at RT
         self.current = np.full(batch, -1, dtype=np.int64)  # the last winner (the place the agent is in)
+        # a cell that beat the current place, and in how many cycles in a row (PlaceParams.enter_after)
+        self.challenger = np.full(batch, -1, dtype=np.int64)
+        self.challenges = np.zeros(batch, dtype=np.int64)
         # each agent's P of every cell at its last recognise() (for live views; the rule never reads it back)
         self.last_activity: list[np.ndarray] = [np.zeros(0)] * batch
         self._index: list[_PairIndex | None] = [None] * batch  # per agent, rebuilt as cells are added
@@ -342,8 +348,22 @@ class PlaceCells:
             if w >= 0:
                 winner[b] = w
                 c = int(self.current[b])
-                if 0 <= c < len(p) and c != w and p[c] >= self.p.rt and e[c] >= e[w] - self.p.keep_margin:
-                    winner[b] = c  # the place it is in holds against a challenger within the frames' noise
+                if 0 <= c < len(p) and c != w:
+                    if p[c] >= self.p.rt and e[c] >= e[w] - self.p.keep_margin:
+                        winner[b] = c  # the place it is in holds against a challenger within the frames' noise
+                        self.challenger[b], self.challenges[b] = -1, 0  # (which ends a challenge: "in a row")
+                    elif self.p.enter_after > 1:
+                        # a new place is entered when it has won enter_after cycles in a row; until then the
+                        # agent is where it was (PlaceParams.enter_after: why)
+                        if self.challenger[b] != w:
+                            self.challenger[b], self.challenges[b] = w, 0
+                        self.challenges[b] += 1
+                        if self.challenges[b] < self.p.enter_after:
+                            winner[b] = c
+                        else:
+                            self.challenger[b], self.challenges[b] = -1, 0
+                else:
+                    self.challenger[b], self.challenges[b] = -1, 0
                 best[b] = float(p[winner[b]])
                 if learn and self.p.prune_below > 0 and e[winner[b]] >= self.p.prune_near_e:
                     self._tally(b, int(winner[b]))
@@ -353,6 +373,7 @@ class PlaceCells:
             # no place: a new one once this has lasted ``recruit_after`` cycles (PlaceParams: why);
             # until then the agent is in no recognised place (winner -1) and stays where it was
             self.unrecognised[b] += 1
+            self.challenger[b], self.challenges[b] = -1, 0  # (a challenge is cycles in a row)
             if learn and self.unrecognised[b] >= self.p.recruit_after:
                 recruit[b] = True
                 self.unrecognised[b] = 0
@@ -416,6 +437,7 @@ class PlaceCells:
         self.omega[b, :k, :nl], self.theta[b, :k, :nl], self.length[b, :k] = st["omega"], st["theta"], st["length"]
         self.count[b] = k
         self.unrecognised[b], self.current[b] = 0, -1
+        self.challenger[b], self.challenges[b] = -1, 0
         self._index[b] = None
         if self._seen.size:
             self._seen[b] = 0
