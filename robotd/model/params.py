@@ -120,8 +120,10 @@ class PlaceParams:
     # entered. Measured (vision, one room, 4,000 cycles of exploration, seed 1), without it: 550 changes of
     # place, the median stay 2 cycles (abstract: 13), 61 % of the stays 2 cycles or less, 266 returns A -> B -> A
     # within 5 cycles (abstract: 0); each change is a transition whose movement is the few cm since the last one
-    # (15,000 cycles: the median learned movement 4.4 cm, 54 % under 5 cm and pointing no better than chance;
-    # abstract 23.5 cm, all within 90 degrees of the way between the two places)
+    # (15,000 cycles: the median learned movement 4.4 cm, 54 % of them under 5 cm, 70 % within 90 degrees of the
+    # way between the places where the two cells were learned; abstract: 23.5 cm, 100 %). With it (the same
+    # runs): 148 changes of place, the median stay 24 cycles, 1 return; the learned movements median 36 cm, 1 %
+    # under 5 cm, 97 % within 90 degrees; 234 transitions instead of 300, 60 cells instead of 55
     eq1_competition: bool = True  # chosen: among the cells at RT the winner is the one of highest Eq. 1 activity
     # as the paper writes it, over l_k (every learned landmark counts, a missed one as 0); the quorum's P decides
     # only who is at RT (places.py). Two neighbouring cells at RT differ in P by less than a frame's noise, while
