@@ -176,7 +176,9 @@ def test_ros_side_lists_echoes_and_drives_the_robot(ros_daemon):
     twist_hash = R.NO_HASH if cfg.distro == "humble" else ts.hash_rihs01(R.TWIST)
     pub = ros.declare_publisher(R.data_key(0, "/robot1/cmd_vel", R.TWIST, twist_hash))
     pub.put(bytes(ts.serialize_cdr(twist, R.TWIST)), attachment=R.attachment(1, 0, bytes(16)))
-    assert wait_until(lambda: d.agent.mode == "velocity" and d.agent.velocity == (0.1, 0.5))
+    # (the decision of a cycle that ran after the command arrived: the agent's mode changes first)
+    assert wait_until(lambda: d.agent.mode == "velocity" and d.agent.velocity == (0.1, 0.5)
+                      and d.last_decision is not None and d.last_decision.mode == "velocity")
     left, right = d.last_decision.wheels
     assert right > left and (left + right) / 2 == pytest.approx(0.1)
     assert wait_until(lambda: d.agent.mode == "stop", timeout=10)  # cmd_vel_timeout
