@@ -299,3 +299,8 @@ def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explo
     agent._failures[f] = 5
     agent.params = replace(agent.params, plan=replace(agent.params.plan, habituate_after=0))
     assert f in [c.node for c in agent._plan(view, 0, goal)]  # off: everything is a candidate
+    from robotd.model.params import PlanParams
+    from robotd.model.planner import Planner
+
+    with pytest.raises(ValueError, match="plan.habituate_after"):
+        Planner(PlanParams(habituate_after=-1))

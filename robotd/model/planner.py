@@ -73,6 +73,8 @@ class Candidate:
 class Planner:
     def __init__(self, params: PlanParams | None = None) -> None:
         self.p = params or PlanParams()
+        if self.p.habituate_after < 0:
+            raise ValueError(f"plan.habituate_after={self.p.habituate_after} must be 0 (off) or a count of failures")
 
     def select(self, nodes: np.ndarray, goal: np.ndarray, origin: np.ndarray,
                strict: bool | None = None) -> list[Candidate]:
