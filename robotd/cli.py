@@ -692,7 +692,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         return 0
     if args.experiment == "goals":
         res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
-                       landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout)
+                       landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout, workers=args.workers)
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "figures":
@@ -923,6 +923,8 @@ def build_parser() -> argparse.ArgumentParser:
     go.add_argument("--seeds", type=_at_least(1), default=1,
                     help="repeat exploration and trials for this many seeds (from --seed), pooled")
     go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
+    go.add_argument("--workers", type=_at_least(1), default=None,
+                    help="processes: the seeds' explorations, then each need and mode's trials (default: one per core)")
     go.add_argument("--json", action="store_true")
     go.set_defaults(func=cmd_experiment)
     fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6, 7 and 8")

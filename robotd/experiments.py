@@ -375,7 +375,7 @@ MODES = ("soft", "strict", "random")  # the paper's two competitions, and the co
 
 def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
           timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None, landmarks: str = "vision",
-          seeds: int = 1) -> dict:
+          seeds: int = 1, workers: int | None = None) -> dict:
     """Explore, then for each motivation reach its source from random starts: soft competition, strict
     competition, and a random-walk control (the same learned agent, planning removed: it explores until it
     happens on the source, where it stops like the others). ``seeds`` repeats the whole (exploration and
@@ -383,16 +383,39 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
 
     Per motivation and mode: success with a 95 % (Wilson) interval, the median and interquartile range of
     path length over the geodesic distance (reached runs), the median heading error (the field's target
-    against the steepest descent of the geodesic distance, every goal-mode cycle) and collisions per run."""
+    against the steepest descent of the geodesic distance, every goal-mode cycle) and collisions per run.
+
+    ``workers`` (default: one per core) > 1: the seeds' explorations, then every (seed, motivation, mode)'s
+    trials, in that many processes. Each trial has its own seed and a copy of the learned agent, so the
+    results are those of one process, in the same order."""
     vision = landmarks == "vision"
     t0 = time.perf_counter()
     runs: dict = {}
     place_cells = []
-    for s in range(seed, seed + seeds):
-        learned, w = _explored(world, s, cycles, params, vision, out)
-        place_cells.append(learned.summary()["place_cells"])
-        for kind, mode, rec in _goal_trials(learned, w, world, s, trials, timeout, vision, out):
-            runs.setdefault(kind, {}).setdefault(mode, []).append(rec)
+    seed_list = list(range(seed, seed + seeds))
+    workers = workers or os.cpu_count() or 1
+    if workers <= 1:
+        for s in seed_list:
+            learned, w = _explored(world, s, cycles, params, vision, out)
+            place_cells.append(learned.summary()["place_cells"])
+            for kind, mode, rec in _goal_trials(learned, w, world, s, trials, timeout, vision, out):
+                runs.setdefault(kind, {}).setdefault(mode, []).append(rec)
+    else:
+        with local_pool(workers) as pool:
+            # (the workers print their progress to their own stderr: ``out`` may not cross a process boundary)
+            explored = list(pool.map(_explored, [world] * seeds, seed_list, [cycles] * seeds, [params] * seeds,
+                                     [vision] * seeds))
+            jobs = []
+            for s, (learned, w) in zip(seed_list, explored, strict=True):
+                place_cells.append(learned.summary()["place_cells"])
+                jobs += [(learned, w, world, s, *spec, timeout, vision) for spec in _trial_specs(learned, w, s, trials)]
+            futures = [pool.submit(_trials_of, *job) for job in jobs]
+            for job, fut in zip(jobs, futures, strict=True):
+                recs = fut.result()
+                kind, mode = job[4], job[5]
+                print(f"  seed {job[3]}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached",
+                      file=out, flush=True)
+                runs.setdefault(kind, {}).setdefault(mode, []).extend(recs)
     results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
                      "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "motivations": {}}
     for kind, by_mode in runs.items():
@@ -422,7 +445,7 @@ def summarise_trials(recs: list[dict]) -> dict:
     }
 
 
-def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out,
+def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out=sys.stderr,
               needs: bool = True):
     """A copy of the agent after ``cycles`` of exploration, and the world. ``needs=False``: its satisfaction
     never falls while it explores (no need drives it: the path does not depend on the map's links), and the
@@ -453,26 +476,40 @@ def goal_starts(w, kind: str, trials: int, rng: np.random.Generator):
     return grid, cell, starts, rng.uniform(-np.pi, np.pi, len(starts))
 
 
-def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out,
-                 modes: tuple[str, ...] = MODES):
-    """(motivation, mode, record) for every trial: the same starts for every mode."""
-    import copy
-
+def _trial_specs(learned, w, seed: int, trials: int, modes: tuple[str, ...] = MODES):
+    """(motivation, mode, starts, headings, grid, cell) for each motivation and mode: the same starts for every
+    mode, drawn in the motivations' order from the seed's generator."""
     rng = np.random.default_rng(seed + 1)
     for kind in learned.motivation.kinds:
         grid, cell, starts, headings = goal_starts(w, kind, trials, rng)
         for mode in modes:
-            ok = 0
-            for k, ((x, y), th) in enumerate(zip(starts, headings, strict=True)):
-                agent = copy.deepcopy(learned)
-                agent.relocated()  # put down at the start: no transition from where the exploration ended
-                agent.strict = mode == "strict"
-                agent.planning = mode != "random"
-                agent.learning = False
-                rec = goal_trial(agent, kind, world, seed + 10 + k, (x, y, th), grid, cell, timeout, vision)
-                ok += rec["reached"]
-                yield kind, mode, rec
-            print(f"  seed {seed}, {kind} {mode}: {ok}/{len(starts)} reached", file=out, flush=True)
+            yield kind, mode, starts, headings, grid, cell
+
+
+def _trials_of(learned, w, world: str, seed: int, kind: str, mode: str, starts, headings, grid, cell: float,
+               timeout: int, vision: bool) -> list[dict]:
+    """The records of one motivation's trials in one mode, each from a copy of the learned agent."""
+    import copy
+
+    recs = []
+    for k, ((x, y), th) in enumerate(zip(starts, headings, strict=True)):
+        agent = copy.deepcopy(learned)
+        agent.relocated()  # put down at the start: no transition from where the exploration ended
+        agent.strict = mode == "strict"
+        agent.planning = mode != "random"
+        agent.learning = False
+        recs.append(goal_trial(agent, kind, world, seed + 10 + k, (x, y, th), grid, cell, timeout, vision))
+    return recs
+
+
+def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out,
+                 modes: tuple[str, ...] = MODES):
+    """(motivation, mode, record) for every trial: the same starts for every mode."""
+    for kind, mode, starts, headings, grid, cell in _trial_specs(learned, w, seed, trials, modes):
+        recs = _trials_of(learned, w, world, seed, kind, mode, starts, headings, grid, cell, timeout, vision)
+        yield from ((kind, mode, rec) for rec in recs)
+        print(f"  seed {seed}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached", file=out,
+              flush=True)
 
 
 def goal_trial(agent, kind: str, world: str, seed: int, pose, grid, cell: float, timeout: int,

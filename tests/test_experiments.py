@@ -53,7 +53,10 @@ def test_experiment_cli_table1_json_and_figures(tmp_path):
 def test_goals_experiment_small():
     from robotd.experiments import format_goals, goals
 
-    res = goals(cycles=3000, trials=2, timeout=400, landmarks="abstract", seeds=2)
+    res = goals(cycles=2000, trials=2, timeout=400, landmarks="abstract", seeds=2, workers=2)
+    # in two processes (the seeds' explorations, then each need and mode's trials) exactly what one process gives
+    serial = goals(cycles=2000, trials=2, timeout=400, landmarks="abstract", seeds=2, workers=1)
+    assert res["motivations"] == serial["motivations"] and res["place_cells"] == serial["place_cells"]
     assert set(res["motivations"]) == {"eat", "drink", "rest"}
     assert res["seeds"] == [1, 2] and len(res["place_cells"]) == 2
     for row in res["motivations"].values():
