@@ -408,12 +408,12 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
             jobs = []
             for s, (learned, w) in zip(seed_list, explored, strict=True):
                 place_cells.append(learned.summary()["place_cells"])
-                jobs += [(learned, w, world, s, *spec, timeout, vision) for spec in _trial_specs(learned, w, s, trials)]
+                jobs += [(learned, world, s, *spec, timeout, vision) for spec in _trial_specs(learned, w, s, trials)]
             futures = [pool.submit(_trials_of, *job) for job in jobs]
             for job, fut in zip(jobs, futures, strict=True):
                 recs = fut.result()
-                kind, mode = job[4], job[5]
-                print(f"  seed {job[3]}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached",
+                kind, mode = job[3], job[4]
+                print(f"  seed {job[2]}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached",
                       file=out, flush=True)
                 runs.setdefault(kind, {}).setdefault(mode, []).extend(recs)
     results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
@@ -486,7 +486,7 @@ def _trial_specs(learned, w, seed: int, trials: int, modes: tuple[str, ...] = MO
             yield kind, mode, starts, headings, grid, cell
 
 
-def _trials_of(learned, w, world: str, seed: int, kind: str, mode: str, starts, headings, grid, cell: float,
+def _trials_of(learned, world: str, seed: int, kind: str, mode: str, starts, headings, grid, cell: float,
                timeout: int, vision: bool) -> list[dict]:
     """The records of one motivation's trials in one mode, each from a copy of the learned agent."""
     import copy
@@ -506,7 +506,7 @@ def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, v
                  modes: tuple[str, ...] = MODES):
     """(motivation, mode, record) for every trial: the same starts for every mode."""
     for kind, mode, starts, headings, grid, cell in _trial_specs(learned, w, seed, trials, modes):
-        recs = _trials_of(learned, w, world, seed, kind, mode, starts, headings, grid, cell, timeout, vision)
+        recs = _trials_of(learned, world, seed, kind, mode, starts, headings, grid, cell, timeout, vision)
         yield from ((kind, mode, rec) for rec in recs)
         print(f"  seed {seed}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached", file=out,
               flush=True)
