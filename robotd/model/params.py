@@ -123,7 +123,9 @@ class PlaceParams:
     # (15,000 cycles: the median learned movement 4.4 cm, 54 % of them under 5 cm, 70 % within 90 degrees of the
     # way between the places where the two cells were learned; abstract: 23.5 cm, 100 %). With it (the same
     # runs): 148 changes of place, the median stay 24 cycles, 1 return; the learned movements median 36 cm, 1 %
-    # under 5 cm, 97 % within 90 degrees; 234 transitions instead of 300, 60 cells instead of 55
+    # under 5 cm, 97 % within 90 degrees; 234 transitions instead of 300, 60 cells instead of 55. Goal reaching
+    # from images (one room, 5 starts a need, soft): 0 / 0 / 5 -> 5 / 5 / 5 of 5 (README). Table 1 from images
+    # (one animat, 50,000 cycles): the same nbp, nbt/nbp 8.08 / 6.75 / 5.41 -> 6.05 / 5.01 / 4.50
     eq1_competition: bool = True  # chosen: among the cells at RT the winner is the one of highest Eq. 1 activity
     # as the paper writes it, over l_k (every learned landmark counts, a missed one as 0); the quorum's P decides
     # only who is at RT (places.py). Two neighbouring cells at RT differ in P by less than a frame's noise, while
