@@ -280,7 +280,10 @@ class PlanParams:
     # (robotd experiment sweep --experiment goals --landmarks abstract --param plan.habituate_after=0,2 --worlds
     # four-rooms --seeds 3, 10 starts x 3 needs): soft / strict successes 86 / 84 -> 84 / 87 of 90, path medians
     # no shorter: it fixes the loops it was made for (seed 1's three strict "eat" failures) and loses as many
-    # trials elsewhere (the map explored with it differs too: goal episodes happen while exploring). Off.
+    # trials elsewhere (the map explored with it differs too: goal episodes happen while exploring). Vision, two
+    # rooms, seed 1, 5 starts, drink and rest, soft and strict, rerun on the same explored map: no trial changes
+    # (the loop there, a cell recognised in both rooms, is left after 81-86 % of the movement); counting every
+    # exit while following as a failure lost 2 of 5 soft drink trials. Off.
 
 
 @dataclass(frozen=True)
