@@ -325,7 +325,7 @@ def test_another_place_is_entered_only_after_winning_enter_after_cycles_in_a_row
     stays = [int(pc.recognise(L, b)[0][0]) for _ in range(4)]
     assert stays == [0, 0, 1, 1]  # entered on the third cycle in a row, then it is the place
     gone = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1,
-                                     compass_tolerance_deg=0.0))
+                                     compass_tolerance_deg=0.0, enter_after=3))
     gone.learn_cell(np.ones(3), np.array([0.0, 1.0, 2.0]))
     gone.recognise(L, a)
     none = np.array([[3.0, 4.0, 5.0]])  # no cell at RT between two frames of cell 1: the count starts again
