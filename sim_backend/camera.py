@@ -176,8 +176,23 @@ class PanoramicCamera:
             out += noise
         return np.clip(out, 0, 255).astype(np.uint8)
 
+    def _floor_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows below the horizon (the last rows of the panorama), the ground distance each sees and
+        the floor photo's mip level there (both fixed for the camera)."""
+        if not hasattr(self, "_floor"):
+            fr = np.nonzero(self._tan_e < 0)[0]
+            assert np.array_equal(fr, np.arange(fr[0], self.geom.pano_height)), "elevations fall row by row"
+            r = (-self.hc / self._tan_e[fr]).astype(np.float32)
+            self._floor = fr, r, textures.level_for(r * self._pixel_angle * TEXELS_PER_M * (1.0 + r / self.hc))
+        return self._floor
+
     def scene(self, x: float, y: float, theta: float, occluder=None, frame: int = 0) -> np.ndarray:
-        """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255)."""
+        """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255).
+
+        Computed on whole (row, column) grids rather than on the gathered wall and floor pixels: a wall
+        pixel's height and a floor pixel's ground distance are products of a row's elevation and a
+        column's distance, and selecting afterwards gives the same values elementwise at half the cost of
+        gathering and scattering indices."""
         w, g = self.world, self.geom
         angles = theta - self._bearings  # world direction of each column (counter-clockwise from east)
         dist, seg, u = w.ray_cast(np.array([[x, y]]), angles[None, :])
@@ -192,28 +207,25 @@ class PanoramicCamera:
         # ceiling: bright, brighter towards the light
         pano = np.broadcast_to((205.0 * (0.92 + 0.08 * light))[None, :], (g.pano_height, g.pano_width)).copy()
         # floor (below the horizon and below the wall's foot): the photo laid on the ground plane
-        fr = np.nonzero(self._tan_e < 0)[0]
-        r_row = (-self.hc / self._tan_e[fr]).astype(np.float32)  # ground distance seen by each floor row
-        fi, fj = np.nonzero(rows[fr] + 0.5 > bottom[None, :])  # (and under the wall's partly covered foot)
-        r = r_row[fi]
+        fr, r_row, lev = self._floor_rows()
+        below = rows[fr] + 0.5 > bottom[None, :]  # (and under the wall's partly covered foot)
         cos_a, sin_a = np.cos(angles).astype(np.float32), np.sin(angles).astype(np.float32)
-        lev = textures.level_for(r * self._pixel_angle * TEXELS_PER_M * (1.0 + r / self.hc))
-        floor = textures.sample(self._floor_photo, lev, (x + r * cos_a[fj]) * TEXELS_PER_M,
-                                (y + r * sin_a[fj]) * TEXELS_PER_M)
-        pano[fr[fi], fj] = 75.0 + 0.3 * (floor - 128.0)  # a dark, low-contrast floor (lino, not gravel)
+        r = r_row[:, None]
+        floor = textures.sample(self._floor_photo, lev[:, None], (x + r * cos_a[None, :]) * TEXELS_PER_M,
+                                (y + r * sin_a[None, :]) * TEXELS_PER_M)
+        sub = pano[fr[0]:]  # the floor rows are the last ones (a view into pano)
+        np.copyto(sub, 75.0 + 0.3 * (floor - 128.0), where=below)  # a dark, low-contrast floor (lino, not gravel)
         # walls: only their pixels are textured; a pixel the wall's top or foot crosses is covered in part
         # (anti-aliased: a real pixel integrates the light over its area, so a sub-pixel move of an edge
         # changes it by a fraction instead of switching it)
-        wi, wj = np.nonzero((rows + 0.5 > top[None, :]) & (rows - 0.5 < bottom[None, :]) & hit[None, :])
-        ri = self._rows[wi]
-        cover = np.clip(np.minimum(ri + 0.5, bottom[wj]) - np.maximum(ri - 0.5, top[wj]), 0.0, 1.0)
-        sj = sg[wj]
-        z = self.hc + d[wj] * self._tan_e[wi]  # height on the wall seen by each pixel
-        along = u[wj] * w.segment_length[sj]
-        lev_w = textures.level_for(d[wj] * self._pixel_angle * TEXELS_PER_M)
-        tex = textures.sample(self._wall_photo[sj], lev_w, along * TEXELS_PER_M + self._wall_u0[sj],
-                              (w.wall_height - z) * TEXELS_PER_M)
-        pano[wi, wj] += cover * (tex * (light[wj] * self._wall_shade[sj]) - pano[wi, wj])
+        wall = (rows + 0.5 > top[None, :]) & (rows - 0.5 < bottom[None, :]) & hit[None, :]
+        cover = np.clip(np.minimum(rows + 0.5, bottom[None, :]) - np.maximum(rows - 0.5, top[None, :]), 0.0, 1.0)
+        z = self.hc + d[None, :] * self._tan_e[:, None]  # height on the wall seen by each pixel
+        along = u * w.segment_length[sg]
+        lev_w = textures.level_for(d * self._pixel_angle * TEXELS_PER_M)
+        tex = textures.sample(self._wall_photo[sg][None, :], lev_w[None, :],
+                              (along * TEXELS_PER_M + self._wall_u0[sg])[None, :], (w.wall_height - z) * TEXELS_PER_M)
+        np.copyto(pano, pano + cover * (tex * (light * self._wall_shade[sg])[None, :] - pano), where=wall)
         self._draw_posts(pano, x, y, theta, d, light, frame)
         if self.lamp is not None:
             pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]

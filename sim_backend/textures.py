@@ -103,6 +103,9 @@ def sample(photo, level, u, v) -> np.ndarray:
     y -= n * np.floor(y / n)
     y += ((photo * LEVELS + level) * TILE).astype(np.float32)
     x, y = np.broadcast_arrays(x, y)
+    if x.ndim == 2 and max(x.shape) < 32767:  # a grid of samples: its own maps (the same values per sample)
+        return cv2.remap(atlas(), np.ascontiguousarray(x), np.ascontiguousarray(y), cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
     shape, size = x.shape, x.size
     width = 1024  # cv2.remap takes 2-D maps under 32767 a side: the samples as rows of this width
     rows = max(1, -(-size // width))

@@ -130,3 +130,21 @@ def test_the_circle_integrates_what_its_pixels_cover():
     inner = seen[-5:]
     assert np.abs(inner - 130.0).max() < 10.0  # the inner rows: 1-column stripes averaged away
     assert seen.mean() == pytest.approx(stripes.mean(), rel=1e-3)  # nothing is lost or added
+
+
+def test_texture_samples_on_a_grid_equal_the_same_samples_one_by_one():
+    """The scene samples whole (row, column) grids with their own remap maps; any other shape goes through
+    rows of 1,024 samples. A texel's value must not depend on which path or where in the grid it is."""
+    from sim_backend import textures
+
+    rng = np.random.default_rng(7)
+    u = rng.uniform(-3000, 3000, (37, 211)).astype(np.float32)
+    v = rng.uniform(-3000, 3000, (37, 211)).astype(np.float32)
+    level = rng.integers(0, textures.LEVELS, (37, 1))
+    photo = rng.integers(0, len(textures.PHOTOS), (1, 211))
+    grid = textures.sample(photo, level, u, v)
+    flat = textures.sample(np.broadcast_to(photo, u.shape).ravel(), np.broadcast_to(level, u.shape).ravel(),
+                           u.ravel(), v.ravel())
+    assert grid.shape == u.shape and grid.dtype == np.uint8
+    assert np.array_equal(grid.ravel(), flat)
+    assert grid.std() > 5  # textured, not a constant
