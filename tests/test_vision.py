@@ -145,6 +145,21 @@ def test_the_snapshots_row_median_is_numpys_bit_for_bit(width):
             assert got.dtype == want.dtype and np.array_equal(got, want)
 
 
+
+def test_the_winners_sums_are_numpys_add_at_bit_for_bit():
+    """A prototype learns the running mean of the snapshots it won; their sum per winner is np.add.at's,
+    in the same order of addition, for groups of one, of many, and none repeated."""
+    from robotd.model.vision import _sum_by_group
+
+    rng = np.random.default_rng(11)
+    for n, k in [(1, 1), (32, 32), (32, 5), (40, 1), (17, 9)]:
+        group = np.unique(rng.integers(0, k, n), return_inverse=True)[1]
+        counts = np.bincount(group)
+        values = rng.standard_normal((n, 64)).astype(np.float32)
+        want = np.zeros((len(counts), 64), np.float32)
+        np.add.at(want, group, values)
+        assert np.array_equal(_sum_by_group(values, group, counts), want)
+
 def test_look_alike_snapshots_of_one_frame_are_two_landmarks_each_keeping_its_own_view():
     """Two unknown snapshots of one frame that look alike (two posts) get a neuron each; seen again, each
     neuron's best match is its own snapshot, so each keeps its own azimuth (process: the best match wins)."""

@@ -215,8 +215,7 @@ class LandmarkVision:
             if known.any():  # each winner: the running mean of every snapshot it has won (then renormalised)
                 kv = np.nonzero(known)[0]
                 w, inv, cnt = np.unique(sims[kv].argmax(axis=1), return_inverse=True, return_counts=True)
-                total = np.zeros((len(w), views.shape[1]), np.float32)
-                np.add.at(total, inv, views[kv])
+                total = _sum_by_group(views[kv], inv, cnt)
                 uses = self._uses[w].astype(np.float32)[:, None]
                 proto = (self._protos[w] * uses + total) / (uses + cnt[:, None])
                 self._protos[w] = proto / np.maximum(1e-9, np.linalg.norm(proto, axis=1, keepdims=True))
@@ -285,6 +284,20 @@ def _blur(img: np.ndarray, sigma: float, dtype=np.float32) -> np.ndarray:
     taps for weights below 0.3 %)."""
     k = 2 * math.ceil(3.0 * sigma) + 1
     return np.asarray(cv2.GaussianBlur(img, (k, k), sigma), dtype)
+
+
+def _sum_by_group(values: np.ndarray, group: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``np.add.at(zeros, group, values)`` bit for bit (each group's rows added in their order), in a sixth
+    of its time (32 x 1024 float32: 0.56 -> 0.10 ms): the k-th row of every group is added in one
+    vectorised step, where no group repeats, for k up to the largest group (one or two steps a frame)."""
+    total = np.zeros((len(counts), values.shape[1]), values.dtype)
+    order = np.argsort(group, kind="stable")
+    rank = np.empty(len(group), np.intp)
+    rank[order] = np.arange(len(group)) - np.repeat(np.cumsum(counts) - counts, counts)
+    for k in range(int(counts.max(initial=0))):
+        sel = rank == k
+        total[group[sel]] += values[sel]
+    return total
 
 
 def _row_median(a: np.ndarray) -> np.ndarray:
