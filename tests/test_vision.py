@@ -145,7 +145,6 @@ def test_the_snapshots_row_median_is_numpys_bit_for_bit(width):
             assert got.dtype == want.dtype and np.array_equal(got, want)
 
 
-
 def test_the_winners_sums_are_numpys_add_at_bit_for_bit():
     """A prototype learns the running mean of the snapshots it won; their sum per winner is np.add.at's,
     in the same order of addition, for groups of one, of many, and none repeated."""
@@ -159,6 +158,7 @@ def test_the_winners_sums_are_numpys_add_at_bit_for_bit():
         want = np.zeros((len(counts), 64), np.float32)
         np.add.at(want, group, values)
         assert np.array_equal(_sum_by_group(values, group, counts), want)
+
 
 def test_look_alike_snapshots_of_one_frame_are_two_landmarks_each_keeping_its_own_view():
     """Two unknown snapshots of one frame that look alike (two posts) get a neuron each; seen again, each
