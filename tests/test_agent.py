@@ -254,6 +254,53 @@ def test_learning_off_leaves_the_goal_links_as_they_are(explored):
     assert any(not np.array_equal(before[k], counted[k]) for k in before)
 
 
+def _views(agent, plan, params=None):
+    """Feed ``agent`` a sequence of (view, cycles, on_source): view k shows landmark neurons 8k..8k+7 at
+    azimuths 45 degrees apart (three places nothing alike); the last decision of each, with the events of all
+    its cycles."""
+    out, c = [], 0
+    for k, n, on_source in plan:
+        L = np.zeros(24)
+        L[8 * k: 8 * k + 8] = 1.0
+        th = np.zeros(24)
+        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+        events = []
+        for _ in range(n):
+            d = agent.step(Observation(c, 0.0, (10 * c, 10 * c), [0] * 16, landmarks=(L, th), on_source=on_source))
+            events += d.events
+            c += 1
+        d.events = events
+        out.append(d)
+    return out
+
+
+@pytest.mark.parametrize("source_places", [True, False])
+def test_every_transition_into_a_place_where_a_source_was_found_leads_to_the_goal(source_places):
+    """Section 5: "when a transition leads to a place cell where a source can be found". A robot enters B off
+    the source, then finds the source in B: the way in (A -> B) is linked then, and C -> B, taken later off the
+    source, too. The control (``source_places=False``) links only a transition completed on the source: none."""
+    from dataclasses import replace
+
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams
+
+    mp = ModelParams()
+    agent = Agent(BodyGeometry.of(KOALA), replace(mp, motivation=replace(mp.motivation, source_places=source_places)))
+    a, b_in, b_found, c, b_again = _views(agent, [(0, 10, None), (1, 10, None), (1, 10, "drink"), (2, 10, None),
+                                                  (1, 10, None)])
+    places = [d.place for d in (a, b_in, c)]
+    assert len(set(places)) == 3 and b_found.place == b_again.place == places[1]
+    ab, cb = agent.transitions.lookup(places[0], places[1]), agent.transitions.lookup(places[2], places[1])
+    assert ab >= 0 and cb >= 0
+    learned = [e for d in (b_in, b_found, c, b_again) for e in d.events if e.startswith("learned")]
+    if source_places:
+        assert agent.motivation.goal_nodes["drink"] == {ab, cb}
+        assert learned == [f"learned drink at transition {ab}", f"learned drink at transition {cb}"]  # once each
+    else:
+        assert agent.motivation.goal_nodes["drink"] == set() and learned == []
+
+
 def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explored):
     """PlanParams.habituate_after: a transition followed out of its place whose whole learned movement was made,
     but which entered another place than its target, failed; after habituate_after failures it is no longer a

@@ -493,6 +493,22 @@ def test_motivation_falls_triggers_is_satisfied_and_learns_latently():
         mo.force("sleep")
 
 
+def test_a_place_where_a_source_was_found_is_remembered_and_saved():
+    """Section 5: "a place cell where a source can be found". Found once, the place is kept; the transition
+    that led into it is linked then, and an older file without source places loads with none."""
+    mo = Motivation()
+    assert mo.found(5, "drink", 12) and mo.goal_nodes["drink"] == {12} and mo.sources_at(5) == ["drink"]
+    assert not mo.found(5, "drink", 13) and mo.goal_nodes["drink"] == {12}  # already known: no new link
+    assert not mo.found(6, "eat", -1) and mo.sources_at(6) == ["eat"]  # entered by no known transition
+    assert not mo.found(-1, "eat", 3) and not mo.found(7, None, 3) and mo.sources_at(7) == []
+    again = Motivation()
+    again.load_state(mo.state())
+    assert again.source_places == mo.source_places and again.goal_nodes == mo.goal_nodes
+    older = Motivation()
+    older.load_state({k: v for k, v in mo.state().items() if not k.startswith("places_")})
+    assert older.goal_nodes == mo.goal_nodes and not any(older.source_places.values())
+
+
 # -- neural field (section 8, Eq. 2) ----------------------------------------------------------------------
 
 

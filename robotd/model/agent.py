@@ -105,6 +105,7 @@ class Agent:
         self.joystick_deg = 0.0
         self.velocity = (0.0, 0.0)  # velocity mode's (m/s, rad/s)
         self.place = -1
+        self._entered_by = -1  # the transition that led into the current place (-1: none known)
         self._last_enc: tuple[int, int] | None = None
         self._holding = False  # holding still for want of a compass heading
         self._heading = 0.0
@@ -149,7 +150,7 @@ class Agent:
         """The robot was carried somewhere else (a new trial; picked up and put down): what it knew of where
         it was no longer holds. Forgets the current place (the next one starts no transition), the encoder
         baseline and the integrated vector (the carry is no movement of a transition), and the field's state."""
-        self.place = -1
+        self.place = self._entered_by = -1
         self.places.current[:] = -1  # no place holds against a challenger, and no count of unfamiliar frames
         self.places.challenger[:], self.places.challenges[:] = -1, 0
         self.places.unrecognised[:] = 0
@@ -273,6 +274,13 @@ class Agent:
         return np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
 
     def _recognise(self, view, obs: Observation, dec: Decision) -> None:
+        self._enter(view, obs, dec)
+        if (self.learning and self.params.motivation.source_places and obs.on_source is not None
+                and self.motivation.found(self.place, obs.on_source, self._entered_by)):
+            dec.events.append(f"learned {obs.on_source} at transition {self._entered_by}")
+
+    def _enter(self, view, obs: Observation, dec: Decision) -> None:
+        """Sections 3-5: the winning place; entering a new one is a transition of the map."""
         L, th = view
         win, act, rec = self.places.recognise(L[None], th[None], learn=self.learning)
         w = int(win[0])
@@ -293,12 +301,18 @@ class Agent:
             if t >= 0:
                 self.map.use(t, obs.cycle)
                 self.motor.arrive(t)
-                if self.learning and self.motivation.learn(t, obs.on_source):
-                    dec.events.append(f"learned {obs.on_source} at transition {t}")
+                if self.learning:
+                    kinds = [obs.on_source] if obs.on_source is not None else []
+                    if self.params.motivation.source_places:  # a place where a source can be found (section 5)
+                        kinds += [k for k in self.motivation.sources_at(w) if k != obs.on_source]
+                    for kind in kinds:
+                        if self.motivation.learn(t, kind):
+                            dec.events.append(f"learned {kind} at transition {t}")
                 dec.transition, dec.new_transition = t, created
         else:
+            t = -1
             self.motor.reset()
-        self.place = w
+        self.place, self._entered_by = w, t
 
     def _judge_following(self, entered: int) -> None:
         """Leaving the place by another way than the transition followed out of it: a failure of that transition

@@ -3,8 +3,12 @@
 Each has a satisfaction level that falls every cycle and rises while the robot
 is on a matching source. When a level falls below the threshold the motivation
 triggers and its source becomes the goal, until it is sated again. Latent
-learning: when a transition leads onto a source, the link motivation -> that
-transition (the most active node of the map) is set to one.
+learning: "when a transition leads to a place cell where a source can be
+found", the link motivation -> that transition (the most active node of the
+map) is set to one. A place is one where the source can be found once the robot
+has been on the source while in it (``found``); from then on every transition
+into it is linked, not only one the robot happened to complete on the source
+(MotivationParams: why).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ class Motivation:
         self.kinds = tuple(self.p.kinds)
         self.level = np.ones(len(self.kinds))
         self.goal_nodes: dict[str, set[int]] = {k: set() for k in self.kinds}
+        self.source_places: dict[str, set[int]] = {k: set() for k in self.kinds}  # places a source was found in
         self.active: str | None = None
 
     def index(self, kind: str) -> int:
@@ -49,6 +54,19 @@ class Motivation:
             return True
         return False
 
+    def found(self, place: int, on_source: str | None, entered_by: int) -> bool:
+        """The robot is on ``on_source`` while in ``place``, entered by the transition ``entered_by`` (-1: none
+        known): the place becomes one where that source can be found, and the transition that led to it is
+        linked. True if a link was made."""
+        if place < 0 or on_source not in self.source_places or place in self.source_places[on_source]:
+            return False
+        self.source_places[on_source].add(place)
+        return self.learn(entered_by, on_source)
+
+    def sources_at(self, place: int) -> list[str]:
+        """The motivations whose source can be found in ``place``."""
+        return [k for k in self.kinds if place in self.source_places[k]]
+
     def force(self, kind: str | None) -> None:
         """An operator's goal (the daemon's {"mode": "goal", "goal": ...})."""
         if kind is not None:
@@ -59,9 +77,12 @@ class Motivation:
         st = {"level": self.level.copy()}
         for k in self.kinds:
             st[f"goal_{k}"] = np.array(sorted(self.goal_nodes[k]), np.int64)
+            st[f"places_{k}"] = np.array(sorted(self.source_places[k]), np.int64)
         return st
 
     def load_state(self, st: dict[str, np.ndarray]) -> None:
         self.level = st["level"].astype(float).copy()
         for k in self.kinds:
             self.goal_nodes[k] = set(st.get(f"goal_{k}", np.zeros(0, np.int64)).tolist())
+            # (older files: no source places; their goal links still hold, new ones come as sources are found)
+            self.source_places[k] = set(st.get(f"places_{k}", np.zeros(0, np.int64)).tolist())

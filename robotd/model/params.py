@@ -252,6 +252,12 @@ class MotivationParams:
     rise: float = 0.05  # chosen: satisfaction gained per cycle on the matching source
     threshold: float = 0.3  # chosen: below this the motivation triggers and its source becomes the goal
     sated: float = 0.95  # chosen: goal-directed behaviour ends when the need is this satisfied
+    source_places: bool = True  # chosen: section 5 links a motivation to a transition "when a transition leads
+    # to a place cell where a source can be found". True: a place is one where a source can be found once the
+    # robot has been on the source while in it, and every transition into it, then or later, is linked. False
+    # (the control): only a transition completed while the robot stands on the source (a disc of 0.25 m, so
+    # rarely); in one room from images (seed 2, 30,000 cycles) that linked the drink source, in a corner, to one
+    # transition of the map, and 8 of 10 soft trials went round until a detour took them there.
 
 
 @dataclass(frozen=True)
