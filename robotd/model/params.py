@@ -257,7 +257,11 @@ class MotivationParams:
     # robot has been on the source while in it, and every transition into it, then or later, is linked. False
     # (the control): only a transition completed while the robot stands on the source (a disc of 0.25 m, so
     # rarely); in one room from images (seed 2, 30,000 cycles) that linked the drink source, in a corner, to one
-    # transition of the map, and 8 of 10 soft trials went round until a detour took them there.
+    # transition of the map, and 8 of 10 soft trials went round until a detour took them there. Measured (the
+    # same run with the rule): drink linked to 13 transitions, soft drink path/geodesic median 2.59 -> 1.07, all
+    # 60 soft and strict trials reached either way; abstract, 3 seeds x 10 starts a need, one / two / four rooms:
+    # reached 90 / 90 / 86 -> 90 / 90 / 87 of 90 (soft), 90 / 90 / 84 -> 90 / 90 / 87 (strict), soft paths
+    # shorter in 7 / 5 / 5 of 9 need x seed cells (README: the table).
 
 
 @dataclass(frozen=True)
