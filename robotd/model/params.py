@@ -293,7 +293,9 @@ class PlanParams:
     # trials elsewhere (the map explored with it differs too: goal episodes happen while exploring). Vision, two
     # rooms, seed 1, 5 starts, drink and rest, soft and strict, rerun on the same explored map: no trial changes
     # (the loop there, a cell recognised in both rooms, is left after 81-86 % of the movement); counting every
-    # exit while following as a failure lost 2 of 5 soft drink trials. Off.
+    # exit while following as a failure lost 2 of 5 soft drink trials. With motivation.source_places (four rooms,
+    # abstract, 3 seeds): soft / strict 87 / 87 -> 86 / 85 of 90, path medians longer (averaged over the seeds,
+    # soft 1.55 / 1.57 / 1.77 -> 1.44 / 2.10 / 2.08). Off.
 
 
 @dataclass(frozen=True)
