@@ -278,7 +278,8 @@ def _views(agent, plan, params=None):
 def test_every_transition_into_a_place_where_a_source_was_found_leads_to_the_goal(source_places):
     """Section 5: "when a transition leads to a place cell where a source can be found". A robot enters B off
     the source, then finds the source in B: the way in (A -> B) is linked then, and C -> B, taken later off the
-    source, too. The control (``source_places=False``) links only a transition completed on the source: none."""
+    source, too. Off (``source_places=False``, the default: measured, see params) only a transition completed on
+    the source is linked: none."""
     from dataclasses import replace
 
     from firmware_protocol.profiles import KOALA

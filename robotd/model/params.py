@@ -252,8 +252,8 @@ class MotivationParams:
     rise: float = 0.05  # chosen: satisfaction gained per cycle on the matching source
     threshold: float = 0.3  # chosen: below this the motivation triggers and its source becomes the goal
     sated: float = 0.95  # chosen: goal-directed behaviour ends when the need is this satisfied
-    source_places: bool = True  # chosen: section 5 links a motivation to a transition "when a transition leads
-    # to a place cell where a source can be found". True: a place is one where a source can be found once the
+    source_places: bool = False  # measured, off: section 5 links a motivation to a transition "when a transition
+    # leads to a place cell where a source can be found". True: a place is one where a source can be found once the
     # robot has been on the source while in it, and every transition into it, then or later, is linked. False
     # (the control): only a transition completed while the robot stands on the source (a disc of 0.25 m, so
     # rarely); in one room from images (seed 2, 30,000 cycles) that linked the drink source, in a corner, to one
@@ -261,7 +261,10 @@ class MotivationParams:
     # same run with the rule): drink linked to 13 transitions, soft drink path/geodesic median 2.59 -> 1.07, all
     # 60 soft and strict trials reached either way; abstract, 3 seeds x 10 starts a need, one / two / four rooms:
     # reached 90 / 90 / 86 -> 90 / 90 / 87 of 90 (soft), 90 / 90 / 84 -> 90 / 90 / 87 (strict), soft paths
-    # shorter in 7 / 5 / 5 of 9 need x seed cells (README: the table).
+    # shorter in 7 / 5 / 5 of 9 need x seed cells (README: the table). But from images in two rooms (seed 1, 5
+    # starts a need) the paths grew: soft 1.23 / 1.79 / 1.51 -> 1.10 / 2.32 / 3.45, strict 1.30 / 1.45 / 1.91 ->
+    # 1.26 / 3.07 / 2.68 (eat / drink / rest; all 30 reached either way); with one room's that is 4 of the 12
+    # vision medians shorter, 6 longer. Not traced; off (the old rule) until it is understood.
 
 
 @dataclass(frozen=True)
