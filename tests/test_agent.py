@@ -254,7 +254,7 @@ def test_learning_off_leaves_the_goal_links_as_they_are(explored):
     assert any(not np.array_equal(before[k], counted[k]) for k in before)
 
 
-def _views(agent, plan, params=None):
+def _views(agent, plan):
     """Feed ``agent`` a sequence of (view, cycles, on_source): view k shows landmark neurons 8k..8k+7 at
     azimuths 45 degrees apart (three places nothing alike); the last decision of each, with the events of all
     its cycles."""

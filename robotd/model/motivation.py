@@ -5,10 +5,10 @@ is on a matching source. When a level falls below the threshold the motivation
 triggers and its source becomes the goal, until it is sated again. Latent
 learning: "when a transition leads to a place cell where a source can be
 found", the link motivation -> that transition (the most active node of the
-map) is set to one. A place is one where the source can be found once the robot
-has been on the source while in it (``found``); from then on every transition
-into it is linked, not only one the robot happened to complete on the source
-(MotivationParams: why).
+map) is set to one. By default that is a transition completed while the robot
+stands on the source. With ``MotivationParams.source_places`` (off: measured,
+see there) a place is one where the source can be found once the robot has been
+on the source while in it (``found``), and every transition into it is linked.
 """
 
 from __future__ import annotations

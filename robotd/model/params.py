@@ -255,7 +255,7 @@ class MotivationParams:
     source_places: bool = False  # measured, off: section 5 links a motivation to a transition "when a transition
     # leads to a place cell where a source can be found". True: a place is one where a source can be found once the
     # robot has been on the source while in it, and every transition into it, then or later, is linked. False
-    # (the control): only a transition completed while the robot stands on the source (a disc of 0.25 m, so
+    # (the default): only a transition completed while the robot stands on the source (a disc of 0.25 m, so
     # rarely); in one room from images (seed 2, 30,000 cycles) that linked the drink source, in a corner, to one
     # transition of the map, and 8 of 10 soft trials went round until a detour took them there. Measured (the
     # same run with the rule): drink linked to 13 transitions, soft drink path/geodesic median 2.59 -> 1.07, all
