@@ -110,7 +110,7 @@ def bench_places(repeats: int, n_cells: int = 2000) -> dict:
     a.pose[0, :2] = free[rng.integers(len(free))]
     seen, az = a.landmark_sightings_rad()
     L, th = seen.astype(float), az
-    assert np.allclose(pc.activity(L[0], th[0]), dense_rule(pc, L[0], th[0]))
+    assert np.allclose(pc.scores(L[0], th[0])[0], dense_rule(pc, L[0], th[0]))
     ours = timed(lambda: pc.recognise(L, th, learn=False), repeats, 50)
     full = timed(lambda: dense_rule(pc, L[0], th[0]), repeats, 50)
     return {"cells": int(pc.count[0]), "recognise_us": 1e6 * ours, "peer_dense_us": 1e6 * full,

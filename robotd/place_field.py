@@ -44,10 +44,10 @@ def place_field(world: str = "one-room", landmarks: str = "vision", cycles: int 
                 pt = np.array([[xx, yy]])
                 if d and (w.clearance(pt)[0] < 0.2 or w.inside_obstacle(pt)[0]):
                     continue  # the robot could not be there
-                by_d[d].append(float(places.activity(*probe.view(xx, yy, rng.uniform(-math.pi, math.pi)))[k]))
+                by_d[d].append(float(places.scores(*probe.view(xx, yy, rng.uniform(-math.pi, math.pi)))[0][k]))
         away = free[np.hypot(free[:, 0] - x, free[:, 1] - y) > 1.5]
         for xx, yy in away[rng.choice(len(away), min(directions, len(away)), replace=False)] if len(away) else []:
-            far.append(float(places.activity(*probe.view(xx, yy, rng.uniform(-math.pi, math.pi)))[k]))
+            far.append(float(places.scores(*probe.view(xx, yy, rng.uniform(-math.pi, math.pi)))[0][k]))
     med = {d: float(np.median(v)) if v else None for d, v in by_d.items()}
     below = [d for d in dists if med[d] is not None and med[d] < rt]
     inside = [d for d in dists if med[d] is not None and (not below or d < below[0])]  # up to the first fall

@@ -189,10 +189,6 @@ class Probe:
         assert v is not None
         return v
 
-    def activity(self, x: float, y: float, theta: float) -> np.ndarray:
-        L, th = self.view(x, y, theta)
-        return self.agent.places.activity(L, th)
-
     def winner(self, x: float, y: float, theta: float) -> tuple[int, int, float]:
         """(the winner by the model's rule, the most active cell, the best P) for one frame here: the
         winner is the cell of highest Eq. 1 activity among those at RT (``places.compete``), where none is
@@ -243,7 +239,7 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
 
         def P(xx, yy, tt, places=places, k=k):
             L2, t2 = probe.view(xx, yy, tt)
-            return float(places.activity(L2, t2)[k])
+            return float(places.scores(L2, t2)[0][k])
 
         for j in range(36):
             rot36.append(P(x, y, th0 + math.radians(10.0 * j + rng.uniform(0, 10.0))))

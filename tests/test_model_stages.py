@@ -19,6 +19,11 @@ from robotd.model.transitions import TransitionCells
 # -- Eq. 1 -----------------------------------------------------------------------------------------
 
 
+def P(cells: PlaceCells, L, theta) -> np.ndarray:
+    """P_k: the threshold's activity (``PlaceCells.activity`` folds the competition's E into it at RT)."""
+    return cells.scores(L, theta)[0]
+
+
 def test_f_s_and_g_d_as_written():
     assert f_s(np.array([0.2, 0.6, 1.0]), 0.5).tolist() == pytest.approx([0.0, 0.2, 1.0])
     assert g_d(np.array([0.0, 0.25 * math.pi, -0.5 * math.pi, math.pi]), 0.5).tolist() == pytest.approx(
@@ -38,13 +43,13 @@ def test_eq1_hand_computed():
     th = np.array([0.0, math.pi / 2 + math.pi / 8, math.pi, 2.0])
     # f_0.5: (1, 0.5, 0, 1); g_0.5: (1, 1 - (pi/8)/(pi/2) = 0.75, 1); landmark 3 has w = 0
     expected = (1 * 1 + 0.5 * 0.75 + 0 * 1) / 3
-    assert pc.activity(L, th)[k] == pytest.approx(expected)
+    assert P(pc, L, th)[k] == pytest.approx(expected)
 
 
 def test_azimuth_error_wraps_around_north():
     pc = PlaceCells(3, PlaceParams(d=0.5, **EQ1))
     pc.learn_cell(np.ones(3), np.radians([359.0, 10.0, 180.0]))
-    a = pc.activity(np.ones(3), np.radians([1.0, 10.0, 180.0]))[0]  # 2 degrees off across north
+    a = P(pc, np.ones(3), np.radians([1.0, 10.0, 180.0]))[0]  # 2 degrees off across north
     assert a == pytest.approx((g_d(math.radians(2.0), 0.5) + 2) / 3)
 
 
@@ -66,17 +71,17 @@ def test_missed_landmarks_count_only_below_the_quorum():
     pc = PlaceCells(4, PlaceParams(quorum=0.5, window_deg=30.0, d=1.0, min_landmarks=1, compass_tolerance_deg=0.0))
     az = np.array([0.1, 1.0, 2.0, 3.0])
     pc.learn_cell(np.ones(4), az)
-    assert pc.activity(np.array([1.0, 1.0, 1.0, 0.0]), az)[0] == pytest.approx(1.0)
-    assert pc.activity(np.array([1.0, 1.0, 0.0, 0.0]), az)[0] == pytest.approx(1.0)
-    assert pc.activity(np.array([1.0, 0.0, 0.0, 0.0]), az)[0] == pytest.approx(1.0 / 2.0)
+    assert P(pc, np.array([1.0, 1.0, 1.0, 0.0]), az)[0] == pytest.approx(1.0)
+    assert P(pc, np.array([1.0, 1.0, 0.0, 0.0]), az)[0] == pytest.approx(1.0)
+    assert P(pc, np.array([1.0, 0.0, 0.0, 0.0]), az)[0] == pytest.approx(1.0 / 2.0)
     # a found landmark off by 10 degrees counts g_d; one off by 40 (outside the window) is not this landmark
     off = az + np.radians([10.0, 0.0, 0.0, 40.0])
     g10 = 1.0 - 10.0 / 180.0
-    assert pc.activity(np.ones(4), off)[0] == pytest.approx((g10 + 1.0 + 1.0) / 3.0)
+    assert P(pc, np.ones(4), off)[0] == pytest.approx((g10 + 1.0 + 1.0) / 3.0)
     # Eq. 1 literally would give (g10 + 1 + 1 + g40) / 4
     literal = PlaceCells(4, PlaceParams(d=1.0, min_landmarks=1, **EQ1))
     literal.learn_cell(np.ones(4), az)
-    assert literal.activity(np.ones(4), off)[0] == pytest.approx((g10 + 2.0 + 1.0 - 40.0 / 180.0) / 4.0)
+    assert P(literal, np.ones(4), off)[0] == pytest.approx((g10 + 2.0 + 1.0 - 40.0 / 180.0) / 4.0)
 
 
 def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
@@ -93,13 +98,13 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
     for name, params in (("vision", vision), ("abstract", abstract)):
         pc = PlaceCells(9, params)
         pc.learn_cell(np.ones(9), az)
-        p[name] = pc.activity(np.ones(9), off)[0]
+        p[name] = P(pc, np.ones(9), off)[0]
     assert p["vision"] == pytest.approx(1.0) and p["vision"] >= vision.rt
     assert p["abstract"] == pytest.approx((3 + 6 * (1 - 40 / 180)) / 9) and p["abstract"] < abstract.rt
     # landmarks not seen still count only below the quorum, in either mode
     pc = PlaceCells(9, abstract)
     pc.learn_cell(np.ones(9), az)
-    assert pc.activity(np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0)
+    assert P(pc, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0)
 
 
 def _windowed_rule(pc, L, th):
@@ -134,14 +139,14 @@ def test_a_compass_error_common_to_the_view_is_taken_out_up_to_the_tolerance():
     for c in (pc, eq1):
         c.learn_cell(np.ones(12), az)
     turned = np.mod(az - math.radians(6.0), 2 * math.pi)  # the compass reads 6 degrees too much
-    assert pc.activity(np.ones(12), turned)[0] == pytest.approx(1.0, abs=1e-6)
-    assert eq1.activity(np.ones(12), turned)[0] == pytest.approx(1 - 6 / 180) and p.rt > 1 - 6 / 180
+    assert P(pc, np.ones(12), turned)[0] == pytest.approx(1.0, abs=1e-6)
+    assert P(eq1, np.ones(12), turned)[0] == pytest.approx(1 - 6 / 180) and p.rt > 1 - 6 / 180
     # beyond the tolerance only the rest counts: 12 degrees off is 4 degrees of error
-    assert pc.activity(np.ones(12), np.mod(az - math.radians(12.0), 2 * math.pi))[0] == pytest.approx(
+    assert P(pc, np.ones(12), np.mod(az - math.radians(12.0), 2 * math.pi))[0] == pytest.approx(
         1 - 4 / 180, abs=1e-6)
     # a move turns landmarks on either side opposite ways: no common rotation, nothing is taken out
     moved = az + np.radians(np.where(np.arange(12) % 2 == 0, 7.0, -7.0))
-    assert pc.activity(np.ones(12), moved)[0] == pytest.approx(1 - 7 / 180, abs=1e-6)
+    assert P(pc, np.ones(12), moved)[0] == pytest.approx(1 - 7 / 180, abs=1e-6)
     assert p.rt > 1 - 7 / 180
 
 
@@ -154,16 +159,16 @@ def test_the_pair_index_gives_every_cell_its_windowed_rule(window, tol):
         pc.learn_cell((rng.random(nl) < 0.15).astype(float), rng.uniform(0, 2 * math.pi, nl))
         if k in (5, 300, 699):
             L, th = (rng.random(nl) < 0.4).astype(float), rng.uniform(0, 2 * math.pi, nl)
-            got = pc.activity(L, th)
+            got = P(pc, L, th)
             assert got == pytest.approx(_windowed_rule(pc, L, th), abs=1e-6)  # (azimuths in float32)
             # a cell learned from this very view is found whole, wherever its azimuths sit by the bins
             k_new = pc.learn_cell(L, th)
-            assert pc.activity(L, th)[k_new] == pytest.approx(1.0)
+            assert P(pc, L, th)[k_new] == pytest.approx(1.0)
     # the same cells indexed at once (as after loading a saved model) give the same values to the last bit
     fresh = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol))
     fresh.load_state(pc.state())
     L, th = (rng.random(nl) < 0.4).astype(float), rng.uniform(0, 2 * math.pi, nl)
-    assert np.array_equal(fresh.activity(L, th), pc.activity(L, th))
+    assert np.array_equal(P(fresh, L, th), P(pc, L, th))
 
 
 def test_ten_percent_missed_landmarks_do_not_recruit():
@@ -184,7 +189,7 @@ def test_winner_take_all_among_cells_above_rt():
     pc.learn_cell(np.ones(3), np.array([0.1, 1.1, 2.1]))
     win, act, rec = pc.recognise(np.ones((1, 3)), np.array([[0.09, 1.09, 2.09]]))
     assert win[0] == 1 and not rec[0]
-    assert act[0] == pytest.approx(pc.activity(np.ones(3), np.array([0.09, 1.09, 2.09])).max())
+    assert act[0] == pytest.approx(P(pc, np.ones(3), np.array([0.09, 1.09, 2.09])).max())
 
 
 def test_among_cells_at_rt_eq1_decides_so_the_cell_finding_more_of_its_landmarks_wins():
@@ -213,6 +218,30 @@ def test_among_cells_at_rt_eq1_decides_so_the_cell_finding_more_of_its_landmarks
     p2, e2 = pc.scores(seen, far)
     assert p2.max() < 0.97 and pc.winner(seen, far) == -1 and best_guess(p2, e2, 0.97) == int(np.argmax(p2))
     assert best_guess(np.zeros(0), np.zeros(0), 0.97) == -1
+
+
+def test_activity_is_at_rt_exactly_where_p_is_and_its_most_active_cell_is_the_models_answer():
+    """A caller that reads only ``activity`` (a check on photographs: the most active cell, and is it at RT?)
+    gets the model's answer: the same two cells as above, where P prefers the cell learned elsewhere."""
+    pc = PlaceCells(18, PlaceParams(rt=0.97, d=1.0, quorum=1 / 3, window_deg=15.0, compass_tolerance_deg=0.0))
+    az = np.radians(np.arange(18) * 20.0)
+    seen, other = np.zeros(18), np.zeros(18)
+    seen[:12] = 1.0
+    other[:6], other[12:] = 1.0, 1.0
+    pc.learn_cell(seen, az + np.radians(3.0) * (np.arange(18) < 6))
+    pc.learn_cell(other, az)
+    rng = np.random.default_rng(3)
+    views = [(seen, az), (seen, az + np.radians(12.0) * (np.arange(18) % 2)), (other, az), (np.zeros(18), az)]
+    views += [(seen, az + np.radians(rng.normal(0.0, 2.0, 18))) for _ in range(20)]
+    for L, th in views:
+        p, e = pc.scores(L, th)
+        a = pc.activity(L, th)
+        assert np.array_equal(a >= 0.97, p >= 0.97)  # recognised: the same cells
+        assert int(np.argmax(a)) == best_guess(p, e, 0.97)  # the winner, or the most active below RT
+        assert np.array_equal(a[p < 0.97], p[p < 0.97]) and (a <= 1.0).all()
+    p, _ = pc.scores(seen, az)
+    a = pc.activity(seen, az)
+    assert p[1] > p[0] and a[0] > a[1] >= 0.97  # by P alone the cell learned elsewhere would have been taken
 
 
 def test_batched_recognition_picks_each_agents_winner():  # (each agent its own pair index)
@@ -260,7 +289,7 @@ def test_a_new_cell_only_after_recruit_after_cycles_without_a_place():
         assert not rec[0]
         assert win[0] == (0 if view is seen else -1)
         if view is elsewhere:
-            assert act[0] == pytest.approx(pc.activity(view[0], theta[0]).max())  # the best P, below RT
+            assert act[0] == pytest.approx(P(pc, view[0], theta[0]).max())  # the best P, below RT
     assert pc.count[0] == 1
     win, _, rec = pc.recognise(elsewhere, theta)
     assert win[0] == -1 and pc.count[0] == 1
@@ -285,7 +314,7 @@ def test_the_current_place_holds_against_a_challenger_within_keep_margin():
 
     def at(offset):
         th = np.array([[0.0, 1.0, 2.0]]) + offset
-        p = pc.activity(L[0], th[0])
+        p = P(pc, L[0], th[0])
         win, _, _ = pc.recognise(L, th)
         return int(win[0]), p
 
@@ -321,7 +350,7 @@ def test_another_place_is_entered_only_after_winning_enter_after_cycles_in_a_row
     assert pc.recognise(L, a)[0][0] == 0
     flicker = [int(pc.recognise(L, v)[0][0]) for v in (b, a, b, b, a)]
     assert flicker == [0] * 5  # cell 1 wins one or two frames at a time: the agent stays in 0
-    assert pc.activity(L[0], b[0])[1] > pc.activity(L[0], b[0])[0]
+    assert P(pc, L[0], b[0])[1] > P(pc, L[0], b[0])[0]
     stays = [int(pc.recognise(L, b)[0][0]) for _ in range(4)]
     assert stays == [0, 0, 1, 1]  # entered on the third cycle in a row, then it is the place
     gone = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.0, recruit_after=1,
@@ -355,7 +384,7 @@ def test_pruning_drops_a_landmark_a_cell_never_finds_again_near_its_spot_and_is_
         assert pc.recognise(seen_now[None], az[None])[0][0] == k
         assert pc.omega[0, k, 10:].any() != on and pc.omega[0, k, :10].all()
         assert pc.length[0, k] == (10 if on else 12)
-        assert pc.activity(seen_now, az)[0] == pytest.approx(1.0)
+        assert P(pc, seen_now, az)[0] == pytest.approx(1.0)
         # the pair index built before the pruning is not read again: the dropped landmarks, seen, count nowhere
         assert pc.scores(np.ones(12), az)[1][0] == pytest.approx(1.0)
     # nor does a cell recognised with learning off, or one that would keep fewer than 8 landmarks

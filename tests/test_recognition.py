@@ -185,3 +185,38 @@ def test_the_abstract_probe_sees_the_landmarks_as_noisily_as_the_exploration_did
     assert np.mean(seen_noisy) < 0.85 * seen_clean[0], (seen_clean[0], seen_noisy)
     both = (noisy[0][0] > 0) & (noisy[1][0] > 0)
     assert both.any() and not np.allclose(noisy[0][1][both], noisy[1][1][both])
+
+
+def test_reference_panoramas_learned_one_cell_each_are_told_apart_as_a_photograph_check_does(world):
+    """The check on real photographs, as the issue states it, on rendered panoramas: a fresh vision stage, one
+    cell learned per reference panorama (``process(learn=True, is_panorama=True)``), queries 5-30 cm from a
+    reference at another heading, each compass reading a few degrees off; the most active cell (``activity``)
+    is taken for the answer and should be the nearest reference's, at RT."""
+    cam = PanoramicCamera(world, seed=9)
+    rng = np.random.default_rng(10)
+    free = world.free_cells(0.3)
+    refs = free[rng.choice(len(free), 24, replace=False)]
+    v = LandmarkVision()
+    pc = PlaceCells(1)
+    for k, (x, y) in enumerate(refs):
+        th = rng.uniform(-math.pi, math.pi)
+        L, t = v.process(cam.panorama(x, y, th, frame=k), heading(th) + rng.normal(0.0, 3.0), is_panorama=True)
+        pc.grow_landmarks(len(L))
+        assert pc.learn_cell(L, t) == k
+    right, at_rt = [], []
+    for q in range(48):
+        i = q % len(refs)
+        for _ in range(50):  # a spot the robot could stand on
+            r, a = rng.uniform(0.05, 0.3), rng.uniform(0, 2 * math.pi)
+            x, y = refs[i, 0] + r * math.cos(a), refs[i, 1] + r * math.sin(a)
+            if world.clearance(np.array([[x, y]]))[0] >= 0.2:
+                break
+        th = rng.uniform(-math.pi, math.pi)
+        L, t = v.process(cam.panorama(x, y, th, frame=100 + q), heading(th) + rng.normal(0.0, 3.0), learn=False,
+                         is_panorama=True)
+        pc.grow_landmarks(len(L))
+        act = pc.activity(L, t)
+        nearest = int(np.argmin(np.hypot(refs[:, 0] - x, refs[:, 1] - y)))
+        right.append(int(np.argmax(act)) == nearest)
+        at_rt.append(act[nearest] >= RT)
+    assert np.mean(right) >= 0.85 and np.mean(at_rt) >= 0.85, (right, at_rt)  # (measured: 46 and 47 of 48)

@@ -364,7 +364,7 @@ class Agent:
             self._plan_cache = (key, activity_from_costs(self.map.reversed_costs(cycle), goals))
         activity = self._plan_cache[1]
         L, th = view
-        pact = self.places.activity(L, th)
+        pact = self.places.scores(L, th)[0]  # P: the threshold's activity (near places, candidates' weights)
         near_place = self.params.plan.near_place
         near = np.nonzero(pact >= (self.params.place.rt if near_place is None else near_place))[0]
         if self.place >= 0 and self.place not in near:
