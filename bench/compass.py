@@ -2,8 +2,10 @@
 panorama (``LandmarkVision().process(pano, heading, learn=True, is_panorama=True)`` then ``learn_cell``), queries
 at the references' spots and 20-40 cm away at random headings, the compass reading off by +-E degrees (random sign).
 
-Ours (``place.compass_tolerance_deg``, 8 by default) beside the same cells without the tolerance (Eq. 1's azimuths
-as they are) and beside ORB (500 features, ratio test: it reads no compass, so its figure does not move with E).
+Ours (``place.compass_tolerance_deg``, 8 by default; the answer is the most active cell, ``PlaceCells.activity``,
+as a check reads it) beside the same cells read by their highest P (the control: the threshold's activity alone),
+beside the same cells without the tolerance (Eq. 1's azimuths as they are) and beside ORB (500 features, ratio
+test: it reads no compass, so its figure does not move with E).
 Figures: how often the right reference wins (the nearest one) and how often its P reaches RT at its own spot.
 
     python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--world two-rooms] [--json]
@@ -46,6 +48,19 @@ def spread(free: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     return free[idx]
 
 
+def most_active(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
+    """What a check reads: the cell of highest ``activity`` (the model's winner, or its best guess below RT)."""
+    a = cells.activity(L, theta)
+    assert int(np.argmax(a)) == best_cell(cells, L, theta)
+    return int(np.argmax(a))
+
+
+def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
+    """The control: the cell of highest P (the threshold's activity alone; ``activity`` before it took in the
+    competition at RT)."""
+    return int(np.argmax(cells.scores(L, theta)[0]))
+
+
 def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> dict:
     cv2.setNumThreads(1)
     world = World.load(world_name)
@@ -86,14 +101,15 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> di
     rows = []
     for err in errors:
         row: dict = {"compass_error_deg": err}
-        for name, cells in (("ours", ours), ("no_tolerance", literal)):
+        for name, cells, answer in (("ours", ours, most_active), ("highest_p", ours, highest_p),
+                                    ("no_tolerance", literal, most_active)):
             win_at, rt_at, win_off = [], [], []
             for (k, pano, h), (near, pano2, h2), sign in queries:
                 view = vision.process(pano, h + sign * err, learn=False, is_panorama=True)
-                win_at.append(best_cell(cells, *view) == k)
+                win_at.append(answer(cells, *view) == k)
                 rt_at.append(cells.activity(*view)[k] >= rt)
-                win_off.append(best_cell(cells, *vision.process(pano2, h2 + sign * err, learn=False,
-                                                                is_panorama=True)) == near)
+                win_off.append(answer(cells, *vision.process(pano2, h2 + sign * err, learn=False,
+                                                             is_panorama=True)) == near)
             row[name] = {"right_at_spot": float(np.mean(win_at)), "rt_at_spot": float(np.mean(rt_at)),
                          "right_20_40cm": float(np.mean(win_off))}
         rows.append(row)
@@ -123,11 +139,11 @@ def main() -> int:
     print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
           f"{res['queries']} queries (right reference wins / P >= RT at its spot; right one 20-40 cm away)")
     print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
-          f"{'without the tolerance':>28}")
+          f"{'control: the highest P':>28}  {'without the tolerance':>28}")
     for r in res["rows"]:
         cells = [f"{100 * r[n]['right_at_spot']:5.1f} / {100 * r[n]['rt_at_spot']:5.1f} ; "
-                 f"{100 * r[n]['right_20_40cm']:5.1f} %" for n in ("ours", "no_tolerance")]
-        print(f"  {r['compass_error_deg']:>9g}°  {cells[0]:>28}  {cells[1]:>28}")
+                 f"{100 * r[n]['right_20_40cm']:5.1f} %" for n in ("ours", "highest_p", "no_tolerance")]
+        print(f"  {r['compass_error_deg']:>9g}°  {cells[0]:>28}  {cells[1]:>28}  {cells[2]:>28}")
     o = res["peer_orb"]
     print(f"  peer: ORB 500 + ratio test (no compass): {100 * o['right_at_spot']:5.1f} % at the spot, "
           f"{100 * o['right_20_40cm']:5.1f} % 20-40 cm away")
