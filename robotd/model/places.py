@@ -314,8 +314,9 @@ class PlaceCells:
         RT the most active one (``best_guess``): a caller that takes the most active cell, as a check on
         photographs does, gets the model's answer. (P alone ranks badly among the cells at RT: a cell learned
         far away that finds a few of its landmarks, the far ones, nearly where it learned them can have the
-        highest P; measured with one cell per reference panorama, the references' nearest won 79.5-86 % of
-        the queries by the highest P against 89-93.5 % by this, two worlds, a compass of 4 degrees' sd.)
+        highest P: with one cell per reference panorama, 60 references, queries 20-40 cm from one, the nearest
+        reference was taken 46 / 65 / 85 % of the time by the highest P and 69 / 67.5 / 85 % by this in one /
+        two / four rooms; ``python bench/compass.py --world W``.)
         ``scores`` gives P_k and E_k themselves. ``L``, ``theta``: (n_landmarks,) or shorter."""
         p, e = self.scores(L, theta, b)
         rt = self.p.rt
