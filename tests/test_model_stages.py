@@ -101,10 +101,13 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
         p[name] = P(pc, np.ones(9), off)[0]
     assert p["vision"] == pytest.approx(1.0) and p["vision"] >= vision.rt
     assert p["abstract"] == pytest.approx((3 + 6 * (1 - 40 / 180)) / 9) and p["abstract"] < abstract.rt
-    # landmarks not seen still count only below the quorum, in either mode
+    # landmarks not seen still count only below the quorum, in either mode (abstract mode's own, a third too)
     pc = PlaceCells(9, abstract)
     pc.learn_cell(np.ones(9), az)
     assert P(pc, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0)
+    half = PlaceCells(9, replace(vision, abstract_quorum=0.5).for_abstract_landmarks())
+    half.learn_cell(np.ones(9), az)
+    assert P(half, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(3 / 4.5)
 
 
 def _windowed_rule(pc, L, th):
