@@ -101,13 +101,15 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
         p[name] = P(pc, np.ones(9), off)[0]
     assert p["vision"] == pytest.approx(1.0) and p["vision"] >= vision.rt
     assert p["abstract"] == pytest.approx((3 + 6 * (1 - 40 / 180)) / 9) and p["abstract"] < abstract.rt
-    # landmarks not seen still count only below the quorum, in either mode (abstract mode's own, a third too)
-    pc = PlaceCells(9, abstract)
-    pc.learn_cell(np.ones(9), az)
-    assert P(pc, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0)
-    half = PlaceCells(9, replace(vision, abstract_quorum=0.5).for_abstract_landmarks())
-    half.learn_cell(np.ones(9), az)
-    assert P(half, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(3 / 4.5)
+    # landmarks not seen still count only below the quorum, in either mode; abstract landmarks are missed only by
+    # the detector, so their quorum is higher (PlaceParams.abstract_quorum) and a new cell waits two frames
+    assert vision.quorum == pytest.approx(1 / 3) and abstract.quorum == abstract.abstract_quorum == 0.7
+    assert (abstract.recruit_after, abstract.keep_margin, abstract.enter_after) == (2, 0.0, 1)
+    for name, params in (("vision", vision), ("abstract", abstract)):
+        pc = PlaceCells(9, params)
+        pc.learn_cell(np.ones(9), az)
+        assert P(pc, np.r_[np.ones(7), np.zeros(2)], az)[0] == pytest.approx(1.0)
+        assert P(pc, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0 if name == "vision" else 3 / 6.3)
 
 
 def _windowed_rule(pc, L, th):

@@ -198,28 +198,34 @@ class PlaceParams:
     # robot to them: every goal trial starting in the far room failed (eat, seed 1: 3 / 10). With 180 degrees:
     # 0 of 913 transitions longer than 1.5 m, the winner within 0.22 m of the robot (90th percentile) everywhere
 
-    abstract_quorum: float = 1 / 3  # measured, kept at the vision stage's third: the quorum with abstract
-    # landmarks. There it answers only a detector's misses (no look-alikes, no frame noise): at a cell's spot
-    # each of its ~15 landmarks is found unless missed, so with the 10 % miss rate of the robustness check the
-    # share found is binomial, and the frame-by-frame rule (abstract_frame_rules) recruits on every frame below
-    # the quorum: P(share < 0.7) = 1.3 % a frame, P(share < 0.5) = 3e-5. A lower share is landmarks out of sight
-    # (walls, a door's edge): a higher quorum keeps a cell from being recognised from the few it shares with a
-    # place beyond them (a scratch probe, four rooms, seed 1, 30,000 cycles, 400 random poses: winners learned
-    # over 0.5 m away 6 / 3 / 1 with a third / 0.5 / 0.7, and 311 / 313 / 319 cells). Measured (robotd
-    # experiment sweep --experiment goals --landmarks abstract --param place.abstract_quorum=V, run as
-    # place.quorum before this field; 3 seeds x 10 starts a need, 30,000 cycles;
-    # reached of 90 and the seeds' median path/geodesic averaged, eat / drink / rest; one room is the same with
-    # every value, all its landmarks being in sight):
-    #   a third: two rooms soft 90, 1.73 / 1.21 / 1.23, strict 90, 2.09 / 1.28 / 1.23; four rooms soft 86,
-    #            1.56 / 1.60 / 1.58, strict 84, 1.44 / 1.75 / 1.76
-    #   0.5:     two rooms soft 90, 1.53 / 1.24 / 1.92, strict 85 (eat 25 of 30), 2.28 / 1.41 / 1.69; four
-    #            rooms soft 86, 1.46 / 1.58 / 1.66, strict 84, 1.48 / 1.77 / 1.97
-    #   0.7:     two rooms soft 90, 1.12 / 1.25 / 1.23, strict 90, 1.18 / 1.34 / 1.61; four rooms soft 89,
-    #            1.15 / 1.48 / 1.57, strict 90, 1.27 / 1.53 / 1.29
-    # 0.7 reaches more and by shorter paths, but fails the miss rate, as the binomial says (recognition --landmarks
-    # abstract --noise miss=0.1,azimuth_deg=2, 50,000 cycles, one room: 371 cells against 139 clean, x2.67;
-    # a third x1.40); 0.5 passes it (one / two / four rooms 194 / 347 / 469 cells against 139 / 246 / 331 clean,
-    # x1.40 / 1.41 / 1.42) and does not help the goals. So the third stays
+    abstract_quorum: float = 0.7  # chosen: the quorum with abstract landmarks. There it answers only a detector's
+    # misses (no look-alikes, no frame noise): at a cell's spot each of its ~15 landmarks is found unless missed.
+    # A lower share is landmarks out of sight (walls, a door's edge), and with a third a cell was recognised from
+    # the few it shares with a place beyond them (a scratch probe, four rooms, seed 1, 30,000 cycles, 400 random
+    # poses: winners learned over 0.5 m away 6 / 3 / 1 with a third / 0.5 / 0.7; 311 / 313 / 319 cells). With the
+    # 10 % miss rate of the robustness check the share found is binomial: below 0.7 in 1.3 % of the frames, so a
+    # new cell waits for two such frames in a row (abstract_recruit_after). Measured (robotd experiment sweep
+    # --experiment goals --landmarks abstract --param place.abstract_quorum=V ..., 3 seeds x 10 starts a need,
+    # 30,000 cycles; reached of 90 and the seeds' median path/geodesic averaged, eat / drink / rest):
+    #   a third, a new cell on the first frame (before): one room soft 90, 1.10 / 1.16 / 1.14, strict 90, 1.22 /
+    #            1.25 / 1.16; two rooms soft 90, 1.73 / 1.21 / 1.23, strict 90, 2.09 / 1.28 / 1.23; four rooms
+    #            soft 86, 1.56 / 1.60 / 1.58, strict 84, 1.44 / 1.75 / 1.76
+    #   0.5, first frame: two rooms soft 90, 1.53 / 1.24 / 1.92, strict 85, 2.28 / 1.41 / 1.69; four rooms
+    #            soft 86, 1.46 / 1.58 / 1.66, strict 84, 1.48 / 1.77 / 1.97
+    #   0.7, first frame: two rooms soft 90, 1.12 / 1.25 / 1.23, strict 90, 1.18 / 1.34 / 1.61; four rooms soft
+    #            89, 1.15 / 1.48 / 1.57, strict 90, 1.27 / 1.53 / 1.29; but with 10 % of the landmarks missed and
+    #            2 degrees of azimuth noise (recognition --landmarks abstract --noise miss=0.1,azimuth_deg=2,
+    #            50,000 cycles, one room) 371 cells against 139 clean, x2.67 (a third x1.40; 0.5 x1.40 / 1.41 /
+    #            1.42 in one / two / four rooms)
+    #   0.7, two frames (this): one room soft 90, 1.19 / 1.14 / 1.15, strict 90, 1.50 / 1.29 / 1.18; two rooms
+    #            soft 90, 1.20 / 1.19 / 1.18, strict 90, 1.23 / 1.41 / 1.31; four rooms soft 90, 1.26 / 1.25 /
+    #            1.26, strict 90, 1.33 / 1.22 / 1.43; with the misses and noise 158 / 279 cells against 128 / 226
+    #            clean in one / two rooms (x1.23 / 1.23)
+    abstract_recruit_after: int = 2  # chosen: with abstract landmarks a new cell after this many frames in a row
+    # with no cell at RT (abstract_quorum: one frame below the quorum in 1.3 % of the frames with 10 % missed, two
+    # in a row in 0.02 %). The place the robot is in and the one it enters change frame by frame, as the paper's
+    # (keep_margin 0, enter_after 1): measured before (abstract_frame_rules), recruit_after 3 with the vision's
+    # rules cost goal reaching in two rooms
     abstract_eq1_competition: bool = False  # measured: with abstract landmarks the most active cell wins (P), not
     # Eq. 1 over l_k (``eq1_competition``, which answers a camera frame's noise; abstract azimuths have none, and
     # a cell's share of landmarks seen changes in steps at the walls and doors). Goal reaching, abstract, two
@@ -242,8 +248,9 @@ class PlaceParams:
     prune_every: int = 10
     prune_near_e: float = 0.5
     abstract_frame_rules: bool = True  # chosen: with abstract landmarks, the paper's rule frame by frame
-    # (recruit_after 1, keep_margin 0, enter_after 1). The rules in time answer a camera frame's noise; abstract
-    # identities and azimuths are exact, and there the rules only moved the map's places by a few cm, which goal
+    # (keep_margin 0, enter_after 1; recruit_after is abstract_recruit_after, 1 until abstract_quorum was raised).
+    # The rules in time answer a camera frame's noise; abstract identities and azimuths are exact, and there the
+    # rules only moved the map's places by a few cm, which goal
     # reaching through a door does not forgive. Measured (robotd experiment sweep --experiment goals --landmarks
     # abstract --worlds two-rooms --seeds 1, 30 trials a competition): soft / strict success 100 / 100 % with the
     # paper's rule, 57 / 57 % with recruit_after 3 alone, 60 / 67 % with keep_margin 0.005 alone (one and four
@@ -252,10 +259,13 @@ class PlaceParams:
     def for_abstract_landmarks(self) -> PlaceParams:
         """These parameters for a front end whose landmark identities are exact: the window is
         ``abstract_window_deg``, the competition ``abstract_eq1_competition``, the quorum ``abstract_quorum``,
-        and (``abstract_frame_rules``) recognition is the paper's, frame by frame."""
+        and (``abstract_frame_rules``) recognition is the paper's, frame by frame, but for a new cell, which
+        waits ``abstract_recruit_after`` frames."""
         p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0,
                     eq1_competition=self.abstract_eq1_competition, quorum=self.abstract_quorum)
-        return replace(p, recruit_after=1, keep_margin=0.0, enter_after=1) if self.abstract_frame_rules else p
+        if not self.abstract_frame_rules:
+            return p
+        return replace(p, recruit_after=self.abstract_recruit_after, keep_margin=0.0, enter_after=1)
 
 
 @dataclass(frozen=True)
