@@ -105,6 +105,9 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
     # the detector, so their quorum is higher (PlaceParams.abstract_quorum) and a new cell waits two frames
     assert vision.quorum == pytest.approx(1 / 3) and abstract.quorum == abstract.abstract_quorum == 0.7
     assert (abstract.recruit_after, abstract.keep_margin, abstract.enter_after) == (2, 0.0, 1)
+    for key, bad in (("abstract_quorum", 0.0), ("abstract_recruit_after", 0)):
+        with pytest.raises(ValueError, match=key):
+            replace(vision, **{key: bad}).for_abstract_landmarks()
     for name, params in (("vision", vision), ("abstract", abstract)):
         pc = PlaceCells(9, params)
         pc.learn_cell(np.ones(9), az)

@@ -219,8 +219,8 @@ class PlaceParams:
     #            1.42 in one / two / four rooms)
     #   0.7, two frames (this): one room soft 90, 1.19 / 1.14 / 1.15, strict 90, 1.50 / 1.29 / 1.18; two rooms
     #            soft 90, 1.20 / 1.19 / 1.18, strict 90, 1.23 / 1.41 / 1.31; four rooms soft 90, 1.26 / 1.25 /
-    #            1.26, strict 90, 1.33 / 1.22 / 1.43; with the misses and noise 158 / 279 cells against 128 / 226
-    #            clean in one / two rooms (x1.23 / 1.23)
+    #            1.26, strict 90, 1.33 / 1.22 / 1.43; with the misses and noise 158 / 279 / 413 cells against 128
+    #            / 226 / 310 clean in one / two / four rooms (x1.23 / 1.23 / 1.33)
     abstract_recruit_after: int = 2  # chosen: with abstract landmarks a new cell after this many frames in a row
     # with no cell at RT (abstract_quorum: one frame below the quorum in 1.3 % of the frames with 10 % missed, two
     # in a row in 0.02 %). The place the robot is in and the one it enters change frame by frame, as the paper's
@@ -261,6 +261,10 @@ class PlaceParams:
         ``abstract_window_deg``, the competition ``abstract_eq1_competition``, the quorum ``abstract_quorum``,
         and (``abstract_frame_rules``) recognition is the paper's, frame by frame, but for a new cell, which
         waits ``abstract_recruit_after`` frames."""
+        if not 0.0 < self.abstract_quorum <= 1.0:
+            raise ValueError(f"place.abstract_quorum={self.abstract_quorum} must be in (0, 1]")
+        if self.abstract_recruit_after < 1:
+            raise ValueError(f"place.abstract_recruit_after={self.abstract_recruit_after} must be at least 1 cycle")
         p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0,
                     eq1_competition=self.abstract_eq1_competition, quorum=self.abstract_quorum)
         if not self.abstract_frame_rules:
