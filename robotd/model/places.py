@@ -6,7 +6,8 @@ with ``w_ik`` in {0, 1} (landmark i was used to learn cell k), ``l_k = sum_i w_i
 ``f_s(x) = [x - s]^+ / (1 - s)`` and ``g_d(x) = [1 - |x| / (d pi)]^+``. A new
 cell is recruited when every cell is below the recognition threshold RT; it
 learns the landmarks seen now and their azimuths. Among cells at or above RT
-the most active wins.
+one wins: the one of highest Eq. 1 activity as written (below, E_k; with abstract
+landmarks the most active, ``PlaceParams.abstract_eq1_competition``).
 
 "The distance is computed only on the recruited neurons" (section 3). We take
 it literally: the sum runs over the cell's landmarks that are recognised now
