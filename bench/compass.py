@@ -1,6 +1,7 @@
 """Place recognition with a compass that errs, the way a photograph check runs it: one place cell per reference
 panorama (``LandmarkVision().process(pano, heading, learn=True, is_panorama=True)`` then ``learn_cell``), queries
-at the references' spots and 20-40 cm away at random headings, the compass reading off by +-E degrees (random sign).
+at the references' spots and 20-40 cm away (``--off``) at random headings, the compass reading off by +-E degrees
+(random sign).
 
 Ours (``place.compass_tolerance_deg``, 8 by default; the answer is the most active cell, ``PlaceCells.activity``,
 as a check reads it) beside the same cells read by their highest P (the control: the threshold's activity alone),
@@ -8,7 +9,7 @@ beside the same cells without the tolerance (Eq. 1's azimuths as they are) and b
 test: it reads no compass, so its figure does not move with E).
 Figures: how often the right reference wins (the nearest one) and how often its P reaches RT at its own spot.
 
-    python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--world two-rooms] [--json]
+    python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--off 20,40] [--world two-rooms] [--json]
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
     return int(np.argmax(cells.scores(L, theta)[0]))
 
 
-def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> dict:
+def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
+        off_cm: tuple[float, float] = (20.0, 40.0)) -> dict:
     cv2.setNumThreads(1)
     world = World.load(world_name)
     cam = PanoramicCamera(world, seed=5)
@@ -87,7 +89,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> di
         k = int(q.integers(n_refs))
         x, y = refs[k]
         for _ in range(50):
-            r, a = q.uniform(0.2, 0.4), q.uniform(0, 2 * np.pi)
+            r, a = q.uniform(off_cm[0] / 100, off_cm[1] / 100), q.uniform(0, 2 * np.pi)
             nx, ny = x + r * np.cos(a), y + r * np.sin(a)
             if world.clearance(np.array([[nx, ny]]))[0] >= 0.2:
                 break
@@ -111,11 +113,11 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float]) -> di
                 win_off.append(answer(cells, *vision.process(pano2, h2 + sign * err, learn=False,
                                                              is_panorama=True)) == near)
             row[name] = {"right_at_spot": float(np.mean(win_at)), "rt_at_spot": float(np.mean(rt_at)),
-                         "right_20_40cm": float(np.mean(win_off))}
+                         "right_off_spot": float(np.mean(win_off))}
         rows.append(row)
-    return {"world": world_name, "references": n_refs, "queries": n_queries,
+    return {"world": world_name, "references": n_refs, "queries": n_queries, "off_spot_cm": list(off_cm),
             "tolerance_deg": ours.p.compass_tolerance_deg, "rows": rows,
-            "peer_orb": {"right_at_spot": orb_at, "right_20_40cm": orb_off}}
+            "peer_orb": {"right_at_spot": orb_at, "right_off_spot": orb_off}}
 
 
 def main() -> int:
@@ -124,6 +126,7 @@ def main() -> int:
     ap.add_argument("--refs", type=int, default=60)
     ap.add_argument("--queries", type=int, default=80)
     ap.add_argument("--errors", default="0,4,8")
+    ap.add_argument("--off", default="20,40", help="how far from a reference the off-spot queries are, cm: MIN,MAX")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.refs < 2 or a.queries < 1:
@@ -132,21 +135,28 @@ def main() -> int:
         errors = [float(e) for e in a.errors.split(",")]
     except ValueError:
         ap.error(f"--errors {a.errors!r}: degrees, comma-separated (e.g. 0,4,8)")
-    res = run(a.world, a.refs, a.queries, errors)
+    try:
+        lo, hi = (float(v) for v in a.off.split(","))
+    except ValueError:
+        ap.error(f"--off {a.off!r}: two distances in cm, MIN,MAX (e.g. 20,40)")
+    if not 0 <= lo <= hi:
+        ap.error(f"--off {a.off!r}: 0 <= MIN <= MAX")
+    res = run(a.world, a.refs, a.queries, errors, (lo, hi))
+    span = f"{lo:g}-{hi:g} cm"
     if a.json:
         print(json.dumps(res))
         return 0
     print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
-          f"{res['queries']} queries (right reference wins / P >= RT at its spot; right one 20-40 cm away)")
+          f"{res['queries']} queries (right reference wins / P >= RT at its spot; right one {span} away)")
     print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
           f"{'control: the highest P':>28}  {'without the tolerance':>28}")
     for r in res["rows"]:
         cells = [f"{100 * r[n]['right_at_spot']:5.1f} / {100 * r[n]['rt_at_spot']:5.1f} ; "
-                 f"{100 * r[n]['right_20_40cm']:5.1f} %" for n in ("ours", "highest_p", "no_tolerance")]
+                 f"{100 * r[n]['right_off_spot']:5.1f} %" for n in ("ours", "highest_p", "no_tolerance")]
         print(f"  {r['compass_error_deg']:>9g}°  {cells[0]:>28}  {cells[1]:>28}  {cells[2]:>28}")
     o = res["peer_orb"]
     print(f"  peer: ORB 500 + ratio test (no compass): {100 * o['right_at_spot']:5.1f} % at the spot, "
-          f"{100 * o['right_20_40cm']:5.1f} % 20-40 cm away")
+          f"{100 * o['right_off_spot']:5.1f} % {span} away")
     return 0
 
 
