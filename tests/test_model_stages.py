@@ -102,9 +102,10 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
     assert p["vision"] == pytest.approx(1.0) and p["vision"] >= vision.rt
     assert p["abstract"] == pytest.approx((3 + 6 * (1 - 40 / 180)) / 9) and p["abstract"] < abstract.rt
     # landmarks not seen still count only below the quorum, in either mode; abstract landmarks are missed only by
-    # the detector, so their quorum is higher (PlaceParams.abstract_quorum) and a new cell waits two frames
-    assert vision.quorum == pytest.approx(1 / 3) and abstract.quorum == abstract.abstract_quorum == 0.7
-    assert (abstract.recruit_after, abstract.keep_margin, abstract.enter_after) == (2, 0.0, 1)
+    # the detector, so their quorum is higher (PlaceParams.abstract_quorum) and a new cell waits more frames
+    assert abstract.quorum == vision.abstract_quorum > vision.quorum
+    assert (abstract.recruit_after, abstract.keep_margin, abstract.enter_after) == (vision.abstract_recruit_after,
+                                                                                   0.0, 1)
     for key, bad in (("abstract_quorum", 0.0), ("abstract_recruit_after", 0)):
         with pytest.raises(ValueError, match=key):
             replace(vision, **{key: bad}).for_abstract_landmarks()
@@ -112,7 +113,9 @@ def test_abstract_landmarks_count_every_seen_landmark_with_its_error():
         pc = PlaceCells(9, params)
         pc.learn_cell(np.ones(9), az)
         assert P(pc, np.r_[np.ones(7), np.zeros(2)], az)[0] == pytest.approx(1.0)
-        assert P(pc, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(1.0 if name == "vision" else 3 / 6.3)
+        # 3 of 9 found: at the vision quorum (a third), under the abstract one (P = 3 / (quorum * 9))
+        assert P(pc, np.r_[np.ones(3), np.zeros(6)], az)[0] == pytest.approx(
+            1.0 if name == "vision" else 3 / (9 * params.quorum))
 
 
 def _windowed_rule(pc, L, th):
