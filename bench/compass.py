@@ -27,6 +27,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from common import OrbPeer, best_cell  # noqa: E402
 
+from robotd.model.params import VisionParams  # noqa: E402
 from robotd.model.places import PlaceCells  # noqa: E402
 from robotd.model.vision import LandmarkVision  # noqa: E402
 from sim_backend.body import heading_from_theta  # noqa: E402
@@ -63,13 +64,16 @@ def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
 
 
 def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
-        off_cm: tuple[float, float] = (20.0, 40.0)) -> dict:
+        off_cm: tuple[float, float] = (20.0, 40.0), struts: tuple[float, ...] = (),
+        vision_params: VisionParams | None = None) -> dict:
+    """``struts``: the camera's mirror supports drawn in every panorama (bearings, degrees); ``vision_params``:
+    the vision stage's parameters (default: ours)."""
     cv2.setNumThreads(1)
     world = World.load(world_name)
-    cam = PanoramicCamera(world, seed=5)
+    cam = PanoramicCamera(world, seed=5, struts=struts)
     rng = np.random.default_rng(0)
     refs = spread(world.free_cells(0.3), n_refs, rng)
-    vision = LandmarkVision()
+    vision = LandmarkVision(vision_params)
     views, panos = [], []
     for k, (x, y) in enumerate(refs):
         th = rng.uniform(-np.pi, np.pi)

@@ -941,7 +941,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--poses", type=_at_least(1), default=200, help="new poses asked after the exploration")
     rc.add_argument("--noise", default=None, metavar="K=V,...",
                     help="degraded sensing: miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,"
-                         "compass_deg=5 (any subset); the clean run is made too and compared")
+                         "compass_deg=5,struts=3 (any subset); the clean run is made too and compared")
     rc.add_argument("--json", action="store_true")
     rc.set_defaults(func=cmd_experiment)
     fs = exp_sub.add_parser("field", help="the neural field's merge, bifurcation and hysteresis for two inputs "

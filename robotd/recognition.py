@@ -45,7 +45,8 @@ class Perturbation:
     ``gain`` varies each frame's exposure by up to this fraction, ``sensor_sd`` is the camera noise
     (grey levels), ``occluder`` puts a person beside the robot (moving to a new side every 100 cycles),
     ``lamp`` lights the room from one side, this much brighter there and darker opposite (the side changes
-    every 500 cycles: the light of another time of day).
+    every 500 cycles: the light of another time of day), ``struts`` draws that many supports of the camera's
+    mirror in every frame (evenly spaced; what a real omnidirectional camera sees of itself).
     Abstract: ``miss`` is the chance a visible landmark is not recognised, ``azimuth_deg`` the noise
     on its azimuth. Both: ``compass_deg``, the compass errs by up to this much depending on the heading
     (its deviation curve: this amplitude times the sine of the true heading), in the exploration and in
@@ -58,6 +59,7 @@ class Perturbation:
     azimuth_deg: float = 0.0
     lamp: float = 0.0
     compass_deg: float = 0.0
+    struts: int = 0
 
     @property
     def clean(self) -> bool:
@@ -65,7 +67,7 @@ class Perturbation:
 
     @classmethod
     def parse(cls, text: str | None) -> Perturbation:
-        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,compass_deg=5`` (any subset)."""
+        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,compass_deg=5,struts=3`` (any subset)."""
         from .errors import UsageError
 
         if not text:
@@ -81,10 +83,13 @@ class Perturbation:
             except ValueError:
                 raise UsageError(f"--noise: {key}={val!r} is not a number") from None
             limits = {"miss": (0.0, 0.99), "gain": (0.0, 0.9), "sensor_sd": (0.0, 100.0), "occluder": (0.0, 1.0),
-                      "azimuth_deg": (0.0, 180.0), "lamp": (0.0, 0.9), "compass_deg": (0.0, 90.0)}[key]
+                      "azimuth_deg": (0.0, 180.0), "lamp": (0.0, 0.9), "compass_deg": (0.0, 90.0),
+                      "struts": (0.0, 8.0)}[key]
             if not limits[0] <= x <= limits[1]:
                 raise UsageError(f"--noise: {key}={x:g} is outside [{limits[0]:g}, {limits[1]:g}]")
-            values[key] = bool(x) if key == "occluder" else x
+            if key == "struts" and x != int(x):
+                raise UsageError(f"--noise: struts={x:g} is not a whole number of supports")
+            values[key] = bool(x) if key == "occluder" else int(x) if key == "struts" else x
         return cls(**values)
 
 
@@ -110,12 +115,18 @@ def saturation(cells_xy: np.ndarray, traj: np.ndarray, n_half: int, free: np.nda
             "coverage_end": float(np.mean(cKDTree(traj).query(free)[0] <= radius))}
 
 
+def strut_bearings(n: int) -> tuple[float, ...]:
+    """``n`` mirror supports evenly spaced, the first 30 degrees right of the robot's front."""
+    return tuple(30.0 + k * 360.0 / n for k in range(n)) if n else ()
+
+
 def _rig(world: str, vision: bool, seed: int, noise: Perturbation, params: ModelParams):
     from sim_backend.body import BodyNoise
 
     from .experiments import SimRig, exploring
 
-    camera = {"noise_sd": noise.sensor_sd, "gain_jitter": noise.gain, "post_miss": noise.miss} if vision else None
+    camera = {"noise_sd": noise.sensor_sd, "gain_jitter": noise.gain, "post_miss": noise.miss,
+              "struts": strut_bearings(noise.struts)} if vision else None
     body = (BodyNoise(compass_deviation_deg=noise.compass_deg) if vision else
             BodyNoise(detect_probability=1.0 - noise.miss, azimuth_noise_deg=noise.azimuth_deg,
                       compass_deviation_deg=noise.compass_deg))

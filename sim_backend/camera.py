@@ -38,6 +38,8 @@ from . import textures
 from .world import World
 
 TEXELS_PER_M = 400.0  # texture resolution on walls, posts and floor (a 256-texel photo covers 0.64 m)
+STRUT_WIDTH_DEG = 2.0  # a mirror support's width in the view (a 5 mm rod 14 cm from the camera's axis)
+STRUT_LEVEL = 30.0  # its grey level (dark metal)
 LIGHT_FROM = 0.7  # radians (counter-clockwise from east): the direction the room's main light comes from
 
 
@@ -101,12 +103,15 @@ class PanoramicCamera:
         gain_jitter: float = 0.0,
         post_miss: float = 0.0,
         lamp: tuple[float, float] | None = None,
+        struts: tuple[float, ...] = (),
     ) -> None:
         """``gain_jitter``: the exposure of each frame varies by up to this fraction (robustness tests);
         ``post_miss``: each landmark post is missing from a frame with this probability; ``lamp``:
         (direction, amplitude), photo style: light from one side of the room (a lamp, a window) on top of its own:
         everything seen towards ``direction`` (radians, counter-clockwise from east) is brighter by
-        ``amplitude``, the other way darker, smoothly in between."""
+        ``amplitude``, the other way darker, smoothly in between. ``struts``: the mirror's supports, dark bars
+        ``STRUT_WIDTH_DEG`` wide across the whole view at these bearings (degrees clockwise from the robot's front):
+        what a real omnidirectional camera sees of itself, the same in every frame."""
         if style not in ("photo", "flat"):
             raise ValueError(f"camera style {style!r} is not 'photo' or 'flat'")
         self.style, self.gain, self.blur_sigma, self.flicker = style, gain, blur_sigma, flicker
@@ -139,6 +144,9 @@ class PanoramicCamera:
         if lamp is not None and not (len(lamp) == 2 and math.isfinite(lamp[0]) and 0.0 <= lamp[1] < 1.0):
             raise ValueError(f"camera lamp {lamp!r} is not (a finite direction in radians, amplitude in [0, 1))")
         self.lamp = lamp
+        if not all(math.isfinite(b) for b in struts):
+            raise ValueError(f"camera struts {struts!r}: bearings in degrees expected")
+        self._strut_cover = self._struts_cover(tuple(float(b) for b in struts)) if struts else None
         mx, my = g.wrap_maps()
         self._wrap = (mx, my)
         n_photos = len(textures.PHOTOS)
@@ -149,6 +157,23 @@ class PanoramicCamera:
         self._post_photo = (np.asarray(world.landmark_texture, np.intp) * 5 + 3) % n_photos
         self._floor_photo = 1  # gravel
         self._pixel_angle = 2 * math.pi / g.pano_width  # radians a pixel spans (columns; rows are similar)
+
+    def _struts_cover(self, struts: tuple[float, ...]) -> np.ndarray:
+        """(pano_width,) the share of each column's pixel the supports cover (anti-aliased edges)."""
+        gw = self.geom.pano_width
+        cols = np.arange(gw)
+        half = STRUT_WIDTH_DEG / 360.0 * gw / 2
+        cover = np.zeros(gw, np.float32)
+        for b in struts:
+            off = np.abs(np.mod(cols - b / 360.0 * gw + gw / 2, gw) - gw / 2)
+            cover = np.maximum(cover, np.clip(half + 0.5 - off, 0.0, 1.0))
+        return cover
+
+    def _draw_struts(self, pano: np.ndarray) -> np.ndarray:
+        if self._strut_cover is None:
+            return pano
+        c = self._strut_cover[None, :]
+        return (pano * (1.0 - c) + STRUT_LEVEL * c).astype(pano.dtype)
 
     def _row_of(self, e):
         """Panorama row (fractional) seen at elevation ``e`` (radians)."""
@@ -231,7 +256,7 @@ class PanoramicCamera:
             pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]
         if occluder is not None:
             self._occlude(pano, theta, *occluder)
-        return pano
+        return self._draw_struts(pano)
 
     def _occlude(self, pano: np.ndarray, theta: float, azimuth: float, half_width: float) -> None:
         """An object 0.4 m from the robot, in world direction ``azimuth`` (counter-clockwise from east),
@@ -263,6 +288,7 @@ class PanoramicCamera:
         wall = (rows >= top[None, :]) & (rows <= bottom[None, :]) & (seg >= 0)[None, :]
         pano = np.where(wall, value[None, :], self._background[:, None])
         self._draw_posts(pano, x, y, theta, d, None, frame)
+        pano = self._draw_struts(pano)
         if self._noise is not None:
             noisy = pano.astype(np.int16) + self._noise[frame % len(self._noise)]
             pano = np.clip(noisy, 0, 255).astype(np.uint8)

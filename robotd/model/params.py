@@ -73,6 +73,36 @@ class VisionParams:
     # away at 0.95, inside this margin: identities alone tell little, the azimuths (window, g_d) do the rest.
     # At recognition, 0.08 / 0.12 gave the same winner at two headings 80 / 83 % against 79 % (300 spots, n.s.)
     max_landmarks: int = 4096
+    fixed_structure: bool = True  # chosen: focal points are not taken on what the camera sees of the robot itself
+    # (its mirror's supports, a mast, cables: fixed_structure.py), found as the pixels whose gradient is strong in
+    # nearly every frame while the world turns round the robot. Section 2's landmarks are the world's; a support's
+    # edge, learned with the azimuth heading + bearing, turns with the robot; and the edge, moving across the world
+    # as the robot turns, changes the snapshots and the contrast ranking (contrast_norm_px) of the world's points
+    # near it. So there the gradient is also replaced by its row's mean elsewhere (vision.py: _neutralise).
+    # Measured with three 2-degree supports drawn in (python bench/struts.py: one cell per reference panorama,
+    # 60 references, 80 queries, an exact compass; one / two / four rooms): the nearest reference wins 20-40 cm
+    # away 70 / 72.5 / 81.25 % with it, 52.5 / 70 / 80 % without (the control), 68.75 / 67.5 / 85 % with no
+    # supports in view; ORB 48.75 / 73.75 / 83.75 % (60 / 81.25 / 88.75 without). Excluding the focal points
+    # alone, the gradient left as it was: one room 52.5 % still. Exploring with them (robotd experiment
+    # recognition --noise struts=3, one room, 10,000 cycles, against 55 cells clean): see the README. With no
+    # supports in view nothing is masked (the mirror's rim, fixed all round, is left alone), so every figure
+    # measured without them stands bit for bit
+    fixed_gradient: int = 30  # chosen: a strong edge in the gradient image (8-bit L1 magnitude, halved): a dark
+    # support in front of the simulator's darkest surface (the floor, ~35 grey levels brighter) exceeds it in every
+    # frame; the camera's noise (sd 2) gives ~2. With 90 % of 30 frames, no pixel of the world qualified (below)
+    fixed_share: float = 0.9  # chosen: strong in this share of the frames counted. Measured (one and four rooms,
+    # three 2-degree supports drawn in, frames at random spots and headings or along a turning walk): the supports'
+    # edges are strong in 100 % of 20 or 60 frames in every row; the world's most often strong pixel in 85 % of 60
+    # frames (a walk), 95 % of 20; 90 % of 60 frames: no pixel of the world
+    fixed_min_frames: int = 30  # chosen: frames counted before the mask is used (see fixed_share: 20 are too few)
+    fixed_min_turn_deg: float = 15.0  # chosen: a frame is counted only after the robot has turned this much since
+    # the last one counted (a still robot sees the same world in every frame; 15 degrees move the world by 62
+    # columns, beyond a snapshot's width)
+    fixed_max_resultant: float = 0.5  # chosen: and only once the counted frames' headings spread round the circle
+    # (their mean resultant length at most this; one heading gives 1, headings all round 0): a robot driving up
+    # and down a corridor sees its walls at the same columns
+    fixed_memory_frames: int = 250  # chosen: past this many frames counted, the older half is forgotten (a camera
+    # moved or re-mounted is learned again within a hundred turns; the counts fit in 8 bits: 360 kB in a model file)
     # A neuron answering several snapshots of one frame takes the azimuth of its best match (measured against
     # dropping such look-alikes: P of a cell 10 cm from its spot 0.970 median vs 0.933, at 20 cm 0.945 vs 0.767).
 

@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates
 
+from .fixed_structure import FixedStructure
 from .params import VisionParams
 
 
@@ -63,6 +64,7 @@ class LandmarkVision:
         self._uses = np.zeros(64, np.int64)
         self._n = 0
         self.dropped = 0  # new views not learned because max_landmarks neurons exist already
+        self.fixed = FixedStructure(p)  # what the camera sees of the robot itself: no focal points there
 
     @property
     def n(self) -> int:
@@ -99,9 +101,11 @@ class LandmarkVision:
         gy = cv2.convertScaleAbs(cv2.Sobel(padded, cv2.CV_16S, 0, 1, ksize=3), alpha=0.5)
         return cv2.add(gx, gy)
 
-    def focal_points(self, grad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def focal_points(self, grad: np.ndarray, exclude: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(columns in the unpadded panorama, rows, DoG responses) of the curvature points of most
-        contrast against their surroundings (``contrast_norm_px``), at sub-pixel positions.
+        contrast against their surroundings (``contrast_norm_px``), at sub-pixel positions; none where
+        ``exclude`` (unpadded panorama's shape, bool) is set: the robot's own structure.
 
         The DoG runs at full resolution and each peak is refined by a parabola through its neighbours:
         a robot that turns by a fraction of a column sees the same points moved by that fraction, so
@@ -126,6 +130,8 @@ class LandmarkVision:
         peaks[:half], peaks[-half:] = False, False  # a snapshot needs room above and below
         w = grad.shape[1] - 2 * self._pad
         peaks[:, : self._pad], peaks[:, self._pad + w:] = False, False  # the padding repeats the other end
+        if exclude is not None and exclude.shape == (grad.shape[0], w):
+            peaks[:, self._pad: self._pad + w] &= ~exclude
         rows, cols = np.divmod(np.flatnonzero(peaks), peaks.shape[1])  # (flat indices: ten times np.nonzero's speed)
         resp = dog[rows, cols]
         rank: np.ndarray = resp
@@ -245,7 +251,16 @@ class LandmarkVision:
                              f"{self.p.snapshot}-pixel snapshots")
         pano = _grey(pano)
         grad = self.gradient(pano)
-        cols, rows, _ = self.focal_points(grad)
+        exclude = None
+        if self.p.fixed_structure:
+            if learn:  # (learning off changes nothing: a replay or a probe asks the model as it is)
+                self.fixed.update(grad[:, self._pad: grad.shape[1] - self._pad], heading_deg)
+            exclude = self.fixed.mask()
+            if exclude is not None and exclude.shape == (grad.shape[0], grad.shape[1] - 2 * self._pad):
+                grad = self._neutralise(grad, exclude)
+            else:
+                exclude = None
+        cols, rows, _ = self.focal_points(grad, exclude)
         views = self.snapshots(grad, cols, rows)
         pairs, acts, match = self.recognise(views, learn)
         L, theta = np.zeros(self.n), np.zeros(self.n)
@@ -258,8 +273,22 @@ class LandmarkVision:
             theta[pairs[order, 1]] = az[order]
         return L, theta
 
+    def _neutralise(self, grad: np.ndarray, exclude: np.ndarray) -> np.ndarray:
+        """The padded gradient image with the robot's own structure replaced by each row's mean gradient
+        elsewhere: no edge of it is left to rank the world's points against (``contrast_norm_px``) or to fall
+        into their snapshots, where it would move across them as the robot turns."""
+        if getattr(self, "_excluded", None) is not exclude:  # the mask changes only when a frame is counted
+            padded = cv2.copyMakeBorder(exclude.view(np.uint8), 0, 0, self._pad, self._pad, cv2.BORDER_WRAP) * 255
+            self._excluded, self._masked, self._kept = exclude, padded, cv2.bitwise_not(padded)
+            self._n_kept = np.maximum(1, np.count_nonzero(self._kept, axis=1))
+        kept = cv2.bitwise_and(grad, self._kept)
+        total = cv2.reduce(kept, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S)[:, 0]
+        fill = np.ascontiguousarray(np.broadcast_to((total // self._n_kept).astype(np.uint8)[:, None], grad.shape))
+        return cv2.bitwise_or(kept, cv2.bitwise_and(fill, self._masked))
+
     def state(self) -> dict[str, np.ndarray]:
-        return {"prototypes": self.prototypes.copy(), "uses": self.uses.copy()}
+        fixed = {f"fixed_{k}": v for k, v in self.fixed.state().items()}
+        return {"prototypes": self.prototypes.copy(), "uses": self.uses.copy(), **fixed}
 
     def load_state(self, st: dict[str, np.ndarray]) -> None:
         protos = st["prototypes"].astype(np.float32)
@@ -268,6 +297,10 @@ class LandmarkVision:
         self._protos = np.vstack([protos, np.zeros((max(64, len(protos)), protos.shape[1]), np.float32)])
         self._uses = np.concatenate([st["uses"].astype(np.int64), np.zeros(max(64, len(protos)), np.int64)])
         self._n = len(protos)
+        if "fixed_counts" in st:  # (a model saved before the robot's own structure was counted has none)
+            self.fixed.load_state({k[len("fixed_"):]: v for k, v in st.items() if k.startswith("fixed_")})
+        else:
+            self.fixed = FixedStructure(self.p)
 
 
 def _grey(img: np.ndarray) -> np.ndarray:
