@@ -117,6 +117,7 @@ def test_memory_halves_and_parameters_are_checked():
     for i in range(9):
         assert fs.update(grad, 40.0 * i)
     assert fs.frames == 5 and int(fs.state()["counts"].max()) == 5  # halved at 8, then one more
+    assert not fs.update(grad, float("nan")) and fs.frames == 5  # no heading: not counted, nothing poisoned
     with pytest.raises(ValueError, match="fixed_memory_frames"):
         FixedStructure(VisionParams(fixed_memory_frames=300))
 

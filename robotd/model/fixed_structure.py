@@ -49,6 +49,8 @@ class FixedStructure:
         """Count one frame's gradient image (unpadded panorama, uint8) seen at ``heading_deg``. Returns
         whether it was counted: only after a turn of ``fixed_min_turn_deg`` since the last frame counted."""
         p = self.p
+        if not math.isfinite(heading_deg):  # no compass reading: no turn can be told
+            return False
         if self._counts is None or self._counts.shape != grad.shape:  # a first frame, or another camera
             self.reset(grad.shape)
         if self._last is not None and abs((heading_deg - self._last + 180.0) % 360.0 - 180.0) < p.fixed_min_turn_deg:
