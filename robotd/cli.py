@@ -170,7 +170,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder, joystick_timeout_s=cfg.robot.joystick_timeout_s,
-                    params=cfg.compass.model_params())
+                    params=cfg.compass.model_params(), mirror=cfg.camera.mirror())
     bus.map_provider = daemon.map_json
     daemon.bus = bus
     daemon.metrics = metrics

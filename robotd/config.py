@@ -21,7 +21,8 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or
                               # "abstract" (simulator only: exact landmark ids, with abstract_miss and
                               # abstract_azimuth_noise_deg as realistic noise); the old vision = true/false
-                              # is still read
+                              # is still read; mirror_width, mirror_height, mirror_cx, mirror_cy,
+                              # mirror_r_inner, mirror_r_outer: where the mirror sits in the frame (pixels)
     [zenoh]                   # listen, connect, config_file, publish_every, and [zenoh.extra] passed through
     [metrics]
     listen = ""               # "127.0.0.1:9108": a Prometheus /metrics endpoint ("" = none; robotd[metrics])
@@ -97,10 +98,25 @@ class CameraConfig:
     landmarks: str = "vision"
     abstract_miss: float = 0.0  # abstract mode: chance a visible landmark is not recognised in a cycle
     abstract_azimuth_noise_deg: float = 0.0  # abstract mode: noise on each landmark's azimuth
+    # where the mirror's image sits in the camera's frame (pixels; calibrate on the robot): the frame's size, the
+    # mirror's centre, and the radii the panorama is unwrapped between (inside r_inner the camera sees itself)
+    mirror_width: int = 640
+    mirror_height: int = 480
+    mirror_cx: float = 320.0
+    mirror_cy: float = 240.0
+    mirror_r_inner: float = 40.0
+    mirror_r_outer: float = 236.0
 
     @property
     def vision(self) -> bool:
         return self.landmarks == "vision"
+
+    def mirror(self):
+        """The vision stage's :class:`robotd.model.vision.MirrorParams` from these keys."""
+        from .model.vision import MirrorParams
+
+        return MirrorParams(self.mirror_width, self.mirror_height, self.mirror_cx, self.mirror_cy,
+                            self.mirror_r_inner, self.mirror_r_outer)
 
 
 @dataclass(frozen=True)
@@ -217,6 +233,17 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (0.0 <= cfg.camera.abstract_miss < 1.0, "camera", "abstract_miss", cfg.camera.abstract_miss, "in [0, 1)"),
         (cfg.camera.abstract_azimuth_noise_deg >= 0, "camera", "abstract_azimuth_noise_deg",
          cfg.camera.abstract_azimuth_noise_deg, ">= 0"),
+        (cfg.camera.mirror_width > 0 and cfg.camera.mirror_height > 0, "camera", "mirror_width",
+         (cfg.camera.mirror_width, cfg.camera.mirror_height), "> 0 with mirror_height (the frame's size, pixels)"),
+        (0 <= cfg.camera.mirror_cx <= cfg.camera.mirror_width, "camera", "mirror_cx", cfg.camera.mirror_cx,
+         f"in [0, mirror_width = {cfg.camera.mirror_width}]"),
+        (0 <= cfg.camera.mirror_cy <= cfg.camera.mirror_height, "camera", "mirror_cy", cfg.camera.mirror_cy,
+         f"in [0, mirror_height = {cfg.camera.mirror_height}]"),
+        (0 < cfg.camera.mirror_r_inner < cfg.camera.mirror_r_outer, "camera", "mirror_r_inner",
+         cfg.camera.mirror_r_inner, f"> 0 and below mirror_r_outer = {cfg.camera.mirror_r_outer}"),
+        (r.backend != "sim" or cfg.camera.mirror() == CameraConfig().mirror(), "camera", "mirror_cx",
+         {k: getattr(cfg.camera, k) for k in CameraConfig.__dataclass_fields__ if k.startswith("mirror_")},
+         "left as they are with the sim backend (its camera's mirror is fixed)"),
         (cfg.zenoh.publish_every >= 1, "zenoh", "publish_every", cfg.zenoh.publish_every, ">= 1"),
         (0 <= cfg.ros2.domain_id <= 232, "ros2", "domain_id", cfg.ros2.domain_id, "in [0, 232] (ROS_DOMAIN_ID)"),
         (cfg.ros2.distro in ROS2_DISTROS, "ros2", "distro", cfg.ros2.distro, f"one of {ROS2_DISTROS}"),

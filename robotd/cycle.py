@@ -130,13 +130,14 @@ class Cycle:
 
     @classmethod
     def create(cls, body: BodyGeometry, *, seed: int, vision: bool, params: ModelParams | None = None,
-               joystick_timeout: int = 0) -> Cycle:
-        """The one way the daemon, replay and the experiments build a robot's model."""
+               joystick_timeout: int = 0, mirror=None) -> Cycle:
+        """The one way the daemon, replay and the experiments build a robot's model. ``mirror``: where the
+        mirror sits in the camera's frame (:class:`robotd.model.vision.MirrorParams`; None: the default)."""
         lv = None
         if vision:
             from .model.vision import LandmarkVision
 
-            lv = LandmarkVision((params or ModelParams()).vision)
+            lv = LandmarkVision((params or ModelParams()).vision, mirror)
         return cls(Agent(body, params, rng=np.random.default_rng(seed), vision=lv), body.mm_per_pulse,
                    joystick_timeout)
 

@@ -86,7 +86,7 @@ class Daemon:
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None,
                  recorder: Recorder | None = None, joystick_timeout_s: float = 0.5,
-                 params: ModelParams | None = None) -> None:
+                 params: ModelParams | None = None, mirror=None) -> None:
         self.backend = backend
         self.name = name
         self.period = 1.0 / rate_hz
@@ -97,7 +97,7 @@ class Daemon:
             self.kernel = Cycle(agent, prof.mm_per_pulse, joystick)
         else:
             self.kernel = Cycle.create(body, seed=seed, vision=bool(getattr(backend, "vision", False)),
-                                       params=params, joystick_timeout=joystick)
+                                       params=params, joystick_timeout=joystick, mirror=mirror)
         self.agent = self.kernel.agent
         self.bus = bus
         self.notifier = notifier or Notifier()

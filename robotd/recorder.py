@@ -165,7 +165,7 @@ def replay(path: str, progress=None) -> dict:
 
     from firmware_protocol.profiles import get_profile
 
-    from .config import CompassConfig
+    from .config import CameraConfig, CompassConfig
     from .model.agent import BodyGeometry
 
     if not os.path.isfile(path):
@@ -184,8 +184,12 @@ def replay(path: str, progress=None) -> dict:
     # the compass tolerance the recorded daemon ran with (a recording from before it had one: the default)
     compass = CompassConfig(tolerance_deg=float(cfg.get("compass", {}).get("tolerance_deg",
                                                                            CompassConfig.tolerance_deg)))
+    # the mirror's place in the frame as recorded (a recording from before it was configurable: the default)
+    cam = cfg.get("camera", {})
+    mirror = CameraConfig(**{k: cam[k] for k in CameraConfig.__dataclass_fields__ if k.startswith("mirror_")
+                             and k in cam}).mirror()
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          params=compass.model_params(), joystick_timeout=Cycle.cycles_for(jt, rate))
+                          params=compass.model_params(), joystick_timeout=Cycle.cycles_for(jt, rate), mirror=mirror)
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:
             tmp.write(model)

@@ -131,3 +131,19 @@ def test_the_status_line_fits_the_terminal():
         out = cli.fitted(line, cols)
         assert len(out) == cols - 1 and "\n" not in out
     assert cli.fitted("short", 80) == "short".ljust(79)
+
+
+def test_the_mirror_is_configured_and_checked():
+    from robotd.config import from_dict
+
+    koala = {"backend": "koala", "port": "/dev/ttyUSB0"}
+    keys = {"mirror_width": 1280, "mirror_height": 960, "mirror_cx": 641.5, "mirror_cy": 478.0,
+            "mirror_r_inner": 80, "mirror_r_outer": 470}
+    m = from_dict({"robot": koala, "camera": keys}).camera.mirror()
+    assert (m.width, m.height, m.cx, m.cy, m.r_inner, m.r_outer) == (1280, 960, 641.5, 478.0, 80.0, 470.0)
+    with pytest.raises(ConfigError, match=r"\[camera\] mirror_r_inner"):
+        from_dict({"robot": koala, "camera": {"mirror_r_inner": 300}})
+    with pytest.raises(ConfigError, match=r"\[camera\] mirror_cx"):
+        from_dict({"robot": koala, "camera": {"mirror_cx": 700}})
+    with pytest.raises(ConfigError, match=r"\[camera\] mirror_cx .* sim backend"):
+        from_dict({"camera": {"mirror_cx": 330}})  # the simulator's camera is fixed

@@ -178,3 +178,21 @@ def test_look_alike_snapshots_of_one_frame_are_two_landmarks_each_keeping_its_ow
     best = {int(j): int(pairs[np.flatnonzero(pairs[:, 1] == j)][np.argmax(match[pairs[:, 1] == j]), 0])
             for j in set(pairs[:, 1].tolist())}
     assert best == {0: 0, 1: 1}
+
+
+def test_a_camera_with_another_frame_size_is_unwrapped_by_its_own_mirror(cam):
+    """The same view at twice the resolution, with the mirror placed accordingly ([camera] mirror_*), gives the
+    same panorama; a frame of a size the mirror is not placed in is refused, not sampled wrongly."""
+    import cv2
+
+    from robotd.model.vision import MirrorParams
+
+    frame = cam.render(1.4, 2.1, 0.7)
+    big = cv2.resize(frame, (1280, 960), interpolation=cv2.INTER_LINEAR)
+    m = MirrorParams()
+    # (pixel centres: x_big = 2 x + 0.5)
+    scaled = MirrorParams(1280, 960, 2 * m.cx + 0.5, 2 * m.cy + 0.5, 2 * m.r_inner, 2 * m.r_outer)
+    small, large = LandmarkVision().unwrap(frame), LandmarkVision(mirror=scaled).unwrap(big)
+    assert np.abs(small[:150].astype(int) - large[:150]).mean() < 3
+    with pytest.raises(ValueError, match="1280x960 frame.*640x480"):
+        LandmarkVision().process(big, 0.0)

@@ -88,6 +88,10 @@ class LandmarkVision:
 
     # -- image stages -------------------------------------------------------------------------------
     def unwrap(self, frame: np.ndarray) -> np.ndarray:
+        m = self.mirror
+        if frame.shape[:2] != (m.height, m.width):  # the maps would sample the wrong pixels, silently
+            raise ValueError(f"vision: a {frame.shape[1]}x{frame.shape[0]} frame, but the mirror is placed in a "
+                             f"{m.width}x{m.height} one ([camera] mirror_width, mirror_height, mirror_cx, ...)")
         gray = _grey(frame)
         # bilinear: nearest-pixel sampling makes the snapshots of a rotated view differ (measured)
         return cv2.remap(gray, self._maps[0], self._maps[1], cv2.INTER_LINEAR)
