@@ -42,7 +42,7 @@ from firmware_protocol.compass import FORMATS as COMPASS_FORMATS
 
 from .backends import BACKENDS as _BACKENDS
 from .errors import UsageError
-from .model.params import ModelParams, PlaceParams
+from .model.params import MirrorParams, ModelParams, PlaceParams
 
 BACKENDS = tuple(_BACKENDS)  # the registry in robotd.backends
 
@@ -100,21 +100,19 @@ class CameraConfig:
     abstract_azimuth_noise_deg: float = 0.0  # abstract mode: noise on each landmark's azimuth
     # where the mirror's image sits in the camera's frame (pixels; calibrate on the robot): the frame's size, the
     # mirror's centre, and the radii the panorama is unwrapped between (inside r_inner the camera sees itself)
-    mirror_width: int = 640
-    mirror_height: int = 480
-    mirror_cx: float = 320.0
-    mirror_cy: float = 240.0
-    mirror_r_inner: float = 40.0
-    mirror_r_outer: float = 236.0
+    mirror_width: int = MirrorParams.width
+    mirror_height: int = MirrorParams.height
+    mirror_cx: float = MirrorParams.cx
+    mirror_cy: float = MirrorParams.cy
+    mirror_r_inner: float = MirrorParams.r_inner
+    mirror_r_outer: float = MirrorParams.r_outer
 
     @property
     def vision(self) -> bool:
         return self.landmarks == "vision"
 
-    def mirror(self):
-        """The vision stage's :class:`robotd.model.vision.MirrorParams` from these keys."""
-        from .model.vision import MirrorParams
-
+    def mirror(self) -> MirrorParams:
+        """The vision stage's :class:`robotd.model.params.MirrorParams` from these keys."""
         return MirrorParams(self.mirror_width, self.mirror_height, self.mirror_cx, self.mirror_cy,
                             self.mirror_r_inner, self.mirror_r_outer)
 

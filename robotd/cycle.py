@@ -33,7 +33,7 @@ import numpy as np
 
 from .messages import Command, CycleRecord, DecisionView
 from .model.agent import Agent, BodyGeometry, Decision, Observation
-from .model.params import ModelParams
+from .model.params import MirrorParams, ModelParams
 
 
 @dataclass
@@ -130,9 +130,9 @@ class Cycle:
 
     @classmethod
     def create(cls, body: BodyGeometry, *, seed: int, vision: bool, params: ModelParams | None = None,
-               joystick_timeout: int = 0, mirror=None) -> Cycle:
+               joystick_timeout: int = 0, mirror: MirrorParams | None = None) -> Cycle:
         """The one way the daemon, replay and the experiments build a robot's model. ``mirror``: where the
-        mirror sits in the camera's frame (:class:`robotd.model.vision.MirrorParams`; None: the default)."""
+        mirror sits in the camera's frame (:class:`robotd.model.params.MirrorParams`; None: the default)."""
         lv = None
         if vision:
             from .model.vision import LandmarkVision

@@ -44,7 +44,7 @@ from .mapview import map_message
 from .messages import Command
 from .metrics import Metrics
 from .model.agent import Agent, BodyGeometry, Decision
-from .model.params import ModelParams
+from .model.params import MirrorParams, ModelParams
 from .seams import Backend, Bus, Recorder
 from .systemd import Notifier
 
@@ -86,7 +86,7 @@ class Daemon:
                  clock: Callable[[], float] = time.monotonic,
                  sleep: Callable[[float], None] | None = None, on_cycle: Callable[[dict], None] | None = None,
                  recorder: Recorder | None = None, joystick_timeout_s: float = 0.5,
-                 params: ModelParams | None = None, mirror=None) -> None:
+                 params: ModelParams | None = None, mirror: MirrorParams | None = None) -> None:
         self.backend = backend
         self.name = name
         self.period = 1.0 / rate_hz

@@ -21,6 +21,19 @@ from dataclasses import asdict, dataclass, field, replace
 
 
 @dataclass(frozen=True)
+class MirrorParams:
+    """Where the mirror's image sits in the camera frame, pixels (calibrate on the robot: ``[camera] mirror_*``);
+    the defaults are the simulator's camera (sim_backend/camera.py, MirrorGeometry)."""
+
+    width: int = 640
+    height: int = 480
+    cx: float = 320.0
+    cy: float = 240.0
+    r_inner: float = 40.0
+    r_outer: float = 236.0
+
+
+@dataclass(frozen=True)
 class VisionParams:
     pano_width: int = 1500  # section 2: a 1500 x 240 panorama unwrapped from the 640 x 480 image
     pano_height: int = 240

@@ -23,26 +23,13 @@ landmark neuron) and ``theta`` (azimuth per neuron, radians from north).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates
 
 from .fixed_structure import FixedStructure
-from .params import VisionParams
-
-
-@dataclass(frozen=True)
-class MirrorParams:
-    """Where the mirror's image sits in the camera frame (calibrate on the robot)."""
-
-    width: int = 640
-    height: int = 480
-    cx: float = 320.0
-    cy: float = 240.0
-    r_inner: float = 40.0
-    r_outer: float = 236.0
+from .params import MirrorParams, VisionParams
 
 
 def unwrap_maps(m: MirrorParams, pano_w: int, pano_h: int) -> tuple[np.ndarray, np.ndarray]:
