@@ -94,7 +94,7 @@ class VisionParams:
     # near it. So there the gradient is also replaced by its row's mean elsewhere (vision.py: _neutralise).
     # Measured with three 2-degree supports drawn in (python bench/struts.py: one cell per reference panorama,
     # 60 references, 80 queries, an exact compass; one / two / four rooms): the nearest reference wins 20-40 cm
-    # away 70 / 72.5 / 81.25 % with it, 52.5 / 70 / 80 % without (the control), 68.75 / 67.5 / 85 % with no
+    # away 70 / 72.5 / 82.5 % with it, 52.5 / 70 / 80 % without (the control), 68.75 / 67.5 / 85 % with no
     # supports in view; ORB 48.75 / 73.75 / 83.75 % (60 / 81.25 / 88.75 without). Excluding the focal points
     # alone, the gradient left as it was: one room 52.5 % still. Exploring with them (robotd experiment
     # recognition --noise struts=3, one room, 10,000 cycles, against 55 cells clean): see the README. With no
