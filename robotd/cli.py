@@ -602,6 +602,44 @@ def cmd_config_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate_mirror(args: argparse.Namespace) -> int:
+    """Frames from the camera while the robot moves -> the [camera] mirror_* keys (robotd/mirror_fit.py)."""
+    from drivers.camera import Camera, parse_source
+
+    from .mirror_fit import MirrorFitError, as_toml, fit_mirror
+
+    try:
+        source = parse_source(args.source)
+    except ValueError as e:
+        raise UsageError(f"--source: {e}") from None
+    frames: list = []
+    seq = 0
+    deadline = time.monotonic() + args.timeout
+    with Camera(source, pace_file=False) as cam:
+        while len(frames) < args.frames and time.monotonic() < deadline:
+            f = cam.wait_frame(seq, timeout=0.5)
+            if f is None:
+                if cam.status().state == "ended":
+                    break
+                continue
+            seq = f.seq
+            frames.append(f.image)
+            if args.every_s > 0:
+                time.sleep(args.every_s)
+        status = cam.status()
+    if not frames:
+        raise UsageError(f"--source {args.source}: no frame in {args.timeout:g} s (camera {status.state}: "
+                         f"{status.reason or 'no reason given'})")
+    try:
+        fit = fit_mirror(frames)
+    except MirrorFitError as e:
+        raise UsageError(f"--source {args.source}: {e}") from None
+    print(f"# {fit.frames} frames; the rim's outline within {fit.outer_rms_px:.1f} px (rms) of the circle, the "
+          f"centre's within {fit.inner_rms_px:.1f} px")
+    print(as_toml(fit), end="")
+    return 0
+
+
 def cmd_stop_base(args: argparse.Namespace) -> int:
     """Open the port, send D,0,0, exit: the systemd ExecStopPost safety net."""
     from drivers import open_link
@@ -872,6 +910,13 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("file")
     chk.set_defaults(func=cmd_config_check)
 
+    cm = sub.add_parser("calibrate-mirror", help="where the mirror sits in the camera's frames: prints the [camera] "
+                                                 "mirror_* keys (take the frames while the robot moves)")
+    cm.add_argument("--source", required=True, help="the camera: an index, a path or a URL (as [camera] source)")
+    cm.add_argument("--frames", type=_at_least(1), default=30, help="frames to average (the inner radius needs ~20)")
+    cm.add_argument("--every-s", type=float, default=0.2, help="seconds between frames taken")
+    cm.add_argument("--timeout", type=float, default=30.0, help="give up after this many seconds")
+    cm.set_defaults(func=cmd_calibrate_mirror)
     sb = sub.add_parser("stop-base", help="send D,0,0 to a base and exit (for systemd ExecStopPost)")
     sb.add_argument("--port", required=True, help="device path, pyserial URL or can://IFACE/CH?tx=ID&rx=ID")
     sb.add_argument("--profile", default="koala", choices=sorted(PROFILES))
