@@ -239,7 +239,7 @@ def validate(cfg: Config, origin: str = "config") -> Config:
          f"in [0, mirror_height = {cfg.camera.mirror_height}]"),
         (0 < cfg.camera.mirror_r_inner < cfg.camera.mirror_r_outer, "camera", "mirror_r_inner",
          cfg.camera.mirror_r_inner, f"> 0 and below mirror_r_outer = {cfg.camera.mirror_r_outer}"),
-        (r.backend != "sim" or cfg.camera.mirror() == CameraConfig().mirror(), "camera", "mirror_cx",
+        (r.backend != "sim" or cfg.camera.mirror() == CameraConfig().mirror(), "camera", "mirror_*",
          {k: getattr(cfg.camera, k) for k in CameraConfig.__dataclass_fields__ if k.startswith("mirror_")},
          "left as they are with the sim backend (its camera's mirror is fixed)"),
         (cfg.zenoh.publish_every >= 1, "zenoh", "publish_every", cfg.zenoh.publish_every, ">= 1"),

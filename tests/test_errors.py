@@ -145,5 +145,5 @@ def test_the_mirror_is_configured_and_checked():
         from_dict({"robot": koala, "camera": {"mirror_r_inner": 300}})
     with pytest.raises(ConfigError, match=r"\[camera\] mirror_cx"):
         from_dict({"robot": koala, "camera": {"mirror_cx": 700}})
-    with pytest.raises(ConfigError, match=r"\[camera\] mirror_cx .* sim backend"):
+    with pytest.raises(ConfigError, match=r"\[camera\] mirror_\* .*'mirror_cx': 330.0.* sim backend"):
         from_dict({"camera": {"mirror_cx": 330}})  # the simulator's camera is fixed

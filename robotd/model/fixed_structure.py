@@ -66,7 +66,8 @@ class FixedStructure:
         h = math.radians(heading_deg)
         self._heading_sum += (math.cos(h), math.sin(h))
         self._last = float(heading_deg)
-        # made when first ready, then every REMAKE_EVERY frames counted (it changes slowly; making it costs ~0.5 ms)
+        # made again every REMAKE_EVERY frames counted once there is one (it changes slowly; making it costs ~0.5 ms),
+        # and at every frame counted while there is none (a frame is counted only after a turn: a few a second)
         if self.ready() and (self._n % REMAKE_EVERY == 0 or self._mask is None):
             self._mask = self._make()
         return True
