@@ -608,6 +608,8 @@ def cmd_calibrate_mirror(args: argparse.Namespace) -> int:
 
     from .mirror_fit import MirrorFitError, as_toml, fit_mirror
 
+    if not args.every_s >= 0 or not args.timeout > 0:
+        raise UsageError(f"--every-s {args.every_s:g} --timeout {args.timeout:g}: need every-s >= 0 and timeout > 0")
     try:
         source = parse_source(args.source)
     except ValueError as e:

@@ -120,6 +120,10 @@ def test_memory_halves_and_parameters_are_checked():
     assert not fs.update(grad, float("nan")) and fs.frames == 5  # no heading: not counted, nothing poisoned
     with pytest.raises(ValueError, match="fixed_memory_frames"):
         FixedStructure(VisionParams(fixed_memory_frames=300))
+    with pytest.raises(ValueError, match=r"vision.fixed_share = 0.0: must be in \(0, 1\]"):
+        FixedStructure(VisionParams(fixed_share=0.0))  # (every pixel would be the robot's)
+    with pytest.raises(ValueError, match="vision.fixed_max_resultant"):
+        FixedStructure(VisionParams(fixed_max_resultant=1.5))
 
 
 def test_the_camera_draws_its_supports_and_the_noise_option_names_them(world):

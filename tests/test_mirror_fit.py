@@ -71,3 +71,5 @@ def test_the_command_prints_the_config_keys(walk, tmp_path, capsys):
     assert abs(cx - MirrorParams().cx) < 0.5
     assert cli.main(["calibrate-mirror", "--source", str(tmp_path / "none_%03d.png"), "--timeout", "2"]) == 2
     assert "no frame" in capsys.readouterr().err
+    assert cli.main(["calibrate-mirror", "--source", "0", "--timeout", "-1"]) == 2
+    assert "timeout > 0" in capsys.readouterr().err

@@ -35,6 +35,12 @@ class FixedStructure:
             raise ValueError(f"vision.fixed_memory_frames = {p.fixed_memory_frames} and fixed_min_frames = "
                              f"{p.fixed_min_frames}: expected 0 < min_frames <= memory_frames / 2, memory <= 255 "
                              f"(the counts are 8-bit)")
+        for name, ok, want in (("fixed_gradient", 0 <= p.fixed_gradient < 255, "in [0, 255) (8-bit gradient)"),
+                               ("fixed_share", 0 < p.fixed_share <= 1, "in (0, 1]"),
+                               ("fixed_min_turn_deg", 0 <= p.fixed_min_turn_deg <= 180, "in [0, 180] degrees"),
+                               ("fixed_max_resultant", 0 <= p.fixed_max_resultant <= 1, "in [0, 1]")):
+            if not ok:
+                raise ValueError(f"vision.{name} = {getattr(p, name)!r}: must be {want}")
         self._counts: np.ndarray | None = None  # (rows, cols) uint8: frames in which the pixel's gradient was strong
         self._n = 0  # frames counted
         self._heading_sum = np.zeros(2)  # sum of (cos, sin) of the counted frames' headings
