@@ -92,8 +92,15 @@ def test_an_agent_with_vision_learns_places_from_frames(cam, tmp_path):
 
 def test_bad_images_are_refused_by_what_is_wrong_with_them():
     v = LandmarkVision()
-    with pytest.raises(ValueError, match="uint8"):
-        v.process(np.zeros((240, 1500), np.float32), 0.0, is_panorama=True)
+    for bad, said in ((np.full((240, 1500), np.nan, np.float32), "NaN"),
+                      (np.full((240, 1500), -1.0), r"\[-1, -1\]"),
+                      (np.full((240, 1500), 300.0), r"\[300, 300\]"),
+                      (np.full((240, 1500), 1000, np.int32), r"int32 image.*\[1000, 1000\]"),
+                      (np.zeros((2, 240, 1500, 3), np.uint8), "shape"),
+                      (np.zeros((240, 1500), complex), "complex")):
+        with pytest.raises(ValueError, match=said):
+            v.process(bad, 0.0, is_panorama=True)
+    assert v.n == 0  # nothing was learned from them
     with pytest.raises(ValueError, match="too small"):
         v.process(np.zeros((20, 1500), np.uint8), 0.0, is_panorama=True)
     with pytest.raises(ValueError, match="channels"):
@@ -196,3 +203,19 @@ def test_a_camera_with_another_frame_size_is_unwrapped_by_its_own_mirror(cam):
     assert np.abs(small[:150].astype(int) - large[:150]).mean() < 3
     with pytest.raises(ValueError, match="1280x960 frame.*640x480"):
         LandmarkVision().process(big, 0.0)
+
+
+def test_a_photograph_read_as_floats_or_16_bits_gives_the_landmarks_of_its_8_bit_pixels(cam):
+    """A check on photographs may read or resize them with another library: floats in [0, 1] (scikit-image),
+    floats in [0, 255], 16-bit pixels. The same picture gives the same landmarks at the same azimuths."""
+    pano = cam.panorama(1.2, 2.0, 0.4, frame=3)
+    forms = {"uint8": pano, "float [0, 1]": pano / 255.0, "float32 [0, 255]": pano.astype(np.float32),
+             "uint16": pano.astype(np.uint16) * 257, "int64 [0, 255]": pano.astype(np.int64),
+             "BGR float [0, 1]": np.dstack([pano] * 3) / 255.0}
+    got = {}
+    for name, img in forms.items():
+        v = LandmarkVision()
+        got[name] = v.process(img, 30.0, learn=True, is_panorama=True)
+        assert v.n > 10, name
+    for name, (L, th) in got.items():
+        assert np.array_equal(L, got["uint8"][0]) and np.allclose(th, got["uint8"][1]), name

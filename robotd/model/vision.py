@@ -232,10 +232,7 @@ class LandmarkVision:
     def process(self, frame: np.ndarray, heading_deg: float, learn: bool = True,
                 is_panorama: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """A camera frame (or a panorama) and the compass heading -> (L, theta) per landmark neuron."""
-        frame = np.asarray(frame)
-        if frame.ndim not in (2, 3) or frame.dtype != np.uint8:
-            raise ValueError(f"vision: an image is a 2-D grey or 3-D BGR uint8 array, not {frame.dtype} "
-                             f"of shape {frame.shape}")
+        frame = as_8bit(frame)
         pano = frame if is_panorama else self.unwrap(frame)
         if pano.shape[0] < self.p.snapshot + 3 or pano.shape[1] < 2 * self.p.snapshot:
             raise ValueError(f"vision: a panorama of {pano.shape[1]}x{pano.shape[0]} is too small for "
@@ -292,6 +289,43 @@ class LandmarkVision:
             self.fixed.load_state({k[len("fixed_"):]: v for k, v in st.items() if k.startswith("fixed_")})
         else:
             self.fixed = FixedStructure(self.p)
+
+
+def as_8bit(img) -> np.ndarray:
+    """An image as the 8-bit array the stage works on, or a ValueError saying what is wrong with it.
+
+    uint8 as it is. A photograph read or resized by another library often arrives otherwise: floats in
+    [0, 1] (scikit-image, PIL's ``F`` mode divided by 255) are scaled to [0, 255], floats with a larger maximum
+    are taken as [0, 255]; 16-bit unsigned images (a machine-vision camera) keep their top 8 bits; other
+    integer or boolean arrays whose values fit [0, 255] are taken as they are. The gradient, the focal points'
+    contrast ranking and the binarised snapshots do not depend on the absolute scale, only on it being the
+    same image; refused: NaN or infinite pixels, negative values, and values no 8-bit reading covers."""
+    a = np.asarray(img)
+    if a.ndim not in (2, 3):
+        raise ValueError(f"vision: an image is a 2-D grey or 3-D BGR array, not one of shape {a.shape}")
+    if a.dtype == np.uint8:
+        return a
+    what = f"a {a.dtype} image of shape {a.shape}"
+    if a.size == 0:
+        raise ValueError(f"vision: {what} is empty")
+    if a.dtype == np.bool_:
+        return a.astype(np.uint8) * np.uint8(255)
+    if np.issubdtype(a.dtype, np.floating):
+        if not np.isfinite(a).all():
+            raise ValueError(f"vision: {what} has NaN or infinite pixels")
+        lo, hi = float(a.min()), float(a.max())
+        if lo < 0 or hi > 255:
+            raise ValueError(f"vision: {what} has values in [{lo:g}, {hi:g}]; floats in [0, 1] or [0, 255] expected")
+        scale = 255.0 if hi <= 1.0 else 1.0
+        return np.clip(np.rint(a * scale), 0, 255).astype(np.uint8)
+    if np.issubdtype(a.dtype, np.integer):
+        lo, hi = int(a.min()), int(a.max())
+        if lo >= 0 and hi <= 255:
+            return a.astype(np.uint8)
+        if a.dtype == np.uint16:
+            return (a >> 8).astype(np.uint8)
+        raise ValueError(f"vision: {what} has values in [{lo}, {hi}]; 8-bit ([0, 255]) or uint16 values expected")
+    raise ValueError(f"vision: {what}: grey or BGR pixels as uint8 (or floats, uint16) expected")
 
 
 def _grey(img: np.ndarray) -> np.ndarray:
