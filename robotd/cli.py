@@ -575,7 +575,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
     except Divergence as e:
         print(f"robotd replay: {args.file}: diverged at {e}", file=sys.stderr)
         return 1
-    print(f"robotd replay: {args.file}: {res['cycles']} cycles, wheel commands identical; "
+    same = ("identical" if res["max_wheel_difference"] == 0.0 else
+            f"the same to {res['max_wheel_difference']:.1g} m/s (another numpy, OpenCV or CPU rounds the last bits)")
+    print(f"robotd replay: {args.file}: {res['cycles']} cycles, wheel commands {same}; "
           f"{res['summary']['place_cells']} place cells, {res['summary']['transitions']} transitions")
     return 0
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import base64
 import contextlib
 import json
+import math
 import os
 import struct
 import time
@@ -123,6 +124,15 @@ class Recorder:
 # -- replay ------------------------------------------------------------------------------------------------
 
 
+# A replay gives the recorded wheel commands to within this (m/s). On the machine and libraries that recorded it
+# the model replays bit for bit; another numpy, OpenCV or CPU may round a transcendental function or a sum's
+# last bit otherwise (measured: robotd 0.1's recording, made with an earlier numpy, replays with numpy 2.4.6
+# 4e-15 m/s off at cycle 1). A Koala is sent its wheel speeds in whole units of 4.5 mm/s (a pulse of 0.045 mm
+# per 10 ms tick), so 1e-9 m/s is a difference no robot is sent, while another decision of the model (another
+# place, another target in the field) moves the wheels by millimetres a second or more.
+WHEEL_TOLERANCE_MPS = 1e-9
+
+
 class Divergence(RecordingError):
     def __init__(self, cycle: int, expected, actual) -> None:
         self.cycle, self.expected, self.actual = cycle, expected, actual
@@ -210,13 +220,14 @@ def replay(path: str, progress=None) -> dict:
         if probe:
             base.time_cycle_requests(probe)
     cycles = 0
+    stats = {"max_wheel_difference": 0.0}
     try:
-        cycles = _replay_cycles(path, kernel, base, progress)
+        cycles = _replay_cycles(path, kernel, base, progress, stats)
     finally:
         if base is not None:
             base.close()
     return {"cycles": cycles, "summary": kernel.agent.summary(), "backend": backend, "driver": base is not None,
-            "format": fmt}
+            "format": fmt, "max_wheel_difference": stats["max_wheel_difference"]}
 
 
 def _recorded_commands(r: dict) -> list[Command]:
@@ -224,7 +235,9 @@ def _recorded_commands(r: dict) -> list[Command]:
     return [Command(**{k: c[k] for k in fields if k in c and c[k] is not None}) for c in r.get("commands", [])]
 
 
-def _replay_cycles(path, kernel: Cycle, base, progress) -> int:
+def _replay_cycles(path, kernel: Cycle, base, progress, stats: dict) -> int:
+    """The recorded cycles through ``kernel`` (and the real driver against the recorded bytes when ``base``);
+    ``stats["max_wheel_difference"]``: the largest difference from a recorded wheel command (m/s)."""
     from drivers.errors import LinkLost, RequestFailed
     from sim_backend.replay import ReplayDivergence
 
@@ -248,8 +261,12 @@ def _replay_cycles(path, kernel: Cycle, base, progress) -> int:
                 raise Divergence(r["cycle"], [readings.encoders, readings.ir], list(got))
         out = kernel.step(r["cycle"], readings, _recorded_commands(r))
         expected = r["decision"]["wheels"]
-        if [float(w) for w in out.decision.wheels] != expected:
-            raise Divergence(r["cycle"], expected, list(out.decision.wheels))
+        wheels = [float(w) for w in out.decision.wheels]
+        same_shape = len(wheels) == len(expected)
+        diff = [abs(a - b) for a, b in zip(wheels, expected, strict=True)] if same_shape else [math.inf]
+        if max(diff, default=0.0) > WHEEL_TOLERANCE_MPS:
+            raise Divergence(r["cycle"], expected, wheels)
+        stats["max_wheel_difference"] = max(stats["max_wheel_difference"], *diff)
         if base is not None and out.wheels is not None:
             try:
                 base.set_speed(*out.wheels)

@@ -165,7 +165,7 @@ class PanoramicCamera:
         half = STRUT_WIDTH_DEG / 360.0 * gw / 2
         cover = np.zeros(gw, np.float32)
         for b in struts:
-            off = np.abs(np.mod(cols - b / 360.0 * gw + gw / 2, gw) - gw / 2)
+            off = np.abs(_signed_columns(cols, b / 360.0 * gw, gw))
             cover = np.maximum(cover, np.clip(half + 0.5 - off, 0.0, 1.0))
         return cover
 
@@ -264,7 +264,7 @@ class PanoramicCamera:
         g = self.geom
         centre = math.fmod(theta - azimuth, 2 * math.pi) % (2 * math.pi) / (2 * math.pi) * g.pano_width
         cols = np.arange(g.pano_width)
-        off = np.abs(np.mod(cols - centre + g.pano_width / 2, g.pano_width) - g.pano_width / 2)
+        off = np.abs(_signed_columns(cols, centre, g.pano_width))
         c = np.nonzero(off <= half_width / (2 * math.pi) * g.pano_width)[0]
         z = self.hc + 0.4 * self._tan_e  # heights seen at 0.4 m
         r = np.nonzero((z >= 0) & (z <= 1.7))[0]
@@ -310,7 +310,7 @@ class PanoramicCamera:
         centre = np.mod(theta - bearing[idx], 2 * np.pi) / (2 * np.pi) * gw  # (L,)
         half = np.arcsin(np.minimum(1.0, self.post_radius / dist[idx])) / (2 * np.pi) * gw
         cols = np.arange(gw)
-        off = np.abs(np.mod(cols[None, :] - centre[:, None] + gw / 2, gw) - gw / 2)  # (L, W) circular
+        off = np.abs(_signed_columns(cols[None, :], centre[:, None], gw))  # (L, W)
         if light is None:  # flat style: a post covers whole columns (the geometry tests count its pixels)
             overlap = (off <= np.maximum(half[:, None], 0.5)).astype(np.float32)
         else:  # photo: the fraction of each column's pixel the post covers (anti-aliased, as the walls)
@@ -339,7 +339,7 @@ class PanoramicCamera:
             values = self._post_pattern[tex[None, :], band]
         else:  # photo style: a photograph wrapped round the post
             k = nearest[shown]
-            signed = np.mod(cols[shown] - centre[k] + gw / 2, gw) - gw / 2
+            signed = _signed_columns(cols[shown], centre[k], gw)
             across = np.clip(signed / np.maximum(half[k], 0.5), -1.0, 1.0)
             uu = (np.arcsin(across) + math.pi / 2) * self.post_radius * TEXELS_PER_M + 61.0 * lm
             lev = textures.level_for(pd * self._pixel_angle * TEXELS_PER_M)[None, :]
@@ -386,6 +386,11 @@ class PanoramicCamera:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
         noise = None if self._noise is None else self._noise[frame % len(self._noise)]
         return cv2.cvtColor(self._expose(img, frame, noise), cv2.COLOR_GRAY2BGR)
+
+
+def _signed_columns(cols, centre, width: int):
+    """How far each column is from ``centre`` round the panorama, signed, in [-width / 2, width / 2)."""
+    return np.mod(cols - centre + width / 2, width) - width / 2
 
 
 def unwrap(image: np.ndarray, geometry: MirrorGeometry | None = None) -> np.ndarray:

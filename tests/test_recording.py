@@ -62,6 +62,29 @@ def test_a_different_decision_is_named_by_its_cycle(tmp_path):
     assert r.returncode == 1 and "cycle 42" in r.stderr
 
 
+@pytest.mark.parametrize("off, diverges", [(1e-12, False), (1e-6, True)])
+def test_a_replay_allows_the_last_bits_another_library_rounds_and_nothing_more(tmp_path, off, diverges):
+    """Another numpy or CPU rounds a last bit otherwise (recorder.WHEEL_TOLERANCE_MPS): a wheel command 1e-12 m/s
+    off replays, and says by how much; 1e-6 m/s off (a thousandth of the base's speed unit) is a divergence."""
+    class Nudged(Recorder):
+        def cycle(self, record):
+            if record.cycle == 42:
+                wheels = [w + off for w in record.decision.wheels]
+                record = dataclasses.replace(record, decision=DecisionView(wheels, record.decision.mode,
+                                                                           record.decision.place))
+            super().cycle(record)
+
+    path = tmp_path / "nudged.mcap"
+    record_sim(path, 60, recorder_cls=Nudged)
+    if diverges:
+        with pytest.raises(Divergence) as e:
+            replay(str(path))
+        assert e.value.cycle == 42
+    else:
+        res = replay(str(path))
+        assert res["cycles"] == 60 and 0.5 * off <= res["max_wheel_difference"] <= 2 * off
+
+
 def test_a_killed_recording_is_recovered(tmp_path):
     path, fixed = tmp_path / "cut.mcap", tmp_path / "fixed.mcap"
     env = dict(os.environ, PYTHONPATH=os.getcwd())
