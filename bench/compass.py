@@ -8,8 +8,11 @@ as a check reads it) beside the same cells read by their highest P (the control:
 beside the same cells without the tolerance (Eq. 1's azimuths as they are) and beside ORB (500 features, ratio
 test: it reads no compass, so its figure does not move with E).
 Figures: how often the right reference wins (the nearest one) and how often its P reaches RT at its own spot.
+Photographs are JPEGs, taken in whatever light there was: ``--jpeg Q`` saves every panorama (references and
+queries) as a JPEG of quality Q and reads it back; ``--light GAMMA,GAIN`` shows the queries in other light.
 
-    python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--off 20,40] [--world two-rooms] [--json]
+    python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--off 20,40] [--world two-rooms]
+                            [--jpeg 75] [--light 1.4,0.7] [--json]
 """
 
 from __future__ import annotations
@@ -50,6 +53,11 @@ def spread(free: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     return free[idx]
 
 
+# A wrong answer more than this from the right reference is a gross error (another part of the room or another
+# room), not a neighbour: the references are spread about 0.5 m apart (60 in 16-36 m^2)
+GROSS_M = 1.0
+
+
 def most_active(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
     """What a check reads: the cell of highest ``activity`` (the model's winner, or its best guess below RT)."""
     a = cells.activity(L, theta)
@@ -63,11 +71,24 @@ def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
     return int(np.argmax(cells.scores(L, theta)[0]))
 
 
+def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: float = 1.0) -> np.ndarray:
+    """A panorama as a photograph check may have it: in other light (``gamma``, then ``gain``), then saved as a
+    JPEG of ``jpeg_quality`` (100: not compressed) and read back."""
+    if (gamma, gain) != (1.0, 1.0):
+        pano = np.clip(255.0 * gain * (pano / 255.0) ** gamma, 0, 255).astype(np.uint8)
+    if jpeg_quality >= 100:
+        return pano
+    ok, buf = cv2.imencode(".jpg", pano, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+
+
 def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         off_cm: tuple[float, float] = (20.0, 40.0), struts: tuple[float, ...] = (),
-        vision_params: VisionParams | None = None) -> dict:
+        vision_params: VisionParams | None = None, jpeg_quality: int = 100,
+        light: tuple[float, float] = (1.0, 1.0)) -> dict:
     """``struts``: the camera's mirror supports drawn in every panorama (bearings, degrees); ``vision_params``:
-    the vision stage's parameters (default: ours)."""
+    the vision stage's parameters (default: ours); ``jpeg_quality``: every panorama saved as such a JPEG
+    (100: none); ``light``: (gamma, gain) of the queries' light against the references'."""
     cv2.setNumThreads(1)
     world = World.load(world_name)
     cam = PanoramicCamera(world, seed=5, struts=struts)
@@ -77,7 +98,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
     views, panos = [], []
     for k, (x, y) in enumerate(refs):
         th = rng.uniform(-np.pi, np.pi)
-        panos.append(cam.panorama(x, y, th, frame=k))
+        panos.append(photo(cam.panorama(x, y, th, frame=k), jpeg_quality))
         views.append(vision.process(panos[-1], heading(th), learn=True, is_panorama=True))
     peer = OrbPeer(panos)
     ours = PlaceCells(vision.n)
@@ -98,30 +119,41 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
             if world.clearance(np.array([[nx, ny]]))[0] >= 0.2:
                 break
         near = int(np.argmin(np.hypot(refs[:, 0] - nx, refs[:, 1] - ny)))
-        at = (k, cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i), heading(th))
-        off = (near, cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i), heading(th2))
+        at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i), jpeg_quality, *light),
+              heading(th))
+        off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i), jpeg_quality,
+                           *light), heading(th2))
         queries.append((at, off, float(q.choice([-1.0, 1.0]))))
+    def gross(taken: int, right: int) -> bool:
+        """A wrong answer that is no neighbour: the reference taken is more than GROSS_M from the right one."""
+        return bool(np.hypot(*(refs[taken] - refs[right])) > GROSS_M)
+
     orb_at = float(np.mean([peer.best(a[1]) == a[0] for a, _, _ in queries]))
-    orb_off = float(np.mean([peer.best(o[1]) == o[0] for _, o, _ in queries]))
+    orb_taken = [(peer.best(o[1]), o[0]) for _, o, _ in queries]
+    orb_off = float(np.mean([t == r for t, r in orb_taken]))
+    orb_gross = float(np.mean([gross(t, r) for t, r in orb_taken]))
     rt = ours.p.rt
     rows = []
     for err in errors:
         row: dict = {"compass_error_deg": err}
         for name, cells, answer in (("ours", ours, most_active), ("highest_p", ours, highest_p),
                                     ("no_tolerance", literal, most_active)):
-            win_at, rt_at, win_off = [], [], []
+            win_at, rt_at, win_off, gross_off = [], [], [], []
             for (k, pano, h), (near, pano2, h2), sign in queries:
                 view = vision.process(pano, h + sign * err, learn=False, is_panorama=True)
                 win_at.append(answer(cells, *view) == k)
                 rt_at.append(cells.activity(*view)[k] >= rt)
-                win_off.append(answer(cells, *vision.process(pano2, h2 + sign * err, learn=False,
-                                                             is_panorama=True)) == near)
+                taken = answer(cells, *vision.process(pano2, h2 + sign * err, learn=False, is_panorama=True))
+                win_off.append(taken == near)
+                gross_off.append(gross(taken, near))
             row[name] = {"right_at_spot": float(np.mean(win_at)), "rt_at_spot": float(np.mean(rt_at)),
-                         "right_off_spot": float(np.mean(win_off))}
+                         "right_off_spot": float(np.mean(win_off)), "gross_off_spot": float(np.mean(gross_off))}
         rows.append(row)
     return {"world": world_name, "references": n_refs, "queries": n_queries, "off_spot_cm": list(off_cm),
+            "jpeg_quality": jpeg_quality, "query_light_gamma_gain": list(light),
             "tolerance_deg": ours.p.compass_tolerance_deg, "rows": rows,
-            "peer_orb": {"right_at_spot": orb_at, "right_off_spot": orb_off}}
+            "gross_m": GROSS_M, "peer_orb": {"right_at_spot": orb_at, "right_off_spot": orb_off,
+                                             "gross_off_spot": orb_gross}}
 
 
 def main() -> int:
@@ -131,8 +163,18 @@ def main() -> int:
     ap.add_argument("--queries", type=int, default=80)
     ap.add_argument("--errors", default="0,4,8")
     ap.add_argument("--off", default="20,40", help="how far from a reference the off-spot queries are, cm: MIN,MAX")
+    ap.add_argument("--jpeg", type=int, default=100, help="every panorama saved as a JPEG of this quality (100: none)")
+    ap.add_argument("--light", default="1,1", help="the queries' light against the references': GAMMA,GAIN")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    if not 1 <= a.jpeg <= 100:
+        ap.error(f"--jpeg {a.jpeg}: a JPEG quality, 1 to 100")
+    try:
+        gamma, gain = (float(v) for v in a.light.split(","))
+    except ValueError:
+        ap.error(f"--light {a.light!r}: two numbers, GAMMA,GAIN (e.g. 1.4,0.7)")
+    if not (gamma > 0 and gain > 0):
+        ap.error(f"--light {a.light!r}: gamma and gain above 0")
     if a.refs < 2 or a.queries < 1:
         ap.error(f"--refs {a.refs} --queries {a.queries}: at least 2 references and 1 query")
     try:
@@ -145,13 +187,15 @@ def main() -> int:
         ap.error(f"--off {a.off!r}: two distances in cm, MIN,MAX (e.g. 20,40)")
     if not 0 <= lo <= hi:
         ap.error(f"--off {a.off!r}: 0 <= MIN <= MAX")
-    res = run(a.world, a.refs, a.queries, errors, (lo, hi))
+    res = run(a.world, a.refs, a.queries, errors, (lo, hi), jpeg_quality=a.jpeg, light=(gamma, gain))
     span = f"{lo:g}-{hi:g} cm"
     if a.json:
         print(json.dumps(res))
         return 0
+    taken = "" if a.jpeg == 100 else f", JPEG quality {a.jpeg}"
+    taken += "" if (gamma, gain) == (1.0, 1.0) else f", queries in other light (gamma {gamma:g}, gain {gain:g})"
     print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
-          f"{res['queries']} queries (right reference wins / P >= RT at its spot; right one {span} away)")
+          f"{res['queries']} queries{taken} (right reference wins / P >= RT at its spot; right one {span} away)")
     print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
           f"{'control: the highest P':>28}  {'without the tolerance':>28}")
     for r in res["rows"]:
@@ -161,6 +205,10 @@ def main() -> int:
     o = res["peer_orb"]
     print(f"  peer: ORB 500 + ratio test (no compass): {100 * o['right_at_spot']:5.1f} % at the spot, "
           f"{100 * o['right_off_spot']:5.1f} % {span} away")
+    ours_gross = " / ".join(f"{100 * r['ours']['gross_off_spot']:.1f}" for r in res["rows"])
+    errs = " / ".join(f"{r['compass_error_deg']:g}" for r in res["rows"])
+    print(f"  gross errors {span} away (the reference taken more than {res['gross_m']:g} m from the right one): "
+          f"ours {ours_gross} % (compass off {errs}°), ORB {100 * o['gross_off_spot']:.1f} %")
     return 0
 
 
