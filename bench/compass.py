@@ -9,10 +9,11 @@ beside the same cells without the tolerance (Eq. 1's azimuths as they are) and b
 test: it reads no compass, so its figure does not move with E).
 Figures: how often the right reference wins (the nearest one) and how often its P reaches RT at its own spot.
 Photographs are JPEGs, taken in whatever light there was: ``--jpeg Q`` saves every panorama (references and
-queries) as a JPEG of quality Q and reads it back; ``--light GAMMA,GAIN`` shows the queries in other light.
+queries) as a JPEG of quality Q and reads it back; ``--light GAMMA,GAIN`` shows the queries in other light;
+``--occluder``: a person 0.4 m away hides 40 degrees of each query.
 
     python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--off 20,40] [--world two-rooms]
-                            [--jpeg 75] [--light 1.4,0.7] [--json]
+                            [--jpeg 75] [--light 1.4,0.7] [--occluder] [--json]
 """
 
 from __future__ import annotations
@@ -85,10 +86,11 @@ def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: f
 def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         off_cm: tuple[float, float] = (20.0, 40.0), struts: tuple[float, ...] = (),
         vision_params: VisionParams | None = None, jpeg_quality: int = 100,
-        light: tuple[float, float] = (1.0, 1.0)) -> dict:
+        light: tuple[float, float] = (1.0, 1.0), occluder: bool = False) -> dict:
     """``struts``: the camera's mirror supports drawn in every panorama (bearings, degrees); ``vision_params``:
     the vision stage's parameters (default: ours); ``jpeg_quality``: every panorama saved as such a JPEG
-    (100: none); ``light``: (gamma, gain) of the queries' light against the references'."""
+    (100: none); ``light``: (gamma, gain) of the queries' light against the references'; ``occluder``: a person
+    0.4 m from the camera hides 40 degrees of every query, on a random side (the references are taken clear)."""
     cv2.setNumThreads(1)
     world = World.load(world_name)
     cam = PanoramicCamera(world, seed=5, struts=struts)
@@ -119,10 +121,11 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
             if world.clearance(np.array([[nx, ny]]))[0] >= 0.2:
                 break
         near = int(np.argmin(np.hypot(refs[:, 0] - nx, refs[:, 1] - ny)))
-        at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i), jpeg_quality, *light),
-              heading(th))
-        off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i), jpeg_quality,
-                           *light), heading(th2))
+        person = (q.uniform(0, 2 * np.pi), np.radians(20.0)) if occluder else None
+        at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i, occluder=person),
+                       jpeg_quality, *light), heading(th))
+        off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i, occluder=person),
+                           jpeg_quality, *light), heading(th2))
         queries.append((at, off, float(q.choice([-1.0, 1.0]))))
     def gross(taken: int, right: int) -> bool:
         """A wrong answer that is no neighbour: the reference taken is more than GROSS_M from the right one."""
@@ -150,7 +153,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
                          "right_off_spot": float(np.mean(win_off)), "gross_off_spot": float(np.mean(gross_off))}
         rows.append(row)
     return {"world": world_name, "references": n_refs, "queries": n_queries, "off_spot_cm": list(off_cm),
-            "jpeg_quality": jpeg_quality, "query_light_gamma_gain": list(light),
+            "jpeg_quality": jpeg_quality, "query_light_gamma_gain": list(light), "occluder": occluder,
             "tolerance_deg": ours.p.compass_tolerance_deg, "rows": rows,
             "gross_m": GROSS_M, "peer_orb": {"right_at_spot": orb_at, "right_off_spot": orb_off,
                                              "gross_off_spot": orb_gross}}
@@ -165,6 +168,7 @@ def main() -> int:
     ap.add_argument("--off", default="20,40", help="how far from a reference the off-spot queries are, cm: MIN,MAX")
     ap.add_argument("--jpeg", type=int, default=100, help="every panorama saved as a JPEG of this quality (100: none)")
     ap.add_argument("--light", default="1,1", help="the queries' light against the references': GAMMA,GAIN")
+    ap.add_argument("--occluder", action="store_true", help="a person hides 40 degrees of every query")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if not 1 <= a.jpeg <= 100:
@@ -187,13 +191,15 @@ def main() -> int:
         ap.error(f"--off {a.off!r}: two distances in cm, MIN,MAX (e.g. 20,40)")
     if not 0 <= lo <= hi:
         ap.error(f"--off {a.off!r}: 0 <= MIN <= MAX")
-    res = run(a.world, a.refs, a.queries, errors, (lo, hi), jpeg_quality=a.jpeg, light=(gamma, gain))
+    res = run(a.world, a.refs, a.queries, errors, (lo, hi), jpeg_quality=a.jpeg, light=(gamma, gain),
+              occluder=a.occluder)
     span = f"{lo:g}-{hi:g} cm"
     if a.json:
         print(json.dumps(res))
         return 0
     taken = "" if a.jpeg == 100 else f", JPEG quality {a.jpeg}"
     taken += "" if (gamma, gain) == (1.0, 1.0) else f", queries in other light (gamma {gamma:g}, gain {gain:g})"
+    taken += ", a person hiding 40° of each query" if a.occluder else ""
     print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
           f"{res['queries']} queries{taken} (right reference wins / P >= RT at its spot; right one {span} away)")
     print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
