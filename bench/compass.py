@@ -111,6 +111,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
             cells.learn_cell(L, t)
     # the same query poses and frames for every error: only the compass reading changes
     q = np.random.default_rng(100)
+    sides = np.random.default_rng(200)
     queries = []
     for i in range(n_queries):
         k = int(q.integers(n_refs))
@@ -121,7 +122,8 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
             if world.clearance(np.array([[nx, ny]]))[0] >= 0.2:
                 break
         near = int(np.argmin(np.hypot(refs[:, 0] - nx, refs[:, 1] - ny)))
-        person = (q.uniform(0, 2 * np.pi), np.radians(20.0)) if occluder else None
+        # (its side drawn apart: the queries' poses and frames are the same with and without it, a paired test)
+        person = (sides.uniform(0, 2 * np.pi), np.radians(20.0)) if occluder else None
         at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i, occluder=person),
                        jpeg_quality, *light), heading(th))
         off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i, occluder=person),
