@@ -266,7 +266,7 @@ def _replay_cycles(path, kernel: Cycle, base, progress, stats: dict) -> int:
         diff = [abs(a - b) for a, b in zip(wheels, expected, strict=True)] if same_shape else [math.inf]
         if max(diff, default=0.0) > WHEEL_TOLERANCE_MPS:
             raise Divergence(r["cycle"], expected, wheels)
-        stats["max_wheel_difference"] = max(stats["max_wheel_difference"], *diff)
+        stats["max_wheel_difference"] = max([stats["max_wheel_difference"], *diff])
         if base is not None and out.wheels is not None:
             try:
                 base.set_speed(*out.wheels)

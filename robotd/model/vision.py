@@ -296,10 +296,11 @@ def as_8bit(img) -> np.ndarray:
 
     uint8 as it is. A photograph read or resized by another library often arrives otherwise: floats in
     [0, 1] (scikit-image, PIL's ``F`` mode divided by 255) are scaled to [0, 255], floats with a larger maximum
-    are taken as [0, 255]; 16-bit unsigned images (a machine-vision camera) keep their top 8 bits; other
-    integer or boolean arrays whose values fit [0, 255] are taken as they are. The gradient, the focal points'
-    contrast ranking and the binarised snapshots do not depend on the absolute scale, only on it being the
-    same image; refused: NaN or infinite pixels, negative values, and values no 8-bit reading covers."""
+    are taken as [0, 255]; integer arrays whose values fit [0, 255] are taken as they are (an 8-bit picture
+    cast to a wider type), a 16-bit unsigned image with larger values (a machine-vision camera) keeps its top 8
+    bits; booleans are 0 or 255. The gradient, the focal points' contrast ranking and the binarised snapshots
+    depend little on the absolute scale; refused: NaN or infinite pixels, negative values, and values no 8-bit
+    reading covers."""
     a = np.asarray(img)
     if a.ndim not in (2, 3):
         raise ValueError(f"vision: an image is a 2-D grey or 3-D BGR array, not one of shape {a.shape}")
