@@ -85,6 +85,17 @@ class VisionParams:
     # 0.977 (median; 10th percentile 0.92) and its best look-alike among ~1,000 snapshots of spots more than 1 m
     # away at 0.95, inside this margin: identities alone tell little, the azimuths (window, g_d) do the rest.
     # At recognition, 0.08 / 0.12 gave the same winner at two headings 80 / 83 % against 79 % (300 spots, n.s.)
+    # Each interpretation counts in Eq. 1 as a landmark of its own, so a snapshot of a repeated texture, with more
+    # of them, weighs more in l_k and in the sum than a distinct one. Tried (2026-12-23, scratch copy): each of a
+    # cell's focal points counted once ("32 (landmark, azimuth) pairs", section 2), found when any of its
+    # interpretations is found near its azimuth, l_k the number of focal points it learned (24 against 34
+    # neurons, median). Explored anew (recognition --cycles 10000, seed 1; one room / two rooms): 44 / 91 cells
+    # against 57 / 118, second half 6.8 / 36 % against 10.5 / 39 %, the same winner 81.5 / 82 % against 77.5 /
+    # 83.5 %, but the winner learned within 50 cm 91 / 87 % against 96.5 / 89.5 % (P 50 cm away 0.97 against
+    # 0.92 / 0.82: wider fields, fewer cells, as pruning gives); with the person in view 85 cells against 44
+    # (x1.93; as it is x2.18). The photograph check (bench/compass.py, 20-40 cm, compass exact / 8 degrees off):
+    # 68.75 / 72.5 / 77.5 % against 68.75 / 67.5 / 85 in one / two / four rooms, 66.25 / 71.25 / 76.25 against 62.5
+    # / 67.5 / 81.25: no better on the whole. Not taken.
     max_landmarks: int = 4096
     fixed_structure: bool = True  # chosen: focal points are not taken on what the camera sees of the robot itself
     # (its mirror's supports, a mast, cables: fixed_structure.py), found as the pixels whose gradient is strong in
