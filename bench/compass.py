@@ -10,10 +10,11 @@ test: it reads no compass, so its figure does not move with E).
 Figures: how often the right reference wins (the nearest one) and how often its P reaches RT at its own spot.
 Photographs are JPEGs, taken in whatever light there was: ``--jpeg Q`` saves every panorama (references and
 queries) as a JPEG of quality Q and reads it back; ``--light GAMMA,GAIN`` shows the queries in other light;
-``--occluder``: a person 0.4 m away hides 40 degrees of each query.
+``--occluder``: a person 0.4 m away hides 40 degrees of each query; ``--blur SIGMA``: the queries are out of
+focus or taken moving (a Gaussian blur of SIGMA panorama pixels; the references are sharp, as from a tripod).
 
     python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--off 20,40] [--world two-rooms]
-                            [--jpeg 75] [--light 1.4,0.7] [--occluder] [--json]
+                            [--jpeg 75] [--light 1.4,0.7] [--occluder] [--blur 1.5] [--json]
 """
 
 from __future__ import annotations
@@ -72,11 +73,17 @@ def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
     return int(np.argmax(cells.scores(L, theta)[0]))
 
 
-def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: float = 1.0) -> np.ndarray:
-    """A panorama as a photograph check may have it: in other light (``gamma``, then ``gain``), then saved as a
-    JPEG of ``jpeg_quality`` (100: not compressed) and read back."""
+def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: float = 1.0,
+          blur: float = 0.0) -> np.ndarray:
+    """A panorama as a photograph check may have it: in other light (``gamma``, then ``gain``), out of focus
+    (a Gaussian blur of ``blur`` pixels), then saved as a JPEG of ``jpeg_quality`` (100: not compressed) and read
+    back. (Relit pixels are rounded: truncating them darkened every one by half a grey level on average.)"""
     if (gamma, gain) != (1.0, 1.0):
-        pano = np.clip(255.0 * gain * (pano / 255.0) ** gamma, 0, 255).astype(np.uint8)
+        pano = np.clip(np.rint(255.0 * gain * (pano / 255.0) ** gamma), 0, 255).astype(np.uint8)
+    if blur > 0:
+        m = int(np.ceil(4 * blur))  # the panorama wraps round: blurred with its other end beside each edge
+        wide = cv2.copyMakeBorder(pano, 0, 0, m, m, cv2.BORDER_WRAP)
+        pano = np.ascontiguousarray(cv2.GaussianBlur(wide, (0, 0), blur, borderType=cv2.BORDER_REFLECT)[:, m:-m])
     if jpeg_quality >= 100:
         return pano
     ok, buf = cv2.imencode(".jpg", pano, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
@@ -86,11 +93,12 @@ def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: f
 def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         off_cm: tuple[float, float] = (20.0, 40.0), struts: tuple[float, ...] = (),
         vision_params: VisionParams | None = None, jpeg_quality: int = 100,
-        light: tuple[float, float] = (1.0, 1.0), occluder: bool = False) -> dict:
+        light: tuple[float, float] = (1.0, 1.0), occluder: bool = False, blur: float = 0.0) -> dict:
     """``struts``: the camera's mirror supports drawn in every panorama (bearings, degrees); ``vision_params``:
     the vision stage's parameters (default: ours); ``jpeg_quality``: every panorama saved as such a JPEG
     (100: none); ``light``: (gamma, gain) of the queries' light against the references'; ``occluder``: a person
-    0.4 m from the camera hides 40 degrees of every query, on a random side (the references are taken clear)."""
+    0.4 m from the camera hides 40 degrees of every query, on a random side (the references are taken clear);
+    ``blur``: the queries blurred by a Gaussian of this many pixels (the references sharp)."""
     cv2.setNumThreads(1)
     world = World.load(world_name)
     cam = PanoramicCamera(world, seed=5, struts=struts)
@@ -125,9 +133,9 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         # (its side drawn apart: the queries' poses and frames are the same with and without it, a paired test)
         person = (sides.uniform(0, 2 * np.pi), np.radians(20.0)) if occluder else None
         at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i, occluder=person),
-                       jpeg_quality, *light), heading(th))
+                       jpeg_quality, *light, blur), heading(th))
         off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i, occluder=person),
-                           jpeg_quality, *light), heading(th2))
+                           jpeg_quality, *light, blur), heading(th2))
         queries.append((at, off, float(q.choice([-1.0, 1.0]))))
     def gross(taken: int, right: int) -> bool:
         """A wrong answer that is no neighbour: the reference taken is more than GROSS_M from the right one."""
@@ -156,6 +164,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         rows.append(row)
     return {"world": world_name, "references": n_refs, "queries": n_queries, "off_spot_cm": list(off_cm),
             "jpeg_quality": jpeg_quality, "query_light_gamma_gain": list(light), "occluder": occluder,
+            "query_blur_px": blur,
             "tolerance_deg": ours.p.compass_tolerance_deg, "rows": rows,
             "gross_m": GROSS_M, "peer_orb": {"right_at_spot": orb_at, "right_off_spot": orb_off,
                                              "gross_off_spot": orb_gross}}
@@ -171,8 +180,11 @@ def main() -> int:
     ap.add_argument("--jpeg", type=int, default=100, help="every panorama saved as a JPEG of this quality (100: none)")
     ap.add_argument("--light", default="1,1", help="the queries' light against the references': GAMMA,GAIN")
     ap.add_argument("--occluder", action="store_true", help="a person hides 40 degrees of every query")
+    ap.add_argument("--blur", type=float, default=0.0, help="the queries blurred by a Gaussian of SIGMA pixels")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    if not 0 <= a.blur <= 20:
+        ap.error(f"--blur {a.blur:g}: a Gaussian's sigma in pixels, 0 to 20")
     if not 1 <= a.jpeg <= 100:
         ap.error(f"--jpeg {a.jpeg}: a JPEG quality, 1 to 100")
     try:
@@ -194,7 +206,7 @@ def main() -> int:
     if not 0 <= lo <= hi:
         ap.error(f"--off {a.off!r}: 0 <= MIN <= MAX")
     res = run(a.world, a.refs, a.queries, errors, (lo, hi), jpeg_quality=a.jpeg, light=(gamma, gain),
-              occluder=a.occluder)
+              occluder=a.occluder, blur=a.blur)
     span = f"{lo:g}-{hi:g} cm"
     if a.json:
         print(json.dumps(res))
@@ -202,6 +214,7 @@ def main() -> int:
     taken = "" if a.jpeg == 100 else f", JPEG quality {a.jpeg}"
     taken += "" if (gamma, gain) == (1.0, 1.0) else f", queries in other light (gamma {gamma:g}, gain {gain:g})"
     taken += ", a person hiding 40° of each query" if a.occluder else ""
+    taken += f", queries blurred ({a.blur:g} px)" if a.blur else ""
     print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
           f"{res['queries']} queries{taken} (right reference wins / P >= RT at its spot; right one {span} away)")
     print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
