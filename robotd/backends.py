@@ -25,12 +25,13 @@ class SimBackend:
     kind = "sim"
 
     def __init__(self, world: str = "one-room", profile: str = "koala", seed: int = 0, vision: bool = False,
-                 deadman_s: float = 0.5, *, sim=None, index: int = 0, noise=None) -> None:
+                 deadman_s: float = 0.5, *, sim=None, index: int = 0, noise=None, camera: dict | None = None) -> None:
         """One simulated robot; ``sim``/``index``: animat ``index`` of a shared (batched) simulation, whose
-        clock the caller advances once per cycle for all of them."""
+        clock the caller advances once per cycle for all of them; ``camera``: the simulated camera's options
+        (``sim_backend.camera.PanoramicCamera``: exposure_s, noise_sd, ...)."""
         from sim_backend.backend import Simulation
 
-        self.sim = sim if sim is not None else Simulation(world, profile, 1, seed=seed, noise=noise)
+        self.sim = sim if sim is not None else Simulation(world, profile, 1, seed=seed, noise=noise, camera=camera)
         self.index = index
         self.profile = self.sim.profile
         self.base = self.sim.base(index, deadman_s=deadman_s or None)

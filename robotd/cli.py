@@ -42,7 +42,7 @@ def make_backend(cfg):
         noise = BodyNoise(detect_probability=1.0 - cfg.camera.abstract_miss,
                           azimuth_noise_deg=cfg.camera.abstract_azimuth_noise_deg)
         return SimBackend(r.world, "koala", seed=r.seed, vision=cfg.camera.vision, deadman_s=b.deadman_s,
-                          noise=noise)
+                          noise=noise, camera={"exposure_s": cfg.camera.exposure_ms / 1000.0})
     compass = camera = None
     if cfg.compass.port:
         from drivers.compass import Compass
@@ -170,7 +170,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder, joystick_timeout_s=cfg.robot.joystick_timeout_s,
-                    params=cfg.compass.model_params(), mirror=cfg.camera.mirror())
+                    params=cfg.camera.model_params(cfg.compass.model_params()), mirror=cfg.camera.mirror())
     bus.map_provider = daemon.map_json
     daemon.bus = bus
     daemon.metrics = metrics
@@ -990,7 +990,7 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--poses", type=_at_least(1), default=200, help="new poses asked after the exploration")
     rc.add_argument("--noise", default=None, metavar="K=V,...",
                     help="degraded sensing: miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,"
-                         "compass_deg=5,struts=3 (any subset); the clean run is made too and compared")
+                         "compass_deg=5,struts=3,exposure_ms=20 (any subset); the clean run is made too and compared")
     rc.add_argument("--json", action="store_true")
     rc.set_defaults(func=cmd_experiment)
     fs = exp_sub.add_parser("field", help="the neural field's merge, bifurcation and hysteresis for two inputs "

@@ -22,7 +22,9 @@ the file; ``robotd config check FILE`` prints the effective configuration.
                               # "abstract" (simulator only: exact landmark ids, with abstract_miss and
                               # abstract_azimuth_noise_deg as realistic noise); the old vision = true/false
                               # is still read; mirror_width, mirror_height, mirror_cx, mirror_cy,
-                              # mirror_r_inner, mirror_r_outer: where the mirror sits in the frame (pixels)
+                              # mirror_r_inner, mirror_r_outer: where the mirror sits in the frame (pixels);
+                              # exposure_ms = 0: the camera's exposure time (0 = not known); with it, frames
+                              # taken while turning fast teach the model nothing (the simulator blurs them)
     [zenoh]                   # listen, connect, config_file, publish_every, and [zenoh.extra] passed through
     [metrics]
     listen = ""               # "127.0.0.1:9108": a Prometheus /metrics endpoint ("" = none; robotd[metrics])
@@ -106,10 +108,18 @@ class CameraConfig:
     mirror_cy: float = MirrorParams.cy
     mirror_r_inner: float = MirrorParams.r_inner
     mirror_r_outer: float = MirrorParams.r_outer
+    # the camera's exposure time, ms (0: not known): a frame is exposed while the robot turns, and one smeared by
+    # more than vision.max_blur_columns teaches the model nothing (model.params.VisionParams.exposure_ms); the
+    # simulator's camera smears its frames by it
+    exposure_ms: float = 0.0
 
     @property
     def vision(self) -> bool:
         return self.landmarks == "vision"
+
+    def model_params(self, mp: ModelParams) -> ModelParams:
+        """``mp`` with this camera's exposure time (the daemon's and its replay's)."""
+        return replace(mp, vision=replace(mp.vision, exposure_ms=float(self.exposure_ms)))
 
     def mirror(self) -> MirrorParams:
         """The vision stage's :class:`robotd.model.params.MirrorParams` from these keys."""
@@ -229,6 +239,8 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (r.backend == "sim" or cfg.camera.landmarks == "vision", "camera", "landmarks", cfg.camera.landmarks,
          '"vision" on a robot (abstract landmarks exist only in the simulator)'),
         (0.0 <= cfg.camera.abstract_miss < 1.0, "camera", "abstract_miss", cfg.camera.abstract_miss, "in [0, 1)"),
+        (0.0 <= cfg.camera.exposure_ms <= 500.0, "camera", "exposure_ms", cfg.camera.exposure_ms,
+         "in [0, 500] (milliseconds; 0 = not known)"),
         (cfg.camera.abstract_azimuth_noise_deg >= 0, "camera", "abstract_azimuth_noise_deg",
          cfg.camera.abstract_azimuth_noise_deg, ">= 0"),
         (cfg.camera.mirror_width > 0 and cfg.camera.mirror_height > 0, "camera", "mirror_width",

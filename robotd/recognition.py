@@ -30,7 +30,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -46,7 +46,9 @@ class Perturbation:
     (grey levels), ``occluder`` puts a person beside the robot (moving to a new side every 100 cycles),
     ``lamp`` lights the room from one side, this much brighter there and darker opposite (the side changes
     every 500 cycles: the light of another time of day), ``struts`` draws that many supports of the camera's
-    mirror in every frame (evenly spaced; what a real omnidirectional camera sees of itself).
+    mirror in every frame (evenly spaced; what a real omnidirectional camera sees of itself), ``exposure_ms``
+    is the camera's exposure time: a frame taken while the robot turns is smeared along the panorama by the
+    angle turned meanwhile (a camera indoors exposes for 10-30 ms).
     Abstract: ``miss`` is the chance a visible landmark is not recognised, ``azimuth_deg`` the noise
     on its azimuth. Both: ``compass_deg``, the compass errs by up to this much depending on the heading
     (its deviation curve: this amplitude times the sine of the true heading), in the exploration and in
@@ -60,6 +62,7 @@ class Perturbation:
     lamp: float = 0.0
     compass_deg: float = 0.0
     struts: int = 0
+    exposure_ms: float = 0.0
 
     @property
     def clean(self) -> bool:
@@ -67,7 +70,8 @@ class Perturbation:
 
     @classmethod
     def parse(cls, text: str | None) -> Perturbation:
-        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,compass_deg=5,struts=3`` (any subset)."""
+        """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,compass_deg=5,struts=3,exposure_ms=20``
+        (any subset)."""
         from .errors import UsageError
 
         if not text:
@@ -84,7 +88,7 @@ class Perturbation:
                 raise UsageError(f"--noise: {key}={val!r} is not a number") from None
             limits = {"miss": (0.0, 0.99), "gain": (0.0, 0.9), "sensor_sd": (0.0, 100.0), "occluder": (0.0, 1.0),
                       "azimuth_deg": (0.0, 180.0), "lamp": (0.0, 0.9), "compass_deg": (0.0, 90.0),
-                      "struts": (0.0, 8.0)}[key]
+                      "struts": (0.0, 8.0), "exposure_ms": (0.0, 500.0)}[key]
             if not limits[0] <= x <= limits[1]:
                 raise UsageError(f"--noise: {key}={x:g} is outside [{limits[0]:g}, {limits[1]:g}]")
             if key == "struts" and x != int(x):
@@ -125,8 +129,10 @@ def _rig(world: str, vision: bool, seed: int, noise: Perturbation, params: Model
 
     from .experiments import SimRig, exploring
 
+    if vision and noise.exposure_ms:  # the model knows its camera's exposure (VisionParams.max_blur_columns)
+        params = replace(params, vision=replace(params.vision, exposure_ms=noise.exposure_ms))
     camera = {"noise_sd": noise.sensor_sd, "gain_jitter": noise.gain, "post_miss": noise.miss,
-              "struts": strut_bearings(noise.struts)} if vision else None
+              "struts": strut_bearings(noise.struts), "exposure_s": noise.exposure_ms / 1000.0} if vision else None
     body = (BodyNoise(compass_deviation_deg=noise.compass_deg) if vision else
             BodyNoise(detect_probability=1.0 - noise.miss, azimuth_noise_deg=noise.azimuth_deg,
                       compass_deviation_deg=noise.compass_deg))

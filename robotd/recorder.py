@@ -195,11 +195,13 @@ def replay(path: str, progress=None) -> dict:
     compass = CompassConfig(tolerance_deg=float(cfg.get("compass", {}).get("tolerance_deg",
                                                                            CompassConfig.tolerance_deg)))
     # the mirror's place in the frame as recorded (a recording from before it was configurable: the default)
+    # and the camera's exposure time (before it was known: 0, every frame taken as a still one)
     cam = cfg.get("camera", {})
-    mirror = CameraConfig(**{k: cam[k] for k in CameraConfig.__dataclass_fields__ if k.startswith("mirror_")
-                             and k in cam}).mirror()
+    camera = CameraConfig(**{k: cam[k] for k in CameraConfig.__dataclass_fields__
+                             if (k.startswith("mirror_") or k == "exposure_ms") and k in cam})
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          params=compass.model_params(), joystick_timeout=Cycle.cycles_for(jt, rate), mirror=mirror)
+                          params=camera.model_params(compass.model_params()),
+                          joystick_timeout=Cycle.cycles_for(jt, rate), mirror=camera.mirror())
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:
             tmp.write(model)

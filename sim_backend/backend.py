@@ -181,9 +181,12 @@ class SimCamera:
 
     def latest(self) -> Frame:
         if self._cache is None or self._cache.t != self.sim.t:
-            x, y, th = self.sim.animats.pose[self.index]
+            a = self.sim.animats
+            x, y, th = a.pose[self.index]
             self._seq += 1
-            img = self.sim.camera_model().render(x, y, th, frame=self._seq, occluder=self.occluder)
+            left, right = a.wheels[self.index]  # the frame is taken as the robot moves (PanoramicCamera.exposure_s)
+            img = self.sim.camera_model().render(x, y, th, frame=self._seq, occluder=self.occluder,
+                                                 turn_rate=float(right - left) / a.profile.wheel_base_m)
             self._cache = Frame(img, self.sim.t, self._seq, time.time())
         return self._cache
 

@@ -148,3 +148,27 @@ def test_texture_samples_on_a_grid_equal_the_same_samples_one_by_one():
     assert grid.shape == u.shape and grid.dtype == np.uint8
     assert np.array_equal(grid.ravel(), flat)
     assert grid.std() > 5  # textured, not a constant
+
+
+def test_a_frame_taken_while_turning_is_the_mean_of_the_views_passed():
+    # motion blur: over the exposure the panorama slides along its columns by the angle turned; the frame
+    # must be the mean of the scenes seen at those headings (rendered here one by one), not the still view
+    w = World.load("one-room")
+    cam = PanoramicCamera(w, exposure_s=0.02)
+    x, y, th = 1.4, 2.3, 0.6
+    still = cam.scene(x, y, th)
+    for rate in (0.6, 2.5):  # rad/s: 2.9 and 11.9 columns in 20 ms
+        turned = rate * cam.exposure_s
+        heads = th + ((np.arange(64) + 0.5) / 64 - 0.5) * turned
+        passed = np.mean([cam.scene(x, y, h) for h in heads], axis=0)
+        blurred = cam.motion_blur(still, rate)
+        assert blurred.shape == still.shape and blurred.dtype == still.dtype
+        assert np.abs(blurred - passed).mean() < 0.25 * np.abs(still - passed).mean()
+        assert blurred.mean() == pytest.approx(still.mean(), rel=1e-4)  # light is spread, not lost
+    assert cam.motion_blur(still, -2.5) == pytest.approx(cam.motion_blur(still, 2.5))  # either way round
+    assert cam.motion_blur(still, 0.1) is still  # under a column in the exposure: the still view
+    sharp = PanoramicCamera(w)  # no exposure time given: a turning robot's frames are still ones
+    assert np.array_equal(sharp.render(x, y, th, frame=2, turn_rate=2.5), sharp.render(x, y, th, frame=2))
+    assert not np.array_equal(cam.render(x, y, th, frame=2, turn_rate=2.5), cam.render(x, y, th, frame=2))
+    with pytest.raises(ValueError, match="exposure_s"):
+        PanoramicCamera(w, exposure_s=-0.01)

@@ -161,6 +161,29 @@ def test_a_vision_run_replays_from_its_recorded_frames(tmp_path):
     assert res["cycles"] == 25 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
 
 
+def test_a_run_that_knows_its_cameras_exposure_replays_with_it(tmp_path):
+    # frames taken while turning fast teach nothing (VisionParams.max_blur_columns): the replay must know the
+    # recorded exposure too, or it would learn from them and diverge
+    from dataclasses import replace
+
+    from robotd.recorder import replay
+
+    cfg = Config()
+    cfg = replace(cfg, camera=replace(cfg.camera, exposure_ms=30.0))
+    path = tmp_path / "exposed.mcap"
+    ft = FakeTime()
+    rec = Recorder(str(path), config=cfg.as_dict(), seed=4)
+    d = Daemon(SimBackend("one-room", seed=4, vision=True, camera={"exposure_s": 0.03}), rate_hz=20, seed=4,
+               clock=ft.clock, sleep=ft.sleep, recorder=rec, params=cfg.camera.model_params(cfg.compass.model_params()))
+    d.start()
+    for _ in range(40):
+        d.cycle()
+    d.shutdown()
+    assert d.agent.blurred_frames > 0
+    res = replay(str(path))
+    assert res["cycles"] == 40 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
+
+
 def test_a_recording_without_the_runs_metadata_still_names_its_mode():
     from robotd.recorder import recorded_vision
 

@@ -55,6 +55,7 @@ def test_defaults_and_a_full_file(tmp_path):
         ("[robot]\nbackend = \"koala\"\n", r"\[robot\] port = '': must be set for a hardware backend"),
         ("[compass]\nformat = \"kvh\"\n", r"\[compass\] format = 'kvh'"),
         ("[compass]\ntolerance_deg = 60\n", r"\[compass\] tolerance_deg = 60.0: must be in \[0, 45\]"),
+        ("[camera]\nexposure_ms = -5\n", r"\[camera\] exposure_ms = -5.0: must be in \[0, 500\]"),
         ("[zenoh]\nlisten = \"tcp/x\"\n", r"\[zenoh\] listen = 'tcp/x': must be a list of strings"),
         ("[robot\n", "not valid TOML"),
     ],
@@ -64,6 +65,19 @@ def test_bad_config_names_the_key(tmp_path, text, match):
     p.write_text(text)
     with pytest.raises(C.ConfigError, match=match):
         C.load(p)
+
+
+def test_the_cameras_exposure_reaches_the_model_and_the_simulated_camera(tmp_path):
+    from robotd.cli import make_backend
+
+    p = tmp_path / "c.toml"
+    p.write_text("[camera]\nexposure_ms = 20\n")
+    cfg = C.load(p)
+    mp = cfg.camera.model_params(cfg.compass.model_params())
+    assert mp.vision.exposure_ms == 20.0 and mp.place.compass_tolerance_deg == cfg.compass.tolerance_deg
+    backend = make_backend(cfg)
+    assert backend.sim.camera_model().exposure_s == pytest.approx(0.02)
+    assert C.Config().camera.model_params(C.Config().compass.model_params()).vision.exposure_ms == 0.0
 
 
 def test_config_check_command(tmp_path):

@@ -315,6 +315,24 @@ def test_a_new_cell_only_after_recruit_after_cycles_without_a_place():
         PlaceCells(3, PlaceParams(recruit_after=0))
 
 
+def test_a_frame_that_cannot_tell_a_new_place_does_not_count_towards_one():
+    # count=False (a frame smeared by a turn): it recognises as any other, but an unfamiliar one is no
+    # evidence of a new place: it neither adds to the frames in a row nor recruits
+    pc = PlaceCells(12, PlaceParams(recruit_after=3))
+    view, theta = np.zeros((1, 12)), np.zeros((1, 12))
+    view[0, :6], theta[0, :6] = 1.0, np.linspace(0.0, 6.0, 6)
+    for _ in range(2):
+        pc.recognise(view, theta)
+    for _ in range(4):
+        win, _, rec = pc.recognise(view, theta, learn=False, count=False)
+        assert win[0] == -1 and not rec[0]
+    assert pc.unrecognised[0] == 2 and pc.count[0] == 0
+    win, _, rec = pc.recognise(view, theta)  # the third that counts
+    assert win[0] == 0 and rec[0]
+    win, _, rec = pc.recognise(view, theta, learn=False, count=False)
+    assert win[0] == 0  # a smeared frame still recognises
+
+
 def test_the_current_place_holds_against_a_challenger_within_keep_margin():
     # (two cells learned 0.06 rad apart at every landmark: with no compass tolerance, which would take that out)
     pc = PlaceCells(3, PlaceParams(rt=0.9, d=1.0, min_landmarks=1, keep_margin=0.01, recruit_after=1,

@@ -151,6 +151,21 @@ def test_the_lamp_perturbation_lights_the_room_from_a_side():
             PanoramicCamera(rig.sim.world, lamp=bad)
 
 
+def test_the_exposure_perturbation_smears_the_frames_and_tells_the_model():
+    from robotd.errors import UsageError
+    from robotd.recognition import Perturbation, explore
+
+    p = Perturbation.parse("exposure_ms=20")
+    assert p.exposure_ms == 20.0 and not p.clean
+    with pytest.raises(UsageError, match="exposure_ms=900 is outside"):
+        Perturbation.parse("exposure_ms=900")
+    rig, _, _ = explore("one-room", True, 30, seed=1, noise=p)
+    agent = rig.kernels[0].agent
+    assert rig.sim.camera_model().exposure_s == pytest.approx(0.02) and agent.params.vision.exposure_ms == 20.0
+    clean, _, _ = explore("one-room", True, 1, seed=1)
+    assert clean.sim.camera_model().exposure_s == 0.0 and clean.kernels[0].agent.params.vision.exposure_ms == 0.0
+
+
 @pytest.mark.parametrize("compass_error_deg", [-6.0, 6.0])
 def test_the_place_survives_a_compass_off_by_a_few_degrees(world, compass_error_deg):
     """A compass indoors errs by several degrees, and differently at another heading: the cell learned with one

@@ -58,6 +58,22 @@ def test_sim_compass_camera_and_landmarks():
     assert set(ids) < set(sim.world.landmark_ids)  # the other room's landmarks are hidden
 
 
+def test_sim_camera_frames_blur_while_the_base_turns():
+    # with an exposure time the frame is taken as the robot moves: turning in place smears it along the
+    # panorama, standing still (or driving straight) does not
+    pose = np.array([[1.0, 1.0, 0.3]])
+    sims = {e: Simulation("one-room", poses=pose.copy(), camera={"exposure_s": e, "noise_sd": 0}) for e in (0.0, 0.03)}
+    still = {e: s.camera().latest().image.astype(float) for e, s in sims.items()}
+    for s in sims.values():
+        s.base(deadman_s=None).set_speed(-0.2, 0.2)  # in place, ~1.5 rad/s: ~11 panorama columns in 30 ms
+        s.animats.t += 0.05  # a new instant, the same pose: a new frame
+    turning = {e: s.camera().latest().image.astype(float) for e, s in sims.items()}
+    assert np.array_equal(turning[0.0], still[0.0])  # no exposure time: as sharp as a still frame
+    sharpness = {k: np.abs(np.diff(v[..., 0], axis=1)).mean() for k, v in (("still", still[0.03]),
+                                                                       ("turning", turning[0.03]))}
+    assert sharpness["turning"] < 0.9 * sharpness["still"]
+
+
 def test_real_koala_driver_moves_the_simulated_robot_in_a_preset(tmp_path, clock):
     world = World.load("two-rooms")
     body = WorldBody.in_world(KOALA, world, pose=(3.0, 3.3, 0.0))  # facing the dividing wall

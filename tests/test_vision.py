@@ -90,6 +90,46 @@ def test_an_agent_with_vision_learns_places_from_frames(cam, tmp_path):
     assert other.vision.n == agent.vision.n and np.array_equal(other.vision.prototypes, agent.vision.prototypes)
 
 
+def test_frames_taken_while_turning_fast_teach_nothing(cam):
+    # with the camera's exposure known, a frame exposed during a fast turn (the agent's own last wheel command)
+    # learns no landmark neuron and recruits no place, yet still recognises one; the control: the same frames
+    # with the exposure not known, or driven straight, teach as ever
+    from dataclasses import replace
+
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.params import ModelParams
+
+    mp = ModelParams()
+    exposed = replace(mp, vision=replace(mp.vision, exposure_ms=20.0))
+
+    def run(params, velocity, frames=8, agent=None):
+        agent = agent or Agent(body_of(KOALA), params=params, vision=LandmarkVision(params.vision))
+        agent.set_mode("velocity", velocity=velocity)
+        # turned 0.3 rad counter-clockwise a frame, the compass (clockwise from north) reads it
+        decs = [agent.step(Observation(i, (90.0 - math.degrees(0.3 * i)) % 360.0, (0, 0), np.zeros(16),
+                                       frame=cam.render(1.5, 2.0, 0.3 * i))) for i in range(frames)]
+        return agent, decs
+
+    spin = (0.0, 2.0)  # rad/s: 9.5 panorama columns in 20 ms, past max_blur_columns
+    fast, _ = run(exposed, spin)
+    assert fast.frame_blur_columns() == pytest.approx(2.0 * 0.02 / (2 * math.pi) * 1500, rel=0.05)
+    first = Agent(body_of(KOALA), vision=LandmarkVision())
+    first.step(Observation(0, 90.0, (0, 0), np.zeros(16), frame=cam.render(1.5, 2.0, 0.0)))
+    assert fast.blurred_frames == 7 and fast.places.count[0] == 0  # the first frame, before any turn: learned
+    assert np.array_equal(fast.vision.prototypes, first.vision.prototypes)  # no neuron added, none moved
+    assert np.array_equal(fast.vision.uses, first.vision.uses)
+    for control in (run(mp, spin)[0], run(exposed, (0.1, 0.0))[0]):  # exposure not known; driving straight
+        assert control.blurred_frames == 0 and control.places.count[0] >= 1
+        assert control.vision.uses.sum() > first.vision.uses.sum()
+    # a place learned standing still is still recognised while spinning on it, and nothing is added
+    still, _ = run(exposed, (0.0, 0.0), frames=5)
+    run(exposed, spin, frames=1, agent=still)  # (exposed while it still stood: learned; then it spins)
+    cells, uses = int(still.places.count[0]), still.vision.uses.copy()
+    _, decs = run(exposed, spin, frames=6, agent=still)
+    assert cells >= 1 and still.places.count[0] == cells and np.array_equal(still.vision.uses, uses)
+    assert still.blurred_frames == 6 and sum(d.place >= 0 for d in decs) >= 4
+
+
 def test_bad_images_are_refused_by_what_is_wrong_with_them():
     v = LandmarkVision()
     for bad, said in ((np.full((240, 1500), np.nan, np.float32), "NaN"),

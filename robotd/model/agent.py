@@ -107,6 +107,8 @@ class Agent:
         self.place = -1
         self._entered_by = -1  # the transition that led into the current place (-1: none known)
         self._last_enc: tuple[int, int] | None = None
+        self._last_wheels = (0.0, 0.0)  # the last wheel command (m/s): the frame now was exposed as it drove
+        self.blurred_frames = 0  # frames not learned from: taken while turning fast (VisionParams.max_blur_columns)
         self._holding = False  # holding still for want of a compass heading
         self._heading = 0.0
         self._explore_dir = float(self.rng.uniform(0, 2 * math.pi))
@@ -174,6 +176,7 @@ class Agent:
             if obs.heading_deg is None and self.mode != "stop" and not self._holding:
                 events.append("compass lost: holding")  # once when it starts, not every cycle it lasts
             self._holding = obs.heading_deg is None and self.mode != "stop"
+            self._last_wheels = (0.0, 0.0)
             return Decision((0.0, 0.0), self.mode, self.place, events=events)
         if self._holding:
             events.append("compass back: moving")
@@ -195,9 +198,11 @@ class Agent:
         # perception -> places -> transitions -> map (sections 3-6)
         dec = Decision((0.0, 0.0), self.mode, goal=active if self.mode == "goal" else None, events=events)
         full_before = self.vision is not None and self.vision.dropped > 0
-        view = self.perceive(obs)
+        sharp = self.frame_blur_columns() <= self.params.vision.max_blur_columns
+        self.blurred_frames += not sharp
+        view = self.perceive(obs, learn=self.learning and sharp)
         if view is not None:
-            self._recognise(view, obs, dec)
+            self._recognise(view, obs, dec, sharp)
         if self.vision is not None and self.vision.dropped and not full_before:  # said once: the map stops growing
             dec.events.append(f"landmark neurons full ({self.vision.n}): new views are no longer learned")
 
@@ -208,7 +213,18 @@ class Agent:
         self.field.step(inp)
         dec.target_deg = math.degrees(self.field.peak())
         dec.wheels, dec.turn_rate = self._wheels(heading, obs.ir, obs.on_source, active)
+        self._last_wheels = dec.wheels
         return dec
+
+    def frame_blur_columns(self) -> float:
+        """How many panorama columns the frame now is smeared by: the turn of the last wheel command over the
+        camera's exposure (``VisionParams.exposure_ms``; 0 when it is not known, or without a vision stage)."""
+        vp = self.params.vision
+        if self.vision is None or vp.exposure_ms <= 0:
+            return 0.0
+        left, right = self._last_wheels
+        turn = abs(right - left) / self.body.wheel_base_m * vp.exposure_ms / 1000.0
+        return turn / (2 * math.pi) * vp.pano_width
 
     def _odometry(self, enc: tuple[int, int], heading: float) -> None:
         if self._last_enc is not None:
@@ -257,11 +273,12 @@ class Agent:
         self._goal_track = None
         dec.events.append(f"{why}: exploring for {self._detour_until - cycle} cycles")
 
-    def perceive(self, obs: Observation) -> tuple[np.ndarray, np.ndarray] | None:
+    def perceive(self, obs: Observation, learn: bool | None = None) -> tuple[np.ndarray, np.ndarray] | None:
         """Section 2: the observation's landmarks as (L, theta) per landmark neuron, padded to the place
-        cells' width; None when there is nothing to see (camera lost). Vision learns only if learning is on."""
+        cells' width; None when there is nothing to see (camera lost). Vision learns only if ``learn`` (by
+        default: if learning is on)."""
         if obs.frame is not None and self.vision is not None:
-            L, th = self.vision.process(obs.frame, obs.heading_deg, learn=self.learning)
+            L, th = self.vision.process(obs.frame, obs.heading_deg, learn=self.learning if learn is None else learn)
         elif obs.landmark_ids is not None:
             L, th = self.abstract.encode(*obs.landmark_ids)
         elif obs.landmarks is not None:
@@ -273,16 +290,17 @@ class Agent:
         n = self.places.n_landmarks
         return np.pad(L, (0, n - len(L))), np.pad(th, (0, n - len(th)))
 
-    def _recognise(self, view, obs: Observation, dec: Decision) -> None:
-        self._enter(view, obs, dec)
+    def _recognise(self, view, obs: Observation, dec: Decision, sharp: bool = True) -> None:
+        self._enter(view, obs, dec, sharp)
         if (self.learning and self.params.motivation.source_places and obs.on_source is not None
                 and self.motivation.found(self.place, obs.on_source, self._entered_by)):
             dec.events.append(f"learned {obs.on_source} at transition {self._entered_by}")
 
-    def _enter(self, view, obs: Observation, dec: Decision) -> None:
-        """Sections 3-5: the winning place; entering a new one is a transition of the map."""
+    def _enter(self, view, obs: Observation, dec: Decision, sharp: bool = True) -> None:
+        """Sections 3-5: the winning place; entering a new one is a transition of the map. A frame smeared by
+        a turn (not ``sharp``) recognises places but recruits none (VisionParams.max_blur_columns)."""
         L, th = view
-        win, act, rec = self.places.recognise(L[None], th[None], learn=self.learning)
+        win, act, rec = self.places.recognise(L[None], th[None], learn=self.learning and sharp, count=sharp)
         w = int(win[0])
         dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
         if rec[0]:

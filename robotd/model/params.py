@@ -97,6 +97,23 @@ class VisionParams:
     # 68.75 / 72.5 / 77.5 % against 68.75 / 67.5 / 85 in one / two / four rooms, 66.25 / 71.25 / 76.25 against 62.5
     # / 67.5 / 81.25: no better on the whole. Not taken.
     max_landmarks: int = 4096
+    exposure_ms: float = 0.0  # the camera's exposure time ([camera] exposure_ms); 0: not known, every frame is
+    # taken as a still one. A frame is exposed while the robot moves, and a turn at w rad/s smears it along the
+    # panorama by w * exposure * pano_width / (2 pi) columns (the simulator renders it: PanoramicCamera.exposure_s)
+    max_blur_columns: float = 3.0  # chosen: with the exposure known, nothing is learned from a frame taken while
+    # the robot turned fast enough (its own last wheel command) to smear it by more than this: no landmark
+    # neuron, no prototype moved, no place cell, and it does not count towards recruit_after; it still
+    # recognises places. Measured (scratch probe, one / two rooms, 30 spots, a frame smeared by a turn against
+    # one taken standing still; of the still frame's 32 focal points, those found again within 1.5 px): 0.91 /
+    # 0.93 still (a new frame's noise), 0.91 / 0.93 at 1 column, 0.86 / 0.88 at 2, 0.83 / 0.85 at 3, 0.67 /
+    # 0.69 at 5, 0.35 / 0.41 at 8, while the snapshots taken stay known landmarks (97-100 %): up to 3 columns a
+    # smeared frame keeps nearly what noise keeps, beyond it the focal points go fast. (Exploring with 20 ms,
+    # |w| has a median of 0.21 rad/s, 0.63 at the 75th percentile: one frame in four is past 3 columns.)
+    # Then measured (recognition --noise exposure_ms=20 --cycles 10000, seed 1; one room / two rooms, against 57 /
+    # 118 cells clean): without this rule (max_blur_columns = 1e9, the control) 99 / 172 cells (x1.74 / x1.46),
+    # new poses recognised 98 / 95 %; with it 49 / 98 (x0.86 / x0.83), recognised 97 / 91 % (clean 100 / 95.5;
+    # 100 poses, ~3 points of standard error; two rooms is still growing at 10,000 cycles): a quarter of the
+    # frames teach nothing, so the map grows more slowly than a still camera's, not faster
     fixed_structure: bool = True  # chosen: focal points are not taken on what the camera sees of the robot itself
     # (its mirror's supports, a mast, cables: fixed_structure.py), found as the pixels whose gradient is strong in
     # nearly every frame while the world turns round the robot. Section 2's landmarks are the world's; a support's

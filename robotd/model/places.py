@@ -333,8 +333,11 @@ class PlaceCells:
         with P_k >= RT (first on a tie); -1 when none is at RT."""
         return compete(*self.scores(L, theta, b), self.p.rt)
 
-    def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False):
-        """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen.
+    def recognise(self, L: np.ndarray, theta: np.ndarray, learn: bool = True, clean: bool = False,
+                  count: bool | np.ndarray = True):
+        """One cycle for every agent. ``L``, ``theta``: (batch, n_landmarks); NaN/0 where unseen. ``count``
+        (per agent, or one for all) False: a frame that cannot tell a new place (smeared by a turn): it
+        recognises as any other, but where it recognises none it does not count towards ``recruit_after``.
 
         Returns ``winner`` (batch,) cell index (-1: no place: too few landmarks, or no cell at RT and
         not yet ``recruit_after`` such cycles in a row), ``activity`` (batch,) the winner's P (the best P
@@ -345,6 +348,7 @@ class PlaceCells:
         winner = np.full(self.batch, -1, dtype=np.int64)
         best = np.zeros(self.batch)
         recruit = np.zeros(self.batch, dtype=bool)
+        counts = np.broadcast_to(np.asarray(count, bool), (self.batch,))
         views = []
         for b in range(self.batch):
             fl, th = self._view(L[b], theta[b])
@@ -385,7 +389,7 @@ class PlaceCells:
                 continue
             # no place: a new one once this has lasted ``recruit_after`` cycles (PlaceParams: why);
             # until then the agent is in no recognised place (winner -1) and stays where it was
-            self.unrecognised[b] += 1
+            self.unrecognised[b] += bool(counts[b])
             self.challenger[b], self.challenges[b] = -1, 0  # (a challenge is cycles in a row)
             if learn and self.unrecognised[b] >= self.p.recruit_after:
                 recruit[b] = True
