@@ -684,6 +684,12 @@ def _report(args: argparse.Namespace, res: dict, fmt, draw) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from . import sweep as S
 
+    if args.noise and args.experiment != "recognition":
+        raise UsageError(f"--noise: only the recognition experiment takes degraded sensing, not {args.experiment}")
+    if args.noise:
+        from .recognition import Perturbation
+
+        Perturbation.parse(args.noise)  # a bad key or value is refused before any job starts
     params = [S.parse_param(p) for p in args.param]
     S.check_params(params, args.landmarks)
     worlds = [w.strip() for w in args.worlds.split(",") if w.strip()]
@@ -693,7 +699,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         World.load(w)  # an unknown world is refused before any job starts
     _check_writable_dir(args.out, f"--out {args.out}")
     jobs = S.jobs(args.experiment, worlds, params, args.seeds, landmarks=args.landmarks, cycles=args.cycles,
-                  animats=args.animats, trials=args.trials)
+                  animats=args.animats, trials=args.trials, noise=args.noise or "")
     results = S.sweep(jobs, args.out, S.executor(args.executor, args.workers),
                       log=lambda m: print(m, file=sys.stderr, flush=True))
     rows = S.summarise({j.name: results[j.name] for j in jobs})
@@ -1041,6 +1047,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--cycles", type=_at_least(2), default=50_000, help="exploration cycles a job")
     sw.add_argument("--animats", type=_at_least(1), default=10, help="table1: animats a job")
     sw.add_argument("--trials", type=_at_least(1), default=10, help="goals: starts per need")
+    sw.add_argument("--noise", default=None, metavar="K=V,...",
+                    help="recognition: degraded sensing, as recognition --noise (the clean run is made too)")
     sw.add_argument("--out", required=True, metavar="DIR", help="one JSON file a job, and summary.json")
     sw.add_argument("--executor", default=None, metavar="tcp://SCHEDULER:8786",
                     help="a Dask scheduler (robotd[cluster]); default: local processes")

@@ -88,11 +88,13 @@ class Job:
     cycles: int = 50_000
     animats: int = 10
     trials: int = 10
+    noise: str = ""  # recognition: degraded sensing (``recognition.Perturbation.parse``); "" clean
 
     @property
     def name(self) -> str:
         p = "_".join(f"{k}={v}" for k, v in self.params) or "defaults"
-        return f"{self.experiment}_{self.world}_{p}_seed{self.seed}"
+        noise = f"_noise={self.noise}" if self.noise else ""  # (a clean job's name as before: sweeps resume)
+        return f"{self.experiment}_{self.world}_{p}{noise}_seed{self.seed}"
 
 
 def jobs(experiment: str, worlds: list[str], params: list[tuple[str, list]], seeds: int, first_seed: int = 1,
@@ -134,12 +136,14 @@ def run_job(job: Job) -> dict:
         figures = {"nbp": float(np.mean(r["nbp"])), "nbt": float(np.mean(r["nbt"])),
                    "ratio": float(np.mean(r["ratio"]))}
     elif job.experiment == "recognition":
-        from .recognition import recognition
+        from .recognition import Perturbation, recognition
 
-        r = recognition(job.world, job.landmarks, job.cycles, job.seed, params=mp)
+        r = recognition(job.world, job.landmarks, job.cycles, job.seed, noise=Perturbation.parse(job.noise),
+                        params=mp)
         figures = {k: r[k] for k in ("place_cells", "transitions", "second_half_recruited",
                                      "second_half_on_covered_ground", "coverage_first_half", "recognised",
-                                     "same_winner", "rotation_p_median", "rotation_p_p5")
+                                     "same_winner", "rotation_p_median", "rotation_p_p5", "clean_place_cells",
+                                     "growth_over_clean")
                    if r.get(k) is not None}
         if r.get("winner_learned_within_50cm") is not None:  # None when no pose was recognised
             figures["winner_within_50cm"] = r["winner_learned_within_50cm"]
@@ -154,7 +158,7 @@ def run_job(job: Job) -> dict:
     else:
         raise UsageError(f"--experiment {job.experiment!r}: one of {EXPERIMENTS}")
     return {"job": job.name, "experiment": job.experiment, "world": job.world, "params": dict(job.params),
-            "seed": job.seed, "landmarks": job.landmarks, "cycles": job.cycles, "figures": figures}
+            "seed": job.seed, "landmarks": job.landmarks, "cycles": job.cycles, "noise": job.noise, "figures": figures}
 
 
 def goal_figures(r: dict) -> dict:
@@ -224,11 +228,13 @@ def summarise(results: dict[str, dict]) -> list[dict]:
     """Mean and std over seeds of every figure, per (world, parameter values)."""
     cells: dict[tuple, list[dict]] = {}
     for r in results.values():
-        key = (r["experiment"], r["world"], tuple(sorted(r["params"].items())))
+        key = (r["experiment"], r["world"], tuple(sorted(r["params"].items())), r.get("noise", ""))
         cells.setdefault(key, []).append(r["figures"])
     rows = []
-    for (experiment, world, params), figs in sorted(cells.items(), key=lambda kv: str(kv[0])):
+    for (experiment, world, params, noise), figs in sorted(cells.items(), key=lambda kv: str(kv[0])):
         row = {"experiment": experiment, "world": world, "params": dict(params), "seeds": len(figs)}
+        if noise:
+            row["noise"] = noise
         for k in dict.fromkeys(k for f in figs for k in f):  # every figure any seed has (in first-seen order)
             xs = np.array([f[k] for f in figs if f.get(k) is not None], float)
             row[k] = {"mean": float(xs.mean()), "std": float(xs.std())} if len(xs) else None
@@ -240,6 +246,7 @@ def format_summary(rows: list[dict]) -> str:
     lines = []
     for r in rows:
         p = ", ".join(f"{k}={v}" for k, v in r["params"].items()) or "defaults"
+        p += f"; noise {r['noise']}" if r.get("noise") else ""
         figs = "  ".join(f"{k} {v['mean']:.4g} ± {v['std']:.2g}" for k, v in r.items()
                          if isinstance(v, dict) and "mean" in v)
         lines.append(f"{r['experiment']} {r['world']} [{p}] ({r['seeds']} seeds): {figs}")

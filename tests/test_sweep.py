@@ -43,6 +43,28 @@ def test_parameters_are_read_as_their_fields_type_and_refused_by_name():
             S.check_params([S.parse_param(bad)], "vision")
 
 
+def test_a_recognition_job_under_degraded_sensing_reports_its_growth_over_the_clean_run():
+    # the control of a perturbation measured with a parameter changed (e.g. vision.max_blur_columns under
+    # exposure_ms): the sweep's jobs take --noise as recognition does
+    job = S.Job("recognition", "one-room", (("place.rt", 0.97),), 1, landmarks="abstract", cycles=300,
+                noise="miss=0.2")
+    assert job.name.endswith("_noise=miss=0.2_seed1")
+    assert S.Job("recognition", "one-room", (), 1).name == "recognition_one-room_defaults_seed1"  # clean: as before
+    r = S.run_job(job)
+    f = r["figures"]
+    assert r["noise"] == "miss=0.2" and f["clean_place_cells"] >= 1
+    assert f["growth_over_clean"] == pytest.approx(f["place_cells"] / f["clean_place_cells"])
+    rows = S.summarise({job.name: r})
+    assert rows[0]["noise"] == "miss=0.2" and "noise miss=0.2" in S.format_summary(rows)
+
+
+@pytest.mark.parametrize("extra,said", [(["--experiment", "goals", "--noise", "miss=0.1"], "only the recognition"),
+                                        (["--experiment", "recognition", "--noise", "blur=1"], "unknown key 'blur'")])
+def test_a_sweeps_noise_is_refused_before_any_job_runs(tmp_path, extra, said):
+    r = subprocess.run([*ROBOTD, *extra, "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and said in r.stderr and not (tmp_path / "s").exists()
+
+
 def test_goal_figures_are_read_from_the_goals_experiments_own_summary():
     from robotd.experiments import summarise_trials
 

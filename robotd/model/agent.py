@@ -157,6 +157,7 @@ class Agent:
         self.places.challenger[:], self.places.challenges[:] = -1, 0
         self.places.unrecognised[:] = 0
         self._last_enc = None
+        self._last_wheels = (0.0, 0.0)  # put down, not turning
         self.motor.reset()
         self.field.reset()
         self._anchor = (-1, self.poses.position.copy())

@@ -109,11 +109,12 @@ class VisionParams:
     # 0.69 at 5, 0.35 / 0.41 at 8, while the snapshots taken stay known landmarks (97-100 %): up to 3 columns a
     # smeared frame keeps nearly what noise keeps, beyond it the focal points go fast. (Exploring with 20 ms,
     # |w| has a median of 0.21 rad/s, 0.63 at the 75th percentile: one frame in four is past 3 columns.)
-    # Then measured (recognition --noise exposure_ms=20 --cycles 10000, seed 1; one room / two rooms, against 57 /
-    # 118 cells clean): without this rule (max_blur_columns = 1e9, the control) 99 / 172 cells (x1.74 / x1.46),
-    # new poses recognised 98 / 95 %; with it 49 / 98 (x0.86 / x0.83), recognised 97 / 91 % (clean 100 / 95.5;
-    # 100 poses, ~3 points of standard error; two rooms is still growing at 10,000 cycles): a quarter of the
-    # frames teach nothing, so the map grows more slowly than a still camera's, not faster
+    # Then measured (recognition --noise exposure_ms=20 --cycles 10000, seed 1; one / two / four rooms, against 57
+    # / 118 / 169 cells clean): without this rule (max_blur_columns = 1e9, the control) 99 / 172 / 246 cells (x1.74
+    # / x1.46 / x1.46), new poses recognised 98 / 95 / 88 %; with it 49 / 98 / 158 (x0.86 / x0.83 / x0.93),
+    # recognised 97 / 91 / 80 % (clean 100 / 95.5 / 82; 100 poses, ~3 points of standard error; two and four rooms
+    # still grow at 10,000 cycles): a quarter of the frames teach nothing, so the map grows more slowly than a
+    # still camera's, not faster
     fixed_structure: bool = True  # chosen: focal points are not taken on what the camera sees of the robot itself
     # (its mirror's supports, a mast, cables: fixed_structure.py), found as the pixels whose gradient is strong in
     # nearly every frame while the world turns round the robot. Section 2's landmarks are the world's; a support's
