@@ -217,8 +217,11 @@ class PanoramicCamera:
             self._floor = fr, r, textures.level_for(r * self._pixel_angle * TEXELS_PER_M * (1.0 + r / self.hc))
         return self._floor
 
-    def scene(self, x: float, y: float, theta: float, occluder=None, frame: int = 0) -> np.ndarray:
-        """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255).
+    def scene(self, x: float, y: float, theta: float, occluder=None, frame: int = 0,
+              turn_rate: float = 0.0) -> np.ndarray:
+        """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255); with an
+        exposure time, what the world shows is smeared by ``turn_rate`` (``motion_blur``), but not what turns with
+        the robot (the person beside it, the mirror's supports).
 
         Computed on whole (row, column) grids rather than on the gathered wall and floor pixels: a wall
         pixel's height and a floor pixel's ground distance are products of a row's elevation and a
@@ -260,6 +263,8 @@ class PanoramicCamera:
         self._draw_posts(pano, x, y, theta, d, light, frame)
         if self.lamp is not None:
             pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]
+        if self.exposure_s > 0 and turn_rate:
+            pano = self.motion_blur(pano, turn_rate)
         if occluder is not None:
             self._occlude(pano, theta, *occluder)
         return self._draw_struts(pano)
@@ -404,14 +409,11 @@ class PanoramicCamera:
 
     def render(self, x: float, y: float, theta: float, frame: int = 0, occluder=None,
                turn_rate: float = 0.0) -> np.ndarray:
-        """The circular 640x480 BGR image the camera delivers; ``turn_rate`` (rad/s) blurs it along the
-        panorama for the time of the exposure (``exposure_s``; none by default)."""
+        """The circular 640x480 BGR image the camera delivers; ``turn_rate`` (rad/s) blurs what the world
+        shows along the panorama for the time of the exposure (``exposure_s``; none by default; photo style)."""
         if self.style == "flat":
             return cv2.cvtColor(self.wrap(self.panorama(x, y, theta, frame)), cv2.COLOR_GRAY2BGR)
-        scene = self.scene(x, y, theta, occluder, frame)
-        if self.exposure_s > 0 and turn_rate:
-            scene = self.motion_blur(scene, turn_rate)
-        scene = self.footprint(scene)
+        scene = self.footprint(self.scene(x, y, theta, occluder, frame, turn_rate))
         img = self.wrap(np.clip(scene, 0, 255).astype(np.uint8))
         if self.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)

@@ -172,3 +172,20 @@ def test_a_frame_taken_while_turning_is_the_mean_of_the_views_passed():
     assert not np.array_equal(cam.render(x, y, th, frame=2, turn_rate=2.5), cam.render(x, y, th, frame=2))
     with pytest.raises(ValueError, match="exposure_s"):
         PanoramicCamera(w, exposure_s=-0.01)
+
+
+def test_what_turns_with_the_robot_is_not_smeared_by_its_turn():
+    # the mirror's supports (and a person walking beside it) keep their place in the panorama as the robot
+    # turns: only the world slides past during the exposure
+    from sim_backend.camera import STRUT_WIDTH_DEG
+
+    w = World.load("one-room")
+    cam = PanoramicCamera(w, exposure_s=0.03, struts=(90.0,))
+    x, y, th = 1.4, 2.3, 0.6
+    still, turning = cam.scene(x, y, th), cam.scene(x, y, th, turn_rate=2.0)  # 14 columns in 30 ms
+    centre = int(90.0 / 360.0 * G.pano_width)
+    half = int(STRUT_WIDTH_DEG / 360.0 * G.pano_width / 2) - 1
+    strut = slice(centre - half, centre + half + 1)
+    assert np.array_equal(turning[:, strut], still[:, strut])
+    world = slice(centre + 100, centre + 400)
+    assert np.abs(np.diff(turning[:, world], axis=1)).mean() < 0.7 * np.abs(np.diff(still[:, world], axis=1)).mean()
