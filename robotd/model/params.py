@@ -114,7 +114,9 @@ class VisionParams:
     # / x1.46 / x1.46), new poses recognised 98 / 95 / 88 %; with it 49 / 98 / 158 (x0.86 / x0.83 / x0.93),
     # recognised 97 / 91 / 80 % (clean 100 / 95.5 / 82; 100 poses, ~3 points of standard error; two and four rooms
     # still grow at 10,000 cycles): a quarter of the frames teach nothing, so the map grows more slowly than a
-    # still camera's, not faster
+    # still camera's, not faster. One room, 50,000 cycles, 200 poses (experiment sweep --experiment recognition
+    # --param vision.max_blur_columns=3,1e9 --noise exposure_ms=20): 154 cells against 68 clean without the rule
+    # (x2.26, 16.2 % in the second half), 64 with it (x0.94, 9.4 %), recognised 99 / 97 %
     fixed_structure: bool = True  # chosen: focal points are not taken on what the camera sees of the robot itself
     # (its mirror's supports, a mast, cables: fixed_structure.py), found as the pixels whose gradient is strong in
     # nearly every frame while the world turns round the robot. Section 2's landmarks are the world's; a support's
