@@ -128,6 +128,9 @@ def test_frames_taken_while_turning_fast_teach_nothing(cam):
     _, decs = run(exposed, spin, frames=6, agent=still)
     assert cells >= 1 and still.places.count[0] == cells and np.array_equal(still.vision.uses, uses)
     assert still.blurred_frames == 6 and sum(d.place >= 0 for d in decs) >= 4
+    for key, bad in (("exposure_ms", -1.0), ("max_blur_columns", float("nan"))):
+        with pytest.raises(ValueError, match=f"vision.{key}"):
+            Agent(body_of(KOALA), params=replace(mp, vision=replace(mp.vision, **{key: bad})), vision=LandmarkVision())
 
 
 def test_bad_images_are_refused_by_what_is_wrong_with_them():

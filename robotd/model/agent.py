@@ -86,6 +86,10 @@ class Agent:
     def __init__(self, body: BodyGeometry, params: ModelParams | None = None,
                  rng: np.random.Generator | None = None, vision=None) -> None:
         self.params = p = params or ModelParams()
+        if not 0.0 <= p.vision.exposure_ms <= 500.0:
+            raise ValueError(f"vision.exposure_ms={p.vision.exposure_ms} must be in [0, 500] (ms; 0: not known)")
+        if not p.vision.max_blur_columns >= 0.0:
+            raise ValueError(f"vision.max_blur_columns={p.vision.max_blur_columns} must be >= 0 (panorama columns)")
         self.vision = vision  # a LandmarkVision for camera frames; None: abstract landmarks only
         self.body = body
         self.rng = rng if rng is not None else np.random.default_rng(0)
