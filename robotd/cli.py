@@ -689,7 +689,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.noise:
         from .recognition import Perturbation
 
-        Perturbation.parse(args.noise)  # a bad key or value is refused before any job starts
+        Perturbation.parse(args.noise).check_mode(args.landmarks)  # refused before any job starts
     params = [S.parse_param(p) for p in args.param]
     S.check_params(params, args.landmarks)
     worlds = [w.strip() for w in args.worlds.split(",") if w.strip()]
@@ -754,6 +754,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         from . import recognition as R
 
         noise = R.Perturbation.parse(args.noise)
+        noise.check_mode(args.landmarks)
         res = R.recognition(world=args.world, landmarks=args.landmarks, cycles=args.cycles, seed=args.seed,
                             noise=noise, poses=args.poses,
                             progress=lambda c, n: print(f"  {c}/{args.cycles} cycles: {n} place cells",

@@ -68,6 +68,24 @@ class Perturbation:
     def clean(self) -> bool:
         return self == Perturbation()
 
+    # what each mode simulates: the camera's keys mean nothing to abstract landmarks, azimuth noise nothing to
+    # the vision stage (its azimuths come from the images)
+    VISION_ONLY = ("gain", "sensor_sd", "occluder", "lamp", "struts", "exposure_ms")
+    ABSTRACT_ONLY = ("azimuth_deg",)
+
+    def check_mode(self, landmarks: str) -> None:
+        """A UsageError naming the keys ``landmarks`` mode would ignore: a run that silently left them out would
+        report a growth over the clean run of about 1, as if the model were robust to them."""
+        from .errors import UsageError
+
+        default = Perturbation()
+        keys = self.VISION_ONLY if landmarks == "abstract" else self.ABSTRACT_ONLY
+        unused = [k for k in keys if getattr(self, k) != getattr(default, k)]
+        if unused:
+            raise UsageError(f"--noise: {', '.join(unused)} with {landmarks} landmarks: that mode does not simulate "
+                             f"{'it' if len(unused) == 1 else 'them'} (use --landmarks "
+                             f"{'vision' if landmarks == 'abstract' else 'abstract'})")
+
     @classmethod
     def parse(cls, text: str | None) -> Perturbation:
         """``miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,compass_deg=5,struts=3,exposure_ms=20``
@@ -288,6 +306,7 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
 def recognition(world: str = "one-room", landmarks: str = "vision", cycles: int = 50_000, seed: int = 1,
                 noise: Perturbation = Perturbation(), params: ModelParams | None = None, poses: int = 200,
                 progress=None) -> dict:
+    noise.check_mode(landmarks)
     t0 = time.perf_counter()
     vision = landmarks == "vision"
     rig, traj, half = explore(world, vision, cycles, seed, noise, params, progress)

@@ -57,6 +57,16 @@ def test_bad_noise_options_are_named(noise, says, capsys):
     assert says in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("landmarks,noise,says", [("abstract", "exposure_ms=20", "exposure_ms with abstract"),
+                                                   ("abstract", "miss=0.1,struts=3,lamp=0.4", "lamp, struts with"),
+                                                   ("vision", "azimuth_deg=2", "azimuth_deg with vision")])
+def test_noise_a_mode_does_not_simulate_is_refused_not_ignored(landmarks, noise, says, capsys):
+    # ignored, it would report a growth over the clean run of about 1: robust to what was never simulated
+    assert cli.main(["experiment", "recognition", "--landmarks", landmarks, "--cycles", "10", "--noise", noise]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err
+
+
 def test_a_recognition_run_needs_cycles_and_poses(capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["experiment", "recognition", "--cycles", "0"])
