@@ -184,9 +184,9 @@ class SimCamera:
             a = self.sim.animats
             x, y, th = a.pose[self.index]
             self._seq += 1
-            left, right = a.wheels[self.index]  # the frame is taken as the robot moves (PanoramicCamera.exposure_s)
+            # the frame is taken as the robot moves (PanoramicCamera.exposure_s)
             img = self.sim.camera_model().render(x, y, th, frame=self._seq, occluder=self.occluder,
-                                                 turn_rate=float(right - left) / a.profile.wheel_base_m)
+                                                 turn_rate=float(a.turn_rates()[self.index]))
             self._cache = Frame(img, self.sim.t, self._seq, time.time())
         return self._cache
 

@@ -88,6 +88,11 @@ class Animats:
     def set_wheels(self, left_right_mps: np.ndarray) -> None:
         self.wheels[:] = np.asarray(left_right_mps, dtype=float).reshape(self.n, 2)
 
+    def turn_rates(self, v_wheels: np.ndarray | None = None) -> np.ndarray:
+        """(n,) rad/s counter-clockwise of wheel speeds ``v_wheels`` (n, 2) m/s (default: the commanded ones)."""
+        v = self.wheels if v_wheels is None else v_wheels
+        return (v[:, 1] - v[:, 0]) / self.profile.wheel_base_m
+
     def step(self, dt: float) -> None:
         """Advance every animat by ``dt`` seconds at its commanded wheel speeds."""
         if dt <= 0:
@@ -100,7 +105,7 @@ class Animats:
             turned = turned * (1.0 + self.rng.normal(0.0, self.noise.encoder_noise, turned.shape))
         self.pulses += turned
         v = v_wheels.mean(axis=1)
-        w = (v_wheels[:, 1] - v_wheels[:, 0]) / self.profile.wheel_base_m
+        w = self.turn_rates(v_wheels)
         x, y, th = self.pose.T
         dth = w * dt
         # exact arc; the straight-line limit where |w| is tiny
