@@ -17,7 +17,9 @@ the file; ``robotd config check FILE`` prints the effective configuration.
 
     [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's), start_timeout_s
     [compass]                 # port ("" = none), format, mode, baudrate; tolerance_deg = 8.0: the compass
-                              # error the place cells take out of a view (about twice its stated accuracy)
+                              # error the place cells take out of a view (about twice its stated accuracy);
+                              # calibrate = true: the compass's deviation curve is measured by the camera
+                              # while the robot turns, and taken out once known (and over 2 degrees)
     [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or
                               # "abstract" (simulator only: exact landmark ids, with abstract_miss and
                               # abstract_azimuth_noise_deg as realistic noise); the old vision = true/false
@@ -44,7 +46,7 @@ from firmware_protocol.compass import FORMATS as COMPASS_FORMATS
 
 from .backends import BACKENDS as _BACKENDS
 from .errors import UsageError
-from .model.params import MirrorParams, ModelParams, PlaceParams
+from .model.params import CompassCalibrationParams, MirrorParams, ModelParams, PlaceParams
 
 BACKENDS = tuple(_BACKENDS)  # the registry in robotd.backends
 
@@ -84,11 +86,15 @@ class CompassConfig:
     # the compass error the place cells take out of a view (model.params.PlaceParams.compass_tolerance_deg):
     # about twice the compass's stated accuracy (a cell is learned with one reading, recognised with another)
     tolerance_deg: float = PlaceParams.compass_tolerance_deg
+    # the compass's deviation curve learned from the camera (model.compass_calibration)
+    calibrate: bool = CompassCalibrationParams.calibrate
 
     def model_params(self) -> ModelParams:
-        """The model's parameters with this compass's tolerance (the daemon's and its replay's)."""
+        """The model's parameters with this compass's tolerance and calibration (the daemon's and its
+        replay's)."""
         mp = ModelParams()
-        return replace(mp, place=replace(mp.place, compass_tolerance_deg=self.tolerance_deg))
+        return replace(mp, place=replace(mp.place, compass_tolerance_deg=self.tolerance_deg),
+                       compass=replace(mp.compass, calibrate=self.calibrate))
 
 
 LANDMARK_MODES = ("vision", "abstract")

@@ -192,8 +192,10 @@ def replay(path: str, progress=None) -> dict:
     # the joystick timeout as the recorded daemon counted it (absent before robotd had one: none)
     jt, rate = cfg["robot"].get("joystick_timeout_s", 0.0), cfg["robot"]["rate_hz"]
     # the compass tolerance the recorded daemon ran with (a recording from before it had one: the default)
-    compass = CompassConfig(tolerance_deg=float(cfg.get("compass", {}).get("tolerance_deg",
-                                                                           CompassConfig.tolerance_deg)))
+    # and whether it learned the compass's deviation (a recording from before it could: it did not)
+    rc = cfg.get("compass", {})
+    compass = CompassConfig(tolerance_deg=float(rc.get("tolerance_deg", CompassConfig.tolerance_deg)),
+                            calibrate=bool(rc.get("calibrate", False)))
     # the mirror's place in the frame as recorded (a recording from before it was configurable: the default)
     # and the camera's exposure time (before it was known: 0, every frame taken as a still one)
     cam = cfg.get("camera", {})

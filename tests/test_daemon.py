@@ -56,6 +56,7 @@ def test_defaults_and_a_full_file(tmp_path):
         ("[compass]\nformat = \"kvh\"\n", r"\[compass\] format = 'kvh'"),
         ("[compass]\ntolerance_deg = 60\n", r"\[compass\] tolerance_deg = 60.0: must be in \[0, 45\]"),
         ("[camera]\nexposure_ms = -5\n", r"\[camera\] exposure_ms = -5.0: must be in \[0, 500\]"),
+        ("[compass]\ncalibrate = 1\n", r"\[compass\] calibrate = 1: must be true or false"),
         ("[zenoh]\nlisten = \"tcp/x\"\n", r"\[zenoh\] listen = 'tcp/x': must be a list of strings"),
         ("[robot\n", "not valid TOML"),
     ],
@@ -78,6 +79,14 @@ def test_the_cameras_exposure_reaches_the_model_and_the_simulated_camera(tmp_pat
     backend = make_backend(cfg)
     assert backend.sim.camera_model().exposure_s == pytest.approx(0.02)
     assert C.Config().camera.model_params(C.Config().compass.model_params()).vision.exposure_ms == 0.0
+
+
+def test_the_compass_calibration_is_on_by_default_and_the_config_turns_it_off(tmp_path):
+    assert C.Config().compass.model_params().compass.calibrate
+    p = tmp_path / "c.toml"
+    p.write_text("[compass]\ncalibrate = false\n")
+    cfg = C.load(p)
+    assert not cfg.camera.model_params(cfg.compass.model_params()).compass.calibrate
 
 
 def test_config_check_command(tmp_path):

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cognitive_map import CognitiveMap
+from .compass_calibration import CompassCalibration
 from .field import NeuralField
 from .landmarks import AbstractLandmarks
 from .motivation import Motivation
@@ -103,6 +104,8 @@ class Agent:
         self.motor = MotorTransitions()
         self.planner = Planner(p.plan)
         self.field = NeuralField(p.field_)
+        self.compass = CompassCalibration(p.compass)  # the compass's deviation curve, seen by the camera
+        self._view_shift = 0.0  # the correction (degrees) the last view's azimuths were given
         self.mode = "explore"
         self.learning = True
         self.planning = True  # False: goal mode without the map (the goals experiment's random-walk control)
@@ -162,6 +165,7 @@ class Agent:
         self.places.unrecognised[:] = 0
         self._last_enc = None
         self._last_wheels = (0.0, 0.0)  # put down, not turning
+        self.compass.restart()
         self.motor.reset()
         self.field.reset()
         self._anchor = (-1, self.poses.position.copy())
@@ -186,7 +190,8 @@ class Agent:
         if self._holding:
             events.append("compass back: moving")
         self._holding = False
-        heading = math.radians(obs.heading_deg % 360.0)
+        # the compass's own error taken out, once the camera has measured it (compass_calibration.py)
+        heading = math.radians(self.compass.correct(obs.heading_deg % 360.0))
         self._heading = heading
         self._odometry(obs.encoders, heading)
 
@@ -207,6 +212,7 @@ class Agent:
         self.blurred_frames += not sharp
         view = self.perceive(obs, learn=self.learning and sharp)
         if view is not None:
+            self._calibrate(obs.heading_deg % 360.0, view, dec, sharp)
             self._recognise(view, obs, dec, sharp)
         if self.vision is not None and self.vision.dropped and not full_before:  # said once: the map stops growing
             dec.events.append(f"landmark neurons full ({self.vision.n}): new views are no longer learned")
@@ -220,6 +226,21 @@ class Agent:
         dec.wheels, dec.turn_rate = self._wheels(heading, obs.ir, obs.on_source, active)
         self._last_wheels = dec.wheels
         return dec
+
+    def _calibrate(self, raw_heading_deg: float, view, dec: Decision, sharp: bool) -> None:
+        """The view's azimuths, from the raw compass reading, to the compass's deviation curve (learning, sharp
+        frames only); said once when the curve is first applied."""
+        if not (self.learning and sharp and self.params.compass.calibrate):
+            return
+        was = self.compass.active
+        L, th = view
+        self.compass.observe(raw_heading_deg, self.poses.position, L, th + math.radians(self._view_shift))
+        if self.compass.active and not was:
+            # the places learned before: their azimuths as the corrected compass would have read them
+            cells, delta = self.compass.uncorrected_cells()
+            self.places.rotate(cells, delta)
+            dec.events.append(f"compass: a deviation of up to {self.compass.amplitude():.1f} deg "
+                              f"measured by the camera, corrected ({len(cells)} places learned before)")
 
     def frame_blur_columns(self) -> float:
         """How many panorama columns the frame now is smeared by: the turn of the last wheel command over the
@@ -282,12 +303,19 @@ class Agent:
         """Section 2: the observation's landmarks as (L, theta) per landmark neuron, padded to the place
         cells' width; None when there is nothing to see (camera lost). Vision learns only if ``learn`` (by
         default: if learning is on)."""
+        # azimuths from the compass with its learned deviation taken out (0 until one is applied)
+        raw = obs.heading_deg
+        shift = self._view_shift = self.compass.deviation(raw % 360.0) if raw is not None else 0.0
         if obs.frame is not None and self.vision is not None:
-            L, th = self.vision.process(obs.frame, obs.heading_deg, learn=self.learning if learn is None else learn)
+            L, th = self.vision.process(obs.frame, raw - shift if raw is not None else raw,
+                                        learn=self.learning if learn is None else learn)
         elif obs.landmark_ids is not None:
-            L, th = self.abstract.encode(*obs.landmark_ids)
+            ids, az = obs.landmark_ids
+            L, th = self.abstract.encode(ids, np.asarray(az, float) - shift if shift else az)
         elif obs.landmarks is not None:
             L, th = (np.asarray(a, float) for a in obs.landmarks)
+            if shift:
+                th = np.where(L > 0, np.mod(th - math.radians(shift), 2 * math.pi), th)
         else:
             return None
         if len(L) > self.places.n_landmarks:
@@ -310,6 +338,8 @@ class Agent:
         dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
         if rec[0]:
             dec.events.append(f"new place {w}")
+            if obs.heading_deg is not None:
+                self.compass.cell_learned(w, obs.heading_deg % 360.0)
             self.poses.recruited(w, obs.true_xy)
         if w < 0 or w == self.place:
             return

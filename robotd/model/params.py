@@ -261,7 +261,18 @@ class PlaceParams:
     # and where opposite quarters must both be seen 75-90 % of the compass-off views kept RT (many views have
     # their landmarks on one side); a dead zone (only the median's part beyond 2 degrees taken out): 70 cells, the
     # same winner 73 %, within 50 cm 85 %. The median alone is the simplest rule that keeps every compass-off view
-    # at RT
+    # at RT. Past the tolerance recognition falls off a cliff (python bench/compass.py --errors 8,12,16,24, one /
+    # two rooms, 60 references, the query's compass off by E): the right reference at its spot 100 / 100 % up to
+    # 12 degrees, 21 / 39 % at 16, 0 / 0 % at 24 (P >= RT 0 % from 16). A larger tolerance moves the cliff:
+    # with 24, 100 % at the spot up to 24 degrees off, 20-40 cm away 65 / 63.8 % with an exact compass against
+    # 68.8 / 67.5 (80 queries: ~5 points of standard error); exploring (recognition --cycles 10000, seed 1, 200
+    # poses; 8 -> 24) one room 57 -> 51 cells, the same winner 77.5 % either way, the winner learned within
+    # 50 cm 96.5 -> 88.9 %; two rooms 118 -> 109, 83.5 -> 85 %, 89.5 -> 90.6 %; with the compass erring by
+    # 10 degrees times the sine of the heading (compass_deg=10; one room) 73 -> 51 cells (x1.28 -> x1.0 over
+    # the clean run), the same winner 53 -> 78 %, P turned in place at its 5th percentile 0.944 -> 0.991. Kept
+    # at 8: the error that depends on the heading is measured and taken out by the camera
+    # (CompassCalibrationParams), and a wider tolerance widens every place field where the compass is right.
+    # A check whose photographs' compass readings may differ by more than ~12 degrees should raise it.
     abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
     # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
     # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,
@@ -344,6 +355,37 @@ class PlaceParams:
         if not self.abstract_frame_rules:
             return p
         return replace(p, recruit_after=self.abstract_recruit_after, keep_margin=0.0, enter_after=1)
+
+
+@dataclass(frozen=True)
+class CompassCalibrationParams:
+    """The compass's deviation curve learned from the landmarks' azimuths (compass_calibration.py).
+
+    Measured before choosing (scratch probes, vision, one room, the views of a 4,000-cycle exploration, seed 1,
+    the simulated compass erring by 10 degrees times the sine of the heading, as ``recognition --noise
+    compass_deg=10``): 836 pairs of frames with these values; the median absolute spread of a pair's azimuth
+    changes 0.26 degrees; the curve applied after 200 pairs (frame 1,157), and what is left of the error after
+    it, across all headings (max - min), 1.0 degrees at 200 pairs, 0.39 at 400, 0.36 at the end (uncorrected:
+    20). With an exact compass 946 pairs and a fit of 1.26 / 0.84 / 0.35 degrees at 200 / 400 / 946 pairs,
+    below apply_deg: never applied. Pairs up to 10 cm apart: 923 pairs, 0.35 left; turns of 10 degrees or
+    more up to 20 frames apart: 385 pairs, applied only at frame 2,283, 0.36 left."""
+    calibrate: bool = True  # learn the curve and correct the compass with it once it is known and large
+    min_turn_deg: float = 5.0  # chosen: a pair's headings at least this far apart (a 10-degree curve changes
+    # by up to 0.9 degrees over 5, three times a pair's spread)
+    max_move_m: float = 0.05  # chosen: and the frames at most this far apart (odometry): the move's parallax
+    # for a landmark 2 m away stays under 1.5 degrees, and cancels in the median
+    history_frames: int = 10  # chosen: the older frame at most this many frames back (a second at 10 Hz)
+    min_common: int = 8  # chosen: landmark neurons active in both frames, for a median worth the name
+    max_spread_deg: float = 2.0  # chosen: a pair whose changes spread more (median absolute deviation) is
+    # dropped: look-alikes answered in one frame and not the other (the spread's median is 0.26)
+    min_pairs: int = 200  # chosen: pairs counted before a curve is applied (see above: 1 degree left then)
+    max_resultant: float = 0.5  # chosen: and only once their headings spread round the circle (the mean
+    # resultant of the headings, and of twice the headings, at most this: FixedStructure's criterion)
+    apply_deg: float = 2.0  # chosen: a curve smaller than this is not applied (the place cells' compass
+    # tolerance takes it out, and an exact compass stays exact: every figure measured with one stands)
+    max_deg: float = 45.0  # a curve larger than this is taken for wrong pairs, not applied
+    memory_pairs: int = 2000  # chosen: the fit is over the last this many pairs (a compass re-mounted, or a
+    # new payload, is learned again in a few thousand pairs; 48 kB in a model file)
 
 
 @dataclass(frozen=True)
@@ -469,6 +511,7 @@ class ModelParams:
     plan: PlanParams = field(default_factory=PlanParams)
     field_: FieldParams = field(default_factory=FieldParams)
     explore: ExploreParams = field(default_factory=ExploreParams)
+    compass: CompassCalibrationParams = field(default_factory=CompassCalibrationParams)
     dt_s: float = 0.1  # control cycle (10 Hz)
 
     def as_dict(self) -> dict:

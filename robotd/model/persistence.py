@@ -33,7 +33,8 @@ class ModelFileError(RobotdError, ValueError):
 def _arrays(agent) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for prefix, stage in (("places", agent.places), ("transitions", agent.transitions), ("map", agent.map),
-                          ("motor", agent.motor), ("motivation", agent.motivation), ("abstract", agent.abstract)):
+                          ("motor", agent.motor), ("motivation", agent.motivation), ("abstract", agent.abstract),
+                          ("compass", agent.compass)):
         for k, v in stage.state().items():
             out[f"{prefix}/{k}"] = np.asarray(v)
     if getattr(agent, "vision", None) is not None:
@@ -116,12 +117,14 @@ def load_into(agent, path: str | os.PathLike) -> dict:
         fresh.motor.load_state(groups["motor"])
         fresh.motivation.load_state(groups["motivation"])
         fresh.abstract.load_state(groups["abstract"])
+        if "compass" in groups:  # (a model saved before the compass's curve was learned has none: unknown)
+            fresh.compass.load_state(groups["compass"])
         if "vision" in groups and getattr(fresh, "vision", None) is not None:
             fresh.vision.load_state(groups["vision"])
         fresh.poses.load_state(groups.get("poses", {}), int(fresh.places.count[0]))  # older files: unknown
     except (KeyError, ValueError, IndexError) as e:
         raise ModelFileError(f"{os.fspath(path)}: inconsistent model file ({type(e).__name__}: {e})") from None
-    for attr in ("places", "transitions", "map", "motor", "motivation", "abstract", "poses"):
+    for attr in ("places", "transitions", "map", "motor", "motivation", "abstract", "poses", "compass"):
         setattr(agent, attr, getattr(fresh, attr))
     if getattr(fresh, "vision", None) is not None:
         agent.vision = fresh.vision

@@ -441,6 +441,17 @@ class PlaceCells:
                       np.repeat(th[None], self.batch, axis=0))
         return int(self.count[b] - 1)
 
+    def rotate(self, cells: np.ndarray, delta: np.ndarray, b: int = 0) -> None:
+        """Turn the learned azimuths of ``cells`` of agent ``b`` by ``delta`` (radians, one per cell): the
+        compass they were learned with was found to err by that much then (compass_calibration.py)."""
+        cells = np.asarray(cells, np.int64)
+        if len(cells) == 0:
+            return
+        t, w = self._t[b][:, cells], self._w[b][:, cells]
+        turned = np.mod(t + np.asarray(delta, np.float32)[None, :], np.float32(2 * math.pi))
+        self._t[b][:, cells] = np.where(w, turned, t).astype(np.float32)
+        self._index[b] = None  # the index sorts the pairs by azimuth: built again
+
     # -- persistence ------------------------------------------------------------------------------
     def state(self, b: int = 0) -> dict[str, np.ndarray]:
         k = int(self.count[b])
