@@ -33,7 +33,8 @@ _GRID = np.radians(np.arange(0.0, 360.0, 5.0))  # where the curve's size is read
 def _basis(h_rad: float | np.ndarray) -> np.ndarray:
     """sin h, cos h, sin 2h, cos 2h: a compass's deviation curve (one and two cycles a turn)."""
     h = np.asarray(h_rad, float)
-    return np.stack([np.sin(h), np.cos(h), np.sin(2 * h), np.cos(2 * h)], axis=-1)
+    s, c = np.sin(h), np.cos(h)
+    return np.stack([s, c, 2 * s * c, c * c - s * s], axis=-1)  # (twice the angle from the once: half the trig)
 
 
 def _wrap_deg(a):
@@ -110,7 +111,7 @@ class CompassCalibration:
         self._next = (self._next + 1) % len(self._buf)
         self._n = min(self._n + 1, len(self._buf))
         self.pairs += 1
-        if self._n >= p.min_pairs and self.pairs % REFIT_EVERY == 0:
+        if self._n >= p.min_pairs and self.pairs % (REFIT_APPLIED if self.active else REFIT_EVERY) == 0:
             self._solve()
         return True
 
@@ -125,8 +126,10 @@ class CompassCalibration:
         # at the headings the last fit gives (three rounds: the change after the third is below 0.01 degrees
         # for a 20-degree curve)
         coef = np.zeros(4)
+        readings = np.concatenate([r0, r1])
         for _ in range(3):
-            x = _basis(np.radians(_true(r1, coef))) - _basis(np.radians(_true(r0, coef)))
+            b = _basis(np.radians(_true(readings, coef)))
+            x = b[self._n:] - b[: self._n]
             coef = np.linalg.lstsq(x, med, rcond=None)[0]
         size = float(np.abs(_basis(_GRID) @ coef).max())
         if size > p.max_deg:  # no compass errs that much and still reads headings: the pairs are wrong
@@ -176,7 +179,8 @@ class CompassCalibration:
         self._anchor, self._since = None, 0
 
 
-REFIT_EVERY = 10  # pairs between fits (a fit over 2,000 pairs takes ~0.5 ms; pairs come every few frames)
+REFIT_EVERY = 10  # pairs between fits until a curve is applied (pairs come every few frames)
+REFIT_APPLIED = 100  # and once one is: it changes slowly (a fit over 2,000 pairs takes a few milliseconds)
 
 
 def _true(reading_deg: np.ndarray, coef: np.ndarray) -> np.ndarray:
