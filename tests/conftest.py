@@ -34,6 +34,21 @@ def stop_processes(procs, timeout: float = 10.0) -> None:
             p.kill()
 
 
+def model_file_without(path, prefix: str, out):
+    """A copy of the model file ``path`` at ``out`` without its ``prefix`` arrays (``"poses/"``): the file an
+    older robotd, which had no such stage, wrote. Returns the copy's header and arrays, for tests to vary."""
+    import json
+
+    import numpy as np
+
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if not k.startswith(prefix)}
+    header = json.loads(bytes(arrays.pop("header")).decode())
+    header["arrays"] = [a for a in header["arrays"] if not a.startswith(prefix)]
+    np.savez(out, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
+    return header, arrays
+
+
 def wait_until(predicate, timeout: float = 10.0, interval: float = 0.01):
     """Poll a condition (not a timing assertion: the timeout only bounds a hang, and is generous because CI
     machines are shared and a daemon in vision mode takes a while to start)."""

@@ -1,6 +1,5 @@
 """The compass's deviation curve, learned from the landmarks' azimuths while the robot turns."""
 
-import json
 import math
 
 import numpy as np
@@ -10,6 +9,7 @@ from firmware_protocol.profiles import KOALA
 from robotd.model.agent import Agent, BodyGeometry, Observation
 from robotd.model.compass_calibration import CompassCalibration
 from robotd.model.params import CompassCalibrationParams, ModelParams
+from tests.conftest import model_file_without
 
 WORLD_AZ = np.random.default_rng(7).uniform(0.0, 360.0, 30)  # 30 landmarks' true azimuths (degrees)
 
@@ -132,12 +132,8 @@ def test_the_curve_is_saved_and_a_model_from_before_it_loads_uncalibrated(tmp_pa
     again.load(path)
     assert again.compass.active and np.array_equal(again.compass.coef, agent.compass.coef)
     assert again.compass.correct(200.0) == agent.compass.correct(200.0)
-    with np.load(path) as z:  # the same file as a robotd of before the calibration wrote it
-        arrays = {k: z[k] for k in z.files if not k.startswith("compass/")}
-    header = json.loads(bytes(arrays.pop("header")).decode())
-    header["arrays"] = [a for a in header["arrays"] if not a.startswith("compass/")]
     old = tmp_path / "old.npz"
-    np.savez(old, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
+    model_file_without(path, "compass/", old)  # the same file as a robotd of before the calibration wrote it
     again.load(old)
     assert not again.compass.active and again.compass.pairs == 0
     assert int(again.places.count[0]) == int(agent.places.count[0])

@@ -14,6 +14,7 @@ from robotd import mapview
 from robotd import messages as M
 from robotd.experiments import SimRun
 from robotd.model.persistence import ModelFileError
+from tests.conftest import model_file_without
 
 
 @pytest.fixture(scope="module")
@@ -68,12 +69,8 @@ def test_the_poses_are_saved_and_a_file_from_before_them_loads_as_unknown(walked
     assert np.array_equal(again.poses.truth, run.agent.poses.truth)
     assert np.array_equal(again.poses.position, run.agent.poses.position)
     # a model written before places kept their poses: same file without the poses arrays
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files if not k.startswith("poses/")}
-    header = json.loads(bytes(arrays.pop("header")).decode())
-    header["arrays"] = [a for a in header["arrays"] if not a.startswith("poses/")]
     old = tmp_path / "old.npz"
-    np.savez(old, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
+    header, arrays = model_file_without(path, "poses/", old)
     again.load(old)
     assert len(again.poses) == int(again.places.count[0]) and np.isnan(again.poses.odometry).all()
     # one pose too few for the place cells: refused, naming what is wrong, the agent left as it was
