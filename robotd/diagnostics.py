@@ -9,7 +9,7 @@ few comparisons a cycle:
   retries within the last ``window`` cycles (the link works, but not cleanly: a loose cable, noise, a
   wrong baud rate); OK otherwise.
 - ``compass``: ERROR while lost or not configured; STALE when it answers but its last valid sentence is
-  too old; OK otherwise.
+  too old; OK otherwise, saying whether the camera has measured its deviation curve (and how large it is).
 - ``camera``: in vision mode ERROR while lost or not configured; in abstract mode OK (no camera used).
 - ``loop``: WARN while the loop does not hold its rate or this cycle overran its period; OK otherwise.
 - ``recording``: ERROR once a recording was stopped by a write failure; OK while recording or off.
@@ -34,10 +34,11 @@ class Diagnostics:
 
     def __call__(self, faults: dict[str, str], base: dict, loop: M.LoopHealth, vision: bool,
                  recording: str | None, recording_error: str | None, save_failures: int,
-                 model_path: str) -> dict[str, M.Diagnostic]:
+                 model_path: str, compass_deviation_deg: float | None = None) -> dict[str, M.Diagnostic]:
         """``recording``: the file being recorded (None: not recording); ``recording_error``: why a recording
-        stopped, if one did; ``save_failures``: consecutive failed saves of the map."""
-        out = {"base": self._base(faults, base), "compass": _compass(faults)}
+        stopped, if one did; ``save_failures``: consecutive failed saves of the map; ``compass_deviation_deg``:
+        the largest error of the compass's deviation curve taken out (None: none measured, or none over 2°)."""
+        out = {"base": self._base(faults, base), "compass": _compass(faults, compass_deviation_deg)}
         if vision:
             out["camera"] = (M.Diagnostic("ERROR", f"lost: {faults['camera']}") if "camera" in faults
                              else M.Diagnostic("OK", "frames arriving"))
@@ -74,10 +75,13 @@ class Diagnostics:
         return M.Diagnostic("OK", base.get("firmware") or "ok")
 
 
-def _compass(faults: dict[str, str]) -> M.Diagnostic:
+def _compass(faults: dict[str, str], deviation_deg: float | None = None) -> M.Diagnostic:
     why = faults.get("compass")
     if why is None:
-        return M.Diagnostic("OK", "headings arriving")
+        if deviation_deg is None:
+            return M.Diagnostic("OK", "headings arriving")
+        return M.Diagnostic("OK", f"headings arriving; a deviation of up to {deviation_deg:.1f} deg, measured by "
+                                  f"the camera, taken out")
     if why.startswith(COMPASS_STALE):
         return M.Diagnostic("STALE", why)
     return M.Diagnostic("ERROR", f"lost: {why}")

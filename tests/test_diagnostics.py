@@ -44,6 +44,17 @@ def test_faults_are_errors_and_a_silent_compass_is_stale():
     assert run(Diagnostics(), faults={"camera": "unplugged"})["camera"].level == "OK"  # abstract mode: not used
 
 
+def test_the_compass_says_when_its_deviation_is_measured_and_taken_out():
+    d = Diagnostics()
+    plain = d({}, base(), loop(), False, None, None, 0, "/var/x.npz")["compass"]
+    measured = d({}, base(), loop(), False, None, None, 0, "/var/x.npz", compass_deviation_deg=10.4)["compass"]
+    assert plain.level == measured.level == "OK" and "deviation" not in plain.message
+    assert "10.4 deg" in measured.message and "taken out" in measured.message
+    lost = d({"compass": "port closed"}, base(), loop(), False, None, None, 0, "/var/x.npz",
+             compass_deviation_deg=10.4)["compass"]
+    assert lost.level == "ERROR" and "deviation" not in lost.message  # lost is lost, calibrated or not
+
+
 def test_a_late_loop_warns_and_failed_saves_and_recordings_are_errors():
     assert run(Diagnostics(), lp=loop(rate_held=False, rate_hz=11.0))["loop"].level == "WARN"
     assert "late" in run(Diagnostics(), lp=loop(lateness=0.08))["loop"].message
