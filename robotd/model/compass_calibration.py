@@ -123,8 +123,8 @@ class CompassCalibration:
             if math.hypot(float(np.mean(np.sin(k * both))), float(np.mean(np.cos(k * both)))) > p.max_resultant:
                 return
         # least squares in the true headings, which depend on the curve: start from the readings and refit
-        # at the headings the last fit gives (three rounds: the change after the third is below 0.01 degrees
-        # for a 20-degree curve)
+        # at the headings the last fit gives (three rounds; a fourth would move a 10-degree curve by 0.09
+        # degrees, a 20-degree one by 0.4: what a 20-degree curve is left with, 0.7 in the tests, is mostly this)
         coef = np.zeros(4)
         readings = np.concatenate([r0, r1])
         for _ in range(3):
@@ -185,8 +185,9 @@ REFIT_APPLIED = 100  # and once one is: it changes slowly (a fit over 2,000 pair
 
 def _true(reading_deg: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """The headings h whose readings are these, h + e(h) = reading (degrees): the curve is a function of the
-    true heading (an iron field's error turns with the robot), found by fixed-point steps (|e'| < 1 for any
-    compass that reads headings at all; four steps leave under 0.01 degrees for a 20-degree curve)."""
+    true heading (an iron field's error turns with the robot), found by four fixed-point steps (they converge
+    where |e'| < 1, for any compass that reads headings at all; left: 0.003 degrees of a one-cycle curve of 10,
+    0.09 of 20; 0.11 of a two-cycle curve of 12, 1.6 of 20, where the steps converge slowly)."""
     r = np.radians(np.asarray(reading_deg, float))
     if not coef.any():
         return np.degrees(r) % 360.0
