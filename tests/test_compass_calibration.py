@@ -132,6 +132,15 @@ def test_the_curve_is_saved_and_a_model_from_before_it_loads_uncalibrated(tmp_pa
     again.load(path)
     assert again.compass.active and np.array_equal(again.compass.coef, agent.compass.coef)
     assert again.compass.correct(200.0) == agent.compass.correct(200.0)
+    # [compass] calibrate = false: the curve a model file holds is kept but not used
+    off = _agent(calibrate=False)
+    off.load(path)
+    assert off.compass.active and not off.compass.applied and off.compass.correct(200.0) == 200.0
+    obs = _observations(12.0, n=3)[2]
+    ids, az = obs.landmark_ids
+    cols = np.array([off.abstract.index[i] for i in ids.tolist()])
+    assert np.allclose(np.degrees(off.perceive(obs)[1][cols]), az % 360.0)  # the azimuths as the compass read them
+    assert not np.allclose(np.degrees(again.perceive(obs)[1][cols]), az % 360.0)  # (the control: corrected)
     old = tmp_path / "old.npz"
     model_file_without(path, "compass/", old)  # the same file as a robotd of before the calibration wrote it
     again.load(old)

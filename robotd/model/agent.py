@@ -232,15 +232,18 @@ class Agent:
         frames only); said once when the curve is first applied."""
         if not (self.learning and sharp and self.params.compass.calibrate):
             return
-        was = self.compass.active
+        was = self.compass.applied
         L, th = view
         self.compass.observe(raw_heading_deg, self.poses.position, L, th + math.radians(self._view_shift))
-        if self.compass.active and not was:
-            # the places learned before: their azimuths as the corrected compass would have read them
+        if self.compass.applied:
+            # the places learned with no curve applied: their azimuths as the corrected compass would have read
+            # them (once; none are left after the first cycle with a curve, but for a model file's curve turned
+            # back on, whose cells learned meanwhile wait here)
             cells, delta = self.compass.uncorrected_cells()
             self.places.rotate(cells, delta)
-            dec.events.append(f"compass: a deviation of up to {self.compass.amplitude():.1f} deg "
-                              f"measured by the camera, corrected ({len(cells)} places learned before)")
+            if not was:
+                dec.events.append(f"compass: a deviation of up to {self.compass.amplitude():.1f} deg "
+                                  f"measured by the camera, corrected ({len(cells)} places learned before)")
 
     def frame_blur_columns(self) -> float:
         """How many panorama columns the frame now is smeared by: the turn of the last wheel command over the

@@ -67,15 +67,21 @@ class CompassCalibration:
         self._cell_reading = np.zeros(0)
 
     # -- reading ------------------------------------------------------------------------------------
+    @property
+    def applied(self) -> bool:
+        """A curve is known and in use: not while ``calibrate`` is off, even with one learned before (a model
+        file keeps it; turned on again, it is used again)."""
+        return self.active and self.p.calibrate
+
     def deviation(self, heading_deg: float) -> float:
         """The compass's error at this reading (degrees; 0 while no curve is applied)."""
-        if not self.active:
+        if not self.applied:
             return 0.0
         return float(_wrap_deg(heading_deg - self.correct(heading_deg)))
 
     def correct(self, heading_deg: float) -> float:
         """The reading with the learned error taken out (degrees, [0, 360)); as it is while none is applied."""
-        if not self.active:
+        if not self.applied:
             return heading_deg
         return float(_true(np.array([heading_deg]), self.coef)[0])
 
@@ -145,13 +151,13 @@ class CompassCalibration:
             grown = np.full(max(64, 2 * (cell + 1)), np.nan)
             grown[: len(self._cell_reading)] = self._cell_reading
             self._cell_reading = grown
-        self._cell_reading[cell] = np.nan if self.active else heading_deg
+        self._cell_reading[cell] = np.nan if self.applied else heading_deg
 
     def uncorrected_cells(self) -> tuple[np.ndarray, np.ndarray]:
         """Once a curve is applied: the cells learned before it and how far (radians) to turn their azimuths,
         minus the curve's error at the reading they were learned with, so that they read as views read now;
         each is given once. (Nothing while no curve is applied.)"""
-        if not self.active:
+        if not self.applied:
             return np.zeros(0, np.int64), np.zeros(0)
         cells = np.flatnonzero(~np.isnan(self._cell_reading))
         delta = -np.radians([self.deviation(float(h)) for h in self._cell_reading[cells]])
