@@ -22,7 +22,10 @@ ROBOTD = [sys.executable, "-m", "robotd", "experiment", "sweep"]
 
 
 def _results(d) -> dict:
-    return {f: json.loads((d / f).read_text()) for f in sorted(os.listdir(d)) if f.startswith("table1_")}
+    # a job's file is written as <name>.json.tmp and renamed when whole: only the renamed ones are results (listing a
+    # .tmp and reading it after its rename was a race CI lost once)
+    return {f: json.loads((d / f).read_text()) for f in sorted(os.listdir(d))
+            if f.startswith("table1_") and f.endswith(".json")}
 
 
 def test_parameters_are_read_as_their_fields_type_and_refused_by_name():
