@@ -182,7 +182,10 @@ def bench_field(repeats: int) -> dict:
 
 def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
     """Agent.step on camera frames, learning off, with ``n_cells`` place cells: 500 learned from frames at
-    random spots, the rest copies of those with their azimuths turned (the same sparsity as real cells)."""
+    random spots, the rest copies of those with their azimuths turned (the same sparsity as real cells).
+    The frames' compass readings are drawn apart from the views (the cells' and the queries'), so this map is
+    a compass that errs at random, the search beyond the tolerance's worst case (PlaceParams.compass_search_deg:
+    a turned reading is scored for most frames): the place cells' time is also given with it off."""
     from firmware_protocol.profiles import KOALA
     from robotd.model.agent import Agent, BodyGeometry, Observation
 
@@ -214,9 +217,27 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
     perc = timed(lambda: agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0])), repeats, 5)
     places = timed(lambda: pc.recognise(L[None], th[None], learn=False), repeats, 5)
     dense = timed(lambda: dense_rule(pc, L, th), repeats, 5)
+    searching = pc.p
+    views = [agent.perceive(Observation(0, float(h), (0, 0), None, frame=f))
+             for f, h in zip(frames, heads, strict=True)]
+
+    def all_views():
+        for v in views:
+            pc.recognise(v[0][None], v[1][None], learn=False)
+
+    per_view = timed(all_views, repeats) / len(views)
+    turned = 0
+    for v in views:
+        pc.recognise(v[0][None], v[1][None], learn=False)
+        turned += bool(pc.last_rotation[0])
+    pc.p = replace(searching, compass_search_deg=0.0)
+    per_view_off = timed(all_views, repeats) / len(views)
+    pc.p = searching
     return {"cells": int(pc.count[0]), "landmark_neurons": agent.vision.n, "place_cells_dense_ms": 1e3 * dense,
             "step_ms_median": 1e3 * statistics.median(steps), "perception_ms": 1e3 * perc,
-            "place_cells_ms": 1e3 * places}
+            "place_cells_ms": 1e3 * places, "place_cells_all_views_ms": 1e3 * per_view,
+            "place_cells_all_views_no_search_ms": 1e3 * per_view_off, "views_turned": turned,
+            "views": len(views)}
 
 
 COMPASS_OFF_DEG = 6.0
@@ -314,6 +335,9 @@ def main() -> int:
           f"{ms['step_ms_median']:6.2f} ms median (goal <= 5 ms); perception {ms['perception_ms']:.2f} ms, "
           f"place cells {ms['place_cells_ms']:.2f} ms (peer: the rule on dense matrices "
           f"{ms['place_cells_dense_ms']:.2f} ms)")
+    print(f"    place cells over its {ms['views']} frames: {ms['place_cells_all_views_ms']:.2f} ms a frame, "
+          f"{ms['views_turned']} read turned (its compass errs at random); the search beyond the compass "
+          f"tolerance off: {ms['place_cells_all_views_no_search_ms']:.2f} ms")
     print(f"  place recognition, {rc['references']} reference panoramas, {rc['queries']} queries 5-25 cm away, "
           f"random headings:")
     print(f"    ours: {100 * rc['ours_accuracy']:5.1f}% right, {rc['ours_ms']:6.2f} ms a query")

@@ -18,6 +18,8 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     [base]                    # deadman_s, timeout_s, retries, baudrate (0 = the profile's), start_timeout_s
     [compass]                 # port ("" = none), format, mode, baudrate; tolerance_deg = 8.0: the compass
                               # error the place cells take out of a view (about twice its stated accuracy);
+                              # search_deg = 45.0: how far beyond it a view's own rotation is looked for
+                              # (a compass that errs near steel; 0 = not);
                               # calibrate = true: the compass's deviation curve is measured by the camera
                               # while the robot turns, and taken out once known (and over 2 degrees)
     [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or
@@ -86,6 +88,8 @@ class CompassConfig:
     # the compass error the place cells take out of a view (model.params.PlaceParams.compass_tolerance_deg):
     # about twice the compass's stated accuracy (a cell is learned with one reading, recognised with another)
     tolerance_deg: float = PlaceParams.compass_tolerance_deg
+    # how far beyond it a view's own rotation is looked for (PlaceParams.compass_search_deg; 0: not)
+    search_deg: float = PlaceParams.compass_search_deg
     # the compass's deviation curve learned from the camera (model.compass_calibration)
     calibrate: bool = CompassCalibrationParams.calibrate
 
@@ -93,7 +97,8 @@ class CompassConfig:
         """The model's parameters with this compass's tolerance and calibration (the daemon's and its
         replay's)."""
         mp = ModelParams()
-        return replace(mp, place=replace(mp.place, compass_tolerance_deg=self.tolerance_deg),
+        return replace(mp, place=replace(mp.place, compass_tolerance_deg=self.tolerance_deg,
+                                         compass_search_deg=self.search_deg),
                        compass=replace(mp.compass, calibrate=self.calibrate))
 
 
@@ -240,6 +245,8 @@ def validate(cfg: Config, origin: str = "config") -> Config:
         (c.mode in ("stream", "poll"), "compass", "mode", c.mode, "stream or poll"),
         (0.0 <= c.tolerance_deg <= 45.0, "compass", "tolerance_deg", c.tolerance_deg,
          "in [0, 45] degrees (0: the azimuths as read, Eq. 1)"),
+        (0.0 <= c.search_deg <= 90.0, "compass", "search_deg", c.search_deg,
+         "in [0, 90] degrees (0: no compass error looked for beyond tolerance_deg)"),
         (cfg.camera.landmarks in LANDMARK_MODES, "camera", "landmarks", cfg.camera.landmarks,
          f"one of {LANDMARK_MODES}"),
         (r.backend == "sim" or cfg.camera.landmarks == "vision", "camera", "landmarks", cfg.camera.landmarks,

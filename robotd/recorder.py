@@ -192,9 +192,11 @@ def replay(path: str, progress=None) -> dict:
     # the joystick timeout as the recorded daemon counted it (absent before robotd had one: none)
     jt, rate = cfg["robot"].get("joystick_timeout_s", 0.0), cfg["robot"]["rate_hz"]
     # the compass tolerance the recorded daemon ran with (a recording from before it had one: the default)
-    # and whether it learned the compass's deviation (a recording from before it could: it did not)
+    # and whether it learned the compass's deviation or looked for a view's rotation beyond the tolerance (a
+    # recording from before it could: it did not)
     rc = cfg.get("compass", {})
     compass = CompassConfig(tolerance_deg=float(rc.get("tolerance_deg", CompassConfig.tolerance_deg)),
+                            search_deg=float(rc.get("search_deg", 0.0)),
                             calibrate=bool(rc.get("calibrate", False)))
     # the mirror's place in the frame as recorded (a recording from before it was configurable: the default)
     # and the camera's exposure time (before it was known: 0, every frame taken as a still one)

@@ -55,6 +55,7 @@ def test_defaults_and_a_full_file(tmp_path):
         ("[robot]\nbackend = \"koala\"\n", r"\[robot\] port = '': must be set for a hardware backend"),
         ("[compass]\nformat = \"kvh\"\n", r"\[compass\] format = 'kvh'"),
         ("[compass]\ntolerance_deg = 60\n", r"\[compass\] tolerance_deg = 60.0: must be in \[0, 45\]"),
+        ("[compass]\nsearch_deg = 120\n", r"\[compass\] search_deg = 120.0: must be in \[0, 90\]"),
         ("[camera]\nexposure_ms = -5\n", r"\[camera\] exposure_ms = -5.0: must be in \[0, 500\]"),
         ("[compass]\ncalibrate = 1\n", r"\[compass\] calibrate = 1: must be true or false"),
         ("[zenoh]\nlisten = \"tcp/x\"\n", r"\[zenoh\] listen = 'tcp/x': must be a list of strings"),
@@ -79,6 +80,14 @@ def test_the_cameras_exposure_reaches_the_model_and_the_simulated_camera(tmp_pat
     backend = make_backend(cfg)
     assert backend.sim.camera_model().exposure_s == pytest.approx(0.02)
     assert C.Config().camera.model_params(C.Config().compass.model_params()).vision.exposure_ms == 0.0
+
+
+def test_the_compass_search_reaches_the_place_cells_and_the_config_turns_it_off(tmp_path):
+    assert C.Config().compass.model_params().place.compass_search_deg == 45.0
+    p = tmp_path / "c.toml"
+    p.write_text("[compass]\nsearch_deg = 0\n")
+    cfg = C.load(p)
+    assert cfg.camera.model_params(cfg.compass.model_params()).place.compass_search_deg == 0.0
 
 
 def test_the_compass_calibration_is_on_by_default_and_the_config_turns_it_off(tmp_path):

@@ -147,25 +147,63 @@ def test_a_compass_error_common_to_the_view_is_taken_out_up_to_the_tolerance():
     p = PlaceParams(d=1.0, min_landmarks=1)
     assert p.compass_tolerance_deg == 8.0 and p.for_abstract_landmarks().compass_tolerance_deg == 0.0
     pc, eq1 = PlaceCells(12, p), PlaceCells(12, replace(p, compass_tolerance_deg=0.0))
-    for c in (pc, eq1):
+    tol_only = PlaceCells(12, replace(p, compass_search_deg=0.0))  # no search beyond the tolerance
+    for c in (pc, eq1, tol_only):
         c.learn_cell(np.ones(12), az)
     turned = np.mod(az - math.radians(6.0), 2 * math.pi)  # the compass reads 6 degrees too much
-    assert P(pc, np.ones(12), turned)[0] == pytest.approx(1.0, abs=1e-6)
+    assert P(pc, np.ones(12), turned)[0] == pytest.approx(1.0, abs=1e-6) and pc.last_rotation[0] == 0.0
     assert P(eq1, np.ones(12), turned)[0] == pytest.approx(1 - 6 / 180) and p.rt > 1 - 6 / 180
-    # beyond the tolerance only the rest counts: 12 degrees off is 4 degrees of error
-    assert P(pc, np.ones(12), np.mod(az - math.radians(12.0), 2 * math.pi))[0] == pytest.approx(
+    # beyond the tolerance the cell alone takes out only the tolerance: 12 degrees off is 4 degrees of error;
+    # the view's rotation, looked for up to compass_search_deg, takes out all of it
+    assert P(tol_only, np.ones(12), np.mod(az - math.radians(12.0), 2 * math.pi))[0] == pytest.approx(
         1 - 4 / 180, abs=1e-6)
+    off20 = np.mod(az - math.radians(20.0), 2 * math.pi)
+    assert P(tol_only, np.ones(12), off20)[0] == pytest.approx(1 - 12 / 180, abs=1e-6) and p.rt > 1 - 12 / 180
+    assert P(pc, np.ones(12), off20)[0] == pytest.approx(1.0, abs=1e-6)
+    assert math.degrees(pc.last_rotation[0]) == pytest.approx(20.0, abs=1e-4)
     # a move turns landmarks on either side opposite ways: no common rotation, nothing is taken out
     moved = az + np.radians(np.where(np.arange(12) % 2 == 0, 7.0, -7.0))
     assert P(pc, np.ones(12), moved)[0] == pytest.approx(1 - 7 / 180, abs=1e-6)
-    assert p.rt > 1 - 7 / 180
+    assert p.rt > 1 - 7 / 180 and pc.last_rotation[0] == 0.0
+
+
+def test_the_views_rotation_is_looked_for_only_beyond_the_tolerance_and_kept_only_where_it_recognises_better():
+    """Within the tolerance the search changes no score, to the last bit (the figures measured before it stand);
+    a rotation that recognises no better is not taken; its estimate follows the cells near the place, not the
+    look-alikes of cells far away."""
+    rng = np.random.default_rng(12)
+    nl = 200
+    p = PlaceParams()
+    pc, blind = PlaceCells(nl, p), PlaceCells(nl, replace(p, compass_search_deg=0.0))
+    for _ in range(300):  # cells learned elsewhere: their landmarks at other azimuths
+        L, th = (rng.random(nl) < 0.15).astype(float), rng.uniform(0, 2 * math.pi, nl)
+        for c in (pc, blind):
+            c.learn_cell(L, th)
+    here = (rng.random(nl) < 0.15).astype(float)
+    az = rng.uniform(0, 2 * math.pi, nl)
+    k = pc.learn_cell(here, az)
+    blind.learn_cell(here, az)
+    noisy = np.mod(az + rng.normal(0, math.radians(1.0), nl), 2 * math.pi)
+    for off in (-7.0, 0.0, 5.0):
+        view = np.mod(noisy + math.radians(off), 2 * math.pi)
+        assert np.array_equal(pc.scores(here, view)[0], blind.scores(here, view)[0])
+        assert pc.last_rotation[0] == 0.0
+    for off in (-30.0, 20.0, 40.0):
+        view = np.mod(noisy + math.radians(off), 2 * math.pi)
+        assert blind.activity(here, view)[k] < p.rt <= pc.activity(here, view)[k]
+        assert int(np.argmax(pc.activity(here, view))) == k
+        assert math.degrees(pc.last_rotation[0]) == pytest.approx(-off, abs=1.0)
+    # landmarks of another place: the search finds no rotation that recognises them better than the view as read
+    other = (rng.random(nl) < 0.15).astype(float)
+    p_read = blind.scores(other, rng.uniform(0, 2 * math.pi, nl))[0]
+    assert (p_read < p.rt).all()
 
 
 @pytest.mark.parametrize(("window", "tol"), [(5.0, 0.0), (15.0, 0.0), (15.0, 8.0), (100.0, 8.0), (180.0, 0.0)])
 def test_the_pair_index_gives_every_cell_its_windowed_rule(window, tol):
     rng = np.random.default_rng(int(window))
     nl = 120
-    pc = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol))
+    pc = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol, compass_search_deg=0.0))
     for k in range(700):  # the index is built at the first query, then cells pile up beyond it, then rebuilt
         pc.learn_cell((rng.random(nl) < 0.15).astype(float), rng.uniform(0, 2 * math.pi, nl))
         if k in (5, 300, 699):
@@ -176,7 +214,7 @@ def test_the_pair_index_gives_every_cell_its_windowed_rule(window, tol):
             k_new = pc.learn_cell(L, th)
             assert P(pc, L, th)[k_new] == pytest.approx(1.0)
     # the same cells indexed at once (as after loading a saved model) give the same values to the last bit
-    fresh = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol))
+    fresh = PlaceCells(nl, PlaceParams(window_deg=window, d=1.0, compass_tolerance_deg=tol, compass_search_deg=0.0))
     fresh.load_state(pc.state())
     L, th = (rng.random(nl) < 0.4).astype(float), rng.uniform(0, 2 * math.pi, nl)
     assert np.array_equal(P(fresh, L, th), P(pc, L, th))
@@ -274,7 +312,9 @@ def test_batched_recognition_picks_each_agents_winner():  # (each agent its own 
 
 
 def test_cells_grow_past_their_capacity_and_too_few_landmarks_is_no_place():
-    pc = PlaceCells(5, PlaceParams(rt=0.99, min_landmarks=3, recruit_after=1), capacity=2)
+    # (each view here is the last turned by 29 degrees, which the search beyond the compass tolerance would take
+    # for the compass's error, the same place: these are five places)
+    pc = PlaceCells(5, PlaceParams(rt=0.99, min_landmarks=3, recruit_after=1, compass_search_deg=0.0), capacity=2)
     for i in range(5):
         pc.recognise(np.ones((1, 5)), np.full((1, 5), 0.5 * i))
     assert pc.count[0] == 5 and pc.capacity >= 5

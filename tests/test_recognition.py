@@ -183,6 +183,25 @@ def test_the_place_survives_a_compass_off_by_a_few_degrees(world, compass_error_
     assert literal.activity(L, t)[k] < RT
 
 
+@pytest.mark.parametrize("compass_error_deg", [-25.0, 25.0])
+def test_a_compass_off_beyond_the_tolerance_is_found_as_the_views_rotation(world, compass_error_deg):
+    """Near steel a compass errs by more than the tolerance: the view's rotation, estimated from the pairs of the
+    cells near the place (PlaceParams.compass_search_deg), gives the place back at RT and says how far the
+    reading was off; without the search (the control) the place is lost."""
+    from dataclasses import replace
+
+    cam = PanoramicCamera(world, seed=8)
+    x, y, th = 4.6, 1.2, 1.1
+    v, pc, k = learned(world, cam, x, y, th, seed=3)
+    L, t = v.process(cam.render(x, y, th - 2.0, frame=500), heading(th - 2.0) + compass_error_deg, learn=False)
+    assert pc.activity(L, t)[k] >= RT
+    # the reading was compass_error_deg clockwise of the truth: the view is turned back by as much
+    assert math.degrees(pc.last_rotation[0]) == pytest.approx(-compass_error_deg, abs=2.0)
+    blind = PlaceCells(pc.n_landmarks, replace(pc.p, compass_search_deg=0.0))
+    blind.load_state(pc.state())
+    assert blind.activity(L, t)[k] < RT and blind.last_rotation[0] == 0.0
+
+
 def test_the_abstract_probe_sees_the_landmarks_as_noisily_as_the_exploration_did():
     """The questions asked of an explored abstract model carry the exploration's perturbation (the vision probe's
     frames carry the camera's): missed landmarks and azimuth noise; a clean exploration's questions are exact."""

@@ -261,8 +261,9 @@ class PlaceParams:
     # and where opposite quarters must both be seen 75-90 % of the compass-off views kept RT (many views have
     # their landmarks on one side); a dead zone (only the median's part beyond 2 degrees taken out): 70 cells, the
     # same winner 73 %, within 50 cm 85 %. The median alone is the simplest rule that keeps every compass-off view
-    # at RT. Past the tolerance recognition falls off a cliff (python bench/compass.py --errors 8,12,16,24, one /
-    # two rooms, 60 references, the query's compass off by E): the right reference at its spot 100 / 100 % up to
+    # at RT. Past the tolerance recognition fell off a cliff before the search (compass_search_deg; python
+    # bench/compass.py --errors 8,12,16,24, one / two rooms, 60 references, the query's compass off by E): the
+    # right reference at its spot 100 / 100 % up to
     # 12 degrees, 21 / 39 % at 16, 0 / 0 % at 24 (P >= RT 0 % from 16). A larger tolerance moves the cliff:
     # with 24, 100 % at the spot up to 24 degrees off, 20-40 cm away 65 / 63.8 % with an exact compass against
     # 68.8 / 67.5 (80 queries: ~5 points of standard error); exploring (recognition --cycles 10000, seed 1, 200
@@ -272,7 +273,21 @@ class PlaceParams:
     # the clean run), the same winner 53 -> 78 %, P turned in place at its 5th percentile 0.944 -> 0.991. Kept
     # at 8: the error that depends on the heading is measured and taken out by the camera
     # (CompassCalibrationParams), and a wider tolerance widens every place field where the compass is right.
-    # A check whose photographs' compass readings may differ by more than ~12 degrees should raise it.
+    # Beyond it, the view's own rotation is looked for (compass_search_deg).
+    compass_search_deg: float = 45.0  # chosen: how far a compass error beyond the tolerance is looked for, as
+    # the view's rotation (places.py, _view_rotation): the mode of the azimuth differences of the pairs of the
+    # cells near the place, one estimate for the whole view (a compass error turns every landmark alike; a move
+    # turns each by its own parallax), and where it is past the tolerance the view turned by it is scored too,
+    # the better recognised reading taken. Indoors a magnetic compass errs by 10-30 degrees near steel (a cabinet,
+    # the building's frame: a position-dependent error the calibration by heading does not take out), and each
+    # photograph of a check carries its own reading. 45: the calibration's own bound (a curve over 45 degrees is
+    # taken for wrong pairs); past 90 the window of a look-alike reaches half the circle. 0: off. A turned reading
+    # is taken only where its winner finds half its landmarks (places.TURNED_SHARE). Measured (python
+    # bench/compass.py --errors 0,16,24,32, 60 references, the right reference at its spot, one / two / four
+    # rooms): the compass 16 degrees off 21 / 39 / 86 % -> 96 / 99 / 100 %, P at RT there 0 -> 96 / 99 / 100 %;
+    # 24 and 32 degrees off 0 -> 99-100 %; 20-40 cm from a reference at 24 degrees 12.5 / 13.8 / 32.5 -> 46 / 36 /
+    # 35 %; with an exact compass the same figures (and a one-room exploration of 10,000 cycles the same to the
+    # last digit). README: the table and the variant without the share, which widened the place fields
     abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
     # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
     # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,
@@ -350,7 +365,7 @@ class PlaceParams:
             raise ValueError(f"place.abstract_quorum={self.abstract_quorum} must be in (0, 1]")
         if self.abstract_recruit_after < 1:
             raise ValueError(f"place.abstract_recruit_after={self.abstract_recruit_after} must be at least 1 cycle")
-        p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0,
+        p = replace(self, window_deg=self.abstract_window_deg, compass_tolerance_deg=0.0, compass_search_deg=0.0,
                     eq1_competition=self.abstract_eq1_competition, quorum=self.abstract_quorum)
         if not self.abstract_frame_rules:
             return p

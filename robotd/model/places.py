@@ -47,6 +47,14 @@ with S_k taken within the window of the corrected azimuths. (A cell that cannot 
 c_k is, by the count of its landmarks near the window, keeps c_k = 0: the medians are only sorted for
 the cells near the current place.)
 
+A compass can err by more than the tolerance (a steel cabinet, a building's wiring: indoors 10-30 degrees
+are common, and the photographs of a check may each carry their own reading). Such an error is the view's,
+not a cell's: the differences theta^L_ik - theta_i of the pairs of the cells near the place (those that
+could reach RT under some rotation) pile up at it. So the view's rotation r is estimated once, from all of
+them (``PlaceParams.compass_search_deg``: how far it is looked for), and where it is beyond the tolerance
+the view turned by r is scored too; where a cell reaches RT so, and the map recognises it better than as read
+(the highest ``activity``), that reading is the view's. Within the tolerance nothing changes.
+
 Rules in time, where the paper speaks of one view: a cycle with no cell at
 RT is no place yet (winner -1, the agent stays in the place it was in), and a
 new cell is recruited only after ``recruit_after`` such cycles in a row (a
@@ -124,6 +132,14 @@ def best_guess(p: np.ndarray, e: np.ndarray, rt: float) -> int:
     return w if w >= 0 else int(np.argmax(p))
 
 
+# A turned reading is believed only where its winner is the place seen from near its own spot: Eq. 1's E (the
+# share of the cell's landmarks found, each by its g_d) at least a half. A cell finds 0.81 of its landmarks at its
+# spot (5th percentile), 0.57 after a turn in place, 0.49 10 cm away and a third at its field's edge
+# (PlaceParams.quorum): at the edge the parallax of a move, which turns the near side's landmarks together,
+# would otherwise pass for a compass error and widen the field.
+TURNED_SHARE = 0.5
+
+
 class _PairIndex:
     """The learned (landmark, azimuth) pairs of cells ``0 .. cells - 1`` of one agent, sorted by
     ``landmark * bins + azimuth bin``; ``indptr`` delimits each (landmark, bin)."""
@@ -142,15 +158,17 @@ class _PairIndex:
         self.indptr = np.zeros(self.n_landmarks * self.bins + 1, np.int64)
         np.cumsum(np.bincount(key, minlength=self.n_landmarks * self.bins), out=self.indptr[1:])
 
-    def pairs(self, act: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def pairs(self, act: np.ndarray, th: np.ndarray, reach: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For landmarks ``act`` seen at ``th``: (row in ``act``, cell, learned azimuth) of every indexed
-        pair in the bins that can hold one within the window."""
+        pair in the bins that can hold one within the window (``reach`` bins either side of the seen
+        azimuth's: within ``reach`` bin widths)."""
         act = np.asarray(act)
         keep = act < self.n_landmarks  # landmarks learned after the index was built are in no indexed cell
         rows = np.nonzero(keep)[0]
         b0 = np.minimum((th[act[rows]] / self.width).astype(np.int64), self.bins - 1)
-        near = np.arange(-1, 2) if self.bins >= 3 else np.arange(self.bins)
-        base = 1 if self.bins >= 3 else 0  # (fewer than three bins: every bin of the landmark, once)
+        apart = self.bins >= 2 * reach + 1
+        near = np.arange(-reach, reach + 1) if apart else np.arange(self.bins)
+        base = 1 if apart else 0  # (fewer bins than that: every bin of the landmark, once)
         keys = (act[rows, None] * self.bins + np.mod(b0[:, None] * base + near[None, :], self.bins)).reshape(-1)
         start, stop = self.indptr[keys], self.indptr[keys + 1]
         lens = stop - start
@@ -200,6 +218,8 @@ class PlaceCells:
             raise ValueError(f"place.window_deg={self.p.window_deg} must be in (0, 180]")
         if not 0.0 <= self.p.compass_tolerance_deg <= 45.0:
             raise ValueError(f"place.compass_tolerance_deg={self.p.compass_tolerance_deg} must be in [0, 45]")
+        if not 0.0 <= self.p.compass_search_deg <= 90.0:
+            raise ValueError(f"place.compass_search_deg={self.p.compass_search_deg} must be in [0, 90]")
         if not 0.0 <= self.p.prune_below < 1.0:
             raise ValueError(f"place.prune_below={self.p.prune_below} must be in [0, 1)")
         if self.p.prune_every < 1:
@@ -219,6 +239,8 @@ class PlaceCells:
         self._index: list[_PairIndex | None] = [None] * batch  # per agent, rebuilt as cells are added
         # (cell, landmark) of each pair the last _scores found, per agent (for the pruning tallies)
         self._found: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0, np.int64), np.zeros(0, np.int64))] * batch
+        # the rotation each agent's last view was turned by (radians; 0: as the compass gave it; _view_rotation)
+        self.last_rotation = np.zeros(batch)
         self._alloc(capacity, n_landmarks)
 
     def _alloc(self, cap: int, nl: int) -> None:
@@ -253,18 +275,60 @@ class PlaceCells:
 
     def _scores(self, b: int, fl: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """P_k and E_k (Eq. 1 over l_k: the competition) of every cell of agent ``b`` for the view
-        (f_s(L), theta): two (count,), each exactly."""
+        (f_s(L), theta): two (count,), each exactly; of the view turned by its rotation where that is
+        beyond the compass tolerance and the map recognises it better so (the module's docstring)."""
+        self.last_rotation[b] = 0.0
         k = int(self.count[b])
         act = np.nonzero(fl > 0)[0]
         if k == 0 or len(act) == 0:
             return np.zeros(k), np.zeros(k)
-        window = np.float32(math.radians(self.p.window_deg))
-        tol = np.float32(math.radians(self.p.compass_tolerance_deg))
+        prm = self.p
+        search, tol = math.radians(prm.compass_search_deg), math.radians(prm.compass_tolerance_deg)
+        searching = search > tol > 0
+        # one gathering of the pairs serves both readings: wide enough, when searching, for the view turned by
+        # up to the search and the pairs near its window then (the rule below reads only those, so the wider
+        # gathering changes no score)
+        row, cell, x = self._pairs(b, act, th, search + math.radians(prm.window_deg) + tol if searching else None)
+        if not searching:
+            return self._rule(b, fl, act, row, cell, x)
+        near = np.float32(math.radians(prm.window_deg)) + np.float32(tol)  # (as the rule's own, to the last bit)
+        keep = np.abs(x) <= near  # (the rule reads no pair beyond: kept in order, the same sums to the last bit)
+        p1, e1 = self._rule(b, fl, act, row[keep], cell[keep], x[keep])
+        r = self._view_rotation(b, fl, act, cell, x)
+        if r is None:
+            return p1, e1
+        turned = x - np.float32(r)  # the view's azimuths + r: each difference learned - seen less r
+        turned = np.where(turned >= np.float32(math.pi), turned - np.float32(2 * math.pi),
+                          np.where(turned < np.float32(-math.pi), turned + np.float32(2 * math.pi), turned))
+        keep = np.abs(turned) <= near
+        # turned, the view is taken only where a cell reaches RT so: none can where too few of its pairs are near
+        # (the rule's own bound), and then the rule is not run again
+        rt, k = prm.rt, int(self.count[b])
+        bound = np.bincount(cell[keep], minlength=k) * float(fl[act].max())
+        if not (bound >= rt * np.maximum(prm.quorum * self.length[b, :k], 1.0)).any():
+            return p1, e1
+        found = self._found[b]
+        p2, e2 = self._rule(b, fl, act, row[keep], cell[keep], turned[keep])
+        w = compete(p2, e2, rt)
+        if w >= 0 and e2[w] >= TURNED_SHARE and (np.max(np.where(p2 >= rt, rt + (1.0 - rt) * e2, p2))
+                                                 > np.max(np.where(p1 >= rt, rt + (1.0 - rt) * e1, p1))):
+            self.last_rotation[b] = r
+            return p2, e2
+        self._found[b] = found  # (the pruning tallies count the pairs of the reading taken)
+        return p1, e1
+
+    def _pairs(self, b: int, act: np.ndarray, th: np.ndarray, span: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row in ``act``, cell, signed difference learned - seen azimuth, float32 in [-pi, pi)) of the
+        learned pairs of agent ``b``'s cells for the landmarks ``act`` seen at ``th``: every pair within the
+        window and the tolerance, or within ``span`` radians (and some beyond, as the index's bins fall), and
+        every pair of a cell recruited since the index was built."""
+        k = int(self.count[b])
         index = self._index[b]
         if index is None or k - index.cells > max(64, index.cells // 8):
             index = self._index[b] = _PairIndex(self._w[b], self._t[b], k,
                                                 math.radians(self.p.window_deg + self.p.compass_tolerance_deg))
-        row, cell, learned = index.pairs(act, th)
+        row, cell, learned = index.pairs(act, th, 1 if span is None else max(1, math.ceil(span / index.width)))
         # the cells recruited since the index was built, from the dense matrices
         lo = index.cells
         if lo < k:
@@ -278,6 +342,45 @@ class PlaceCells:
         x = learned - th[act[row]].astype(np.float32)
         x = np.where(x >= np.float32(math.pi), x - np.float32(2 * math.pi),
                      np.where(x < np.float32(-math.pi), x + np.float32(2 * math.pi), x))
+        return row, cell, x
+
+    def _view_rotation(self, b: int, fl: np.ndarray, act: np.ndarray, cell: np.ndarray, x: np.ndarray
+                       ) -> float | None:
+        """The rotation (radians, added to the view's azimuths) of a compass error beyond the tolerance, or
+        None: the mode of the signed differences ``x`` of the pairs of the cells near the place, within
+        ``compass_search_deg`` (and the window) either way, where it is further off than the tolerance and
+        within the search.
+
+        The cells near the place are those with enough pairs within that range to reach RT under some
+        rotation (as the tolerance's bound, places.py): a far cell's pairs are look-alikes at any angle, a
+        flat background. The mode: the counts per degree summed over 7 degrees (wider than the spread of a
+        cell's landmarks found at its spot, 86 % within 1 degree; narrower than the tolerance), then the
+        median of the differences within 5 degrees of the peak."""
+        p = self.p
+        search, tol = math.radians(p.compass_search_deg), math.radians(p.compass_tolerance_deg)
+        k = int(self.count[b])
+        if len(act) < p.min_landmarks:
+            return None
+        reach = search + math.radians(p.window_deg)
+        near = np.abs(x) <= reach
+        bound = np.bincount(cell[near], minlength=k) * float(fl[act].max())
+        near &= (bound >= p.rt * np.maximum(p.quorum * self.length[b, :k], 1.0))[cell]
+        d = np.degrees(x[near].astype(float))
+        if len(d) < p.min_landmarks:
+            return None
+        lim = math.degrees(reach)
+        counts = np.bincount(np.minimum((d + lim).astype(np.int64), int(2 * lim)), minlength=int(2 * lim) + 1)
+        peak = int(np.argmax(np.convolve(counts, np.ones(7), mode="same"))) + 0.5 - lim
+        r = math.radians(float(np.median(d[np.abs(d - peak) <= 5.0])))
+        return r if tol < abs(r) <= search else None  # (the range takes in the window beyond the search)
+
+    def _rule(self, b: int, fl: np.ndarray, act: np.ndarray, row: np.ndarray, cell: np.ndarray, x: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """P_k and E_k from the pairs (``_pairs``) and their differences ``x``; the pairs found, for the pruning
+        tallies, in ``_found[b]``."""
+        k = int(self.count[b])
+        window = np.float32(math.radians(self.p.window_deg))
+        tol = np.float32(math.radians(self.p.compass_tolerance_deg))
         if tol > 0:
             # the compass's own error, common to every landmark of the view (PlaceParams.compass_tolerance_deg):
             # each cell's median difference over the pairs near its azimuths, at most the tolerance, is taken
