@@ -182,10 +182,14 @@ def bench_field(repeats: int) -> dict:
 
 def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
     """Agent.step on camera frames, learning off, with ``n_cells`` place cells: 500 learned from frames at
-    random spots, the rest copies of those with their azimuths turned (the same sparsity as real cells).
-    The frames' compass readings are drawn apart from the views (the cells' and the queries'), so this map is
-    a compass that errs at random, the search beyond the tolerance's worst case (PlaceParams.compass_search_deg:
-    a turned reading is scored for most frames): the place cells' time is also given with it off."""
+    random spots and headings of one room (the compass reading the frame's heading, as the simulator's), the rest
+    places elsewhere, copies of those with their landmark identities shuffled (the same sparsity and azimuths,
+    other landmarks), as a map of 5,000 cells has a few hundred near the robot and the rest far away. (Until
+    2026-12-23 the 500 frames' compass readings were drawn apart from their views and the copies had their
+    azimuths turned: a compass erring at random, which the search beyond the compass tolerance,
+    PlaceParams.compass_search_deg, turned back for most frames: 3.6 ms for the place cells against 1.35 with
+    the search off. 5,000 cells all learned from frames of the one room, 7 cm apart, every view near hundreds of
+    them: 6.4 / 5.3 ms.) The place cells' time is also given with that search off."""
     from firmware_protocol.profiles import KOALA
     from robotd.model.agent import Agent, BodyGeometry, Observation
 
@@ -197,24 +201,30 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
     free = world.free_cells(0.25)
     for i in range(500):
         x, y = free[rng.integers(len(free))]
-        obs = Observation(i, float(rng.uniform(0, 360)), (0, 0), [0] * 16, frame=cam.render(x, y, 0.0, frame=i))
+        th = float(rng.uniform(-np.pi, np.pi))
+        obs = Observation(i, float(heading_from_theta(th)), (0, 0), [0] * 16, frame=cam.render(x, y, th, frame=i))
         view = agent.perceive(obs)
+        agent.places.grow_landmarks(agent.vision.n)
         agent.places.learn_cell(*view)
     pc = agent.places
+    n = agent.vision.n
     while pc.count[0] < n_cells:
         k = int(rng.integers(500))
-        L = pc.omega[0, k].astype(float)
-        pc.learn_cell(L, np.mod(pc.theta[0, k] + rng.uniform(0, 2 * np.pi), 2 * np.pi))
+        ids = rng.permutation(n)
+        L, th = np.zeros(pc.n_landmarks), np.zeros(pc.n_landmarks)
+        L[ids], th[ids] = pc.omega[0, k, :n].astype(float), pc.theta[0, k, :n]
+        pc.learn_cell(L, th)
     agent.learning = False
-    frames = [cam.render(*free[rng.integers(len(free))], rng.uniform(-3, 3), frame=i) for i in range(40)]
-    heads = rng.uniform(0, 360, len(frames))
+    thetas = rng.uniform(-np.pi, np.pi, 40)
+    frames = [cam.render(*free[rng.integers(len(free))], th, frame=n_cells + i) for i, th in enumerate(thetas)]
+    heads = [float(heading_from_theta(th)) for th in thetas]
     steps = []
     for i, (f, h) in enumerate(zip(frames, heads, strict=True)):
         t0 = time.perf_counter()
         agent.step(Observation(1000 + i, float(h), (10 * i, 10 * i), [0] * 16, frame=f))
         steps.append(time.perf_counter() - t0)
-    L, th = agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0]))
-    perc = timed(lambda: agent.perceive(Observation(0, 0.0, (0, 0), None, frame=frames[0])), repeats, 5)
+    L, th = agent.perceive(Observation(0, heads[0], (0, 0), None, frame=frames[0]))
+    perc = timed(lambda: agent.perceive(Observation(0, heads[0], (0, 0), None, frame=frames[0])), repeats, 5)
     places = timed(lambda: pc.recognise(L[None], th[None], learn=False), repeats, 5)
     dense = timed(lambda: dense_rule(pc, L, th), repeats, 5)
     searching = pc.p
@@ -336,7 +346,7 @@ def main() -> int:
           f"place cells {ms['place_cells_ms']:.2f} ms (peer: the rule on dense matrices "
           f"{ms['place_cells_dense_ms']:.2f} ms)")
     print(f"    place cells over its {ms['views']} frames: {ms['place_cells_all_views_ms']:.2f} ms a frame, "
-          f"{ms['views_turned']} read turned (its compass errs at random); the search beyond the compass "
+          f"{ms['views_turned']} read turned; the search beyond the compass "
           f"tolerance off: {ms['place_cells_all_views_no_search_ms']:.2f} ms")
     print(f"  place recognition, {rc['references']} reference panoramas, {rc['queries']} queries 5-25 cm away, "
           f"random headings:")
