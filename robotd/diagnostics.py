@@ -34,11 +34,15 @@ class Diagnostics:
 
     def __call__(self, faults: dict[str, str], base: dict, loop: M.LoopHealth, vision: bool,
                  recording: str | None, recording_error: str | None, save_failures: int,
-                 model_path: str, compass_deviation_deg: float | None = None) -> dict[str, M.Diagnostic]:
+                 model_path: str, compass_deviation_deg: float | None = None,
+                 compass_turned_deg: float | None = None) -> dict[str, M.Diagnostic]:
         """``recording``: the file being recorded (None: not recording); ``recording_error``: why a recording
         stopped, if one did; ``save_failures``: consecutive failed saves of the map; ``compass_deviation_deg``:
-        the largest error of the compass's deviation curve taken out (None: none measured, or none over 2°)."""
-        out = {"base": self._base(faults, base), "compass": _compass(faults, compass_deviation_deg)}
+        the largest error of the compass's deviation curve taken out (None: none measured, or none over 2°);
+        ``compass_turned_deg``: how far the place cells turned the last view back, a compass error beyond their
+        tolerance found by the camera (PlaceParams.compass_search_deg; None: not turned)."""
+        out = {"base": self._base(faults, base),
+               "compass": _compass(faults, compass_deviation_deg, compass_turned_deg)}
         if vision:
             out["camera"] = (M.Diagnostic("ERROR", f"lost: {faults['camera']}") if "camera" in faults
                              else M.Diagnostic("OK", "frames arriving"))
@@ -75,13 +79,17 @@ class Diagnostics:
         return M.Diagnostic("OK", base.get("firmware") or "ok")
 
 
-def _compass(faults: dict[str, str], deviation_deg: float | None = None) -> M.Diagnostic:
+def _compass(faults: dict[str, str], deviation_deg: float | None = None,
+             turned_deg: float | None = None) -> M.Diagnostic:
     why = faults.get("compass")
     if why is None:
-        if deviation_deg is None:
-            return M.Diagnostic("OK", "headings arriving")
-        return M.Diagnostic("OK", f"headings arriving; a deviation of up to {deviation_deg:.1f} deg, measured by "
-                                  f"the camera, taken out")
+        text = "headings arriving"
+        if deviation_deg is not None:
+            text += f"; a deviation of up to {deviation_deg:.1f} deg, measured by the camera, taken out"
+        if turned_deg is not None:
+            text += (f"; the last view read {abs(turned_deg):.1f} deg off by the camera (beyond the tolerance: "
+                     f"steel nearby?), turned back")
+        return M.Diagnostic("OK", text)
     if why.startswith(COMPASS_STALE):
         return M.Diagnostic("STALE", why)
     return M.Diagnostic("ERROR", f"lost: {why}")

@@ -411,7 +411,8 @@ class Daemon:
                 self.faults, base, loop, self.kernel.landmarks == "vision",
                 None if self.recorder is None else str(self.recorder.path), self.recording_error,
                 self.save_failures, self.model_path,
-                round(a.compass.amplitude(), 1) if a.compass.applied else None))
+                round(a.compass.amplitude(), 1) if a.compass.applied else None,
+                round(math.degrees(float(a.places.last_rotation[0])), 1) if a.places.last_rotation[0] else None))
 
     def state(self, r: Readings, d) -> dict:
         return M.to_json(self.state_message(r, d))

@@ -55,6 +55,20 @@ def test_the_compass_says_when_its_deviation_is_measured_and_taken_out():
     assert lost.level == "ERROR" and "deviation" not in lost.message  # lost is lost, calibrated or not
 
 
+def test_the_compass_says_when_the_camera_turned_a_view_back():
+    d = Diagnostics()
+    plain = d({}, base(), loop(), True, None, None, 0, "/var/x.npz")["compass"]
+    turned = d({}, base(), loop(), True, None, None, 0, "/var/x.npz", compass_turned_deg=-23.4)["compass"]
+    assert plain.level == turned.level == "OK" and "turned" not in plain.message
+    assert "23.4 deg off" in turned.message and "turned back" in turned.message
+    both = d({}, base(), loop(), True, None, None, 0, "/var/x.npz", compass_deviation_deg=10.4,
+             compass_turned_deg=12.0)["compass"]
+    assert "10.4 deg" in both.message and "12.0 deg off" in both.message
+    lost = d({"compass": "port closed"}, base(), loop(), True, None, None, 0, "/var/x.npz",
+             compass_turned_deg=12.0)["compass"]
+    assert lost.level == "ERROR" and "turned" not in lost.message
+
+
 def test_a_late_loop_warns_and_failed_saves_and_recordings_are_errors():
     assert run(Diagnostics(), lp=loop(rate_held=False, rate_hz=11.0))["loop"].level == "WARN"
     assert "late" in run(Diagnostics(), lp=loop(lateness=0.08))["loop"].message
