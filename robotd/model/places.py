@@ -458,6 +458,7 @@ class PlaceCells:
             views.append((fl, th))
             if np.count_nonzero(fl > 0) < self.p.min_landmarks:
                 self.last_activity[b] = np.zeros(int(self.count[b]))
+                self.last_rotation[b] = 0.0  # (no view scored: none turned)
                 self.challenger[b], self.challenges[b] = -1, 0  # (no place this cycle: a challenge is cycles in a row)
                 continue
             p, e = self._scores(b, fl, th)
