@@ -19,7 +19,7 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     [compass]                 # port ("" = none), format, mode, baudrate; tolerance_deg = 8.0: the compass
                               # error the place cells take out of a view (about twice its stated accuracy);
                               # search_deg = 45.0: how far beyond it a view's own rotation is looked for
-                              # (a compass that errs near steel; 0 = not);
+                              # (a compass that errs near steel; 0, or not above tolerance_deg = not);
                               # calibrate = true: the compass's deviation curve is measured by the camera
                               # while the robot turns, and taken out once known (and over 2 degrees)
     [camera]                  # source ("" = none); landmarks = "vision" (the paper's: camera images) or

@@ -193,10 +193,12 @@ def test_the_views_rotation_is_looked_for_only_beyond_the_tolerance_and_kept_onl
         assert blind.activity(here, view)[k] < p.rt <= pc.activity(here, view)[k]
         assert int(np.argmax(pc.activity(here, view))) == k
         assert math.degrees(pc.last_rotation[0]) == pytest.approx(-off, abs=1.0)
-    # landmarks of another place: the search finds no rotation that recognises them better than the view as read
-    other = (rng.random(nl) < 0.15).astype(float)
-    p_read = blind.scores(other, rng.uniform(0, 2 * math.pi, nl))[0]
-    assert (p_read < p.rt).all()
+    # landmarks of another place: no rotation the search finds brings a cell to RT, so the view is read as it is
+    for _ in range(20):
+        other = (rng.random(nl) < 0.15).astype(float)
+        view = rng.uniform(0, 2 * math.pi, nl)
+        p_search, p_read = pc.scores(other, view)[0], blind.scores(other, view)[0]
+        assert (p_read < p.rt).all() and np.array_equal(p_search, p_read) and pc.last_rotation[0] == 0.0
 
 
 @pytest.mark.parametrize(("window", "tol"), [(5.0, 0.0), (15.0, 0.0), (15.0, 8.0), (100.0, 8.0), (180.0, 0.0)])

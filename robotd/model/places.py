@@ -99,6 +99,13 @@ def angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.mod(a - b + math.pi, 2 * math.pi) - math.pi
 
 
+def _wrap32(x: np.ndarray) -> np.ndarray:
+    """float32 angle differences within one turn of [-pi, pi) wrapped into it, staying float32 (``angle_diff``
+    goes through float64 and a modulo: a landmark seen where it was learned must read exactly 0)."""
+    return np.where(x >= np.float32(math.pi), x - np.float32(2 * math.pi),
+                    np.where(x < np.float32(-math.pi), x + np.float32(2 * math.pi), x))
+
+
 def _median_shift(cell: np.ndarray, x: np.ndarray, k: int, tol: np.float32) -> np.ndarray:
     """Per cell, the median of the signed azimuth differences ``x`` of its pairs, clipped to +-``tol``
     (float32, (k,); 0 for a cell with no pair). The median: g_d is linear in the error, so of all common
@@ -297,9 +304,7 @@ class PlaceCells:
         r = self._view_rotation(b, fl, act, cell, x)
         if r is None:
             return p1, e1
-        turned = x - np.float32(r)  # the view's azimuths + r: each difference learned - seen less r
-        turned = np.where(turned >= np.float32(math.pi), turned - np.float32(2 * math.pi),
-                          np.where(turned < np.float32(-math.pi), turned + np.float32(2 * math.pi), turned))
+        turned = _wrap32(x - np.float32(r))  # the view's azimuths + r: each difference learned - seen less r
         keep = np.abs(turned) <= near
         # turned, the view is taken only where a cell reaches RT so: none can where too few of its pairs are near
         # (the rule's own bound), and then the rule is not run again
@@ -339,10 +344,7 @@ class PlaceCells:
             learned = np.concatenate([learned, self._t[b, act[r], c + lo]])
         # in float32 like the stored azimuths: a landmark seen exactly where it was learned is 0 off; the signed
         # difference wrapped to [-pi, pi) (azimuths are in [0, 2 pi))
-        x = learned - th[act[row]].astype(np.float32)
-        x = np.where(x >= np.float32(math.pi), x - np.float32(2 * math.pi),
-                     np.where(x < np.float32(-math.pi), x + np.float32(2 * math.pi), x))
-        return row, cell, x
+        return row, cell, _wrap32(learned - th[act[row]].astype(np.float32))
 
     def _view_rotation(self, b: int, fl: np.ndarray, act: np.ndarray, cell: np.ndarray, x: np.ndarray
                        ) -> float | None:
