@@ -604,6 +604,22 @@ def cmd_config_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_photos(args: argparse.Namespace) -> int:
+    """A photograph check on the user's own images (robotd/photo_check.py)."""
+    from . import config as C
+    from . import photo_check as P
+
+    cfg = C.load(args.config)
+    photos = P.read_manifest(args.manifest)
+    base = os.path.dirname(os.path.abspath(args.manifest))
+    images = [P.read_image(p, base) for p in photos]
+    res = P.check(photos, images, params=cfg.compass.model_params(), mirror=cfg.camera.mirror(),
+                  frames=args.frames, orb=not args.no_orb)
+    res["manifest"] = args.manifest
+    print(json.dumps(res) if args.json else P.format_check(res, verbose=args.verbose))
+    return 0
+
+
 def cmd_calibrate_mirror(args: argparse.Namespace) -> int:
     """Frames from the camera while the robot moves -> the [camera] mirror_* keys (robotd/mirror_fit.py)."""
     from drivers.camera import Camera, parse_source
@@ -928,6 +944,18 @@ def build_parser() -> argparse.ArgumentParser:
     cm.add_argument("--every-s", type=float, default=0.2, help="seconds between frames taken")
     cm.add_argument("--timeout", type=float, default=30.0, help="give up after this many seconds")
     cm.set_defaults(func=cmd_calibrate_mirror)
+    ph = sub.add_parser("photos", help="place recognition on your own photographs: one place cell per reference "
+                                       "photograph, each query answered, beside ORB on the same images")
+    ph.add_argument("manifest", help="CSV with the columns file,x,y,heading_deg,role (role: ref or query; x, y in "
+                                     "metres; heading_deg: the compass reading of the image's column 0)")
+    ph.add_argument("--config", default=None, help="a robotd TOML file: its [compass] tolerance and search, and "
+                                                    "[camera] mirror_* keys with --frames")
+    ph.add_argument("--frames", action="store_true", help="the images are the camera's circular frames, not "
+                                                          "unwrapped panoramas")
+    ph.add_argument("--no-orb", action="store_true", help="without the ORB matcher beside (faster)")
+    ph.add_argument("-v", "--verbose", action="store_true", help="one line a query")
+    ph.add_argument("--json", action="store_true", help="one JSON object: the figures and every query")
+    ph.set_defaults(func=cmd_photos)
     sb = sub.add_parser("stop-base", help="send D,0,0 to a base and exit (for systemd ExecStopPost)")
     sb.add_argument("--port", required=True, help="device path, pyserial URL or can://IFACE/CH?tx=ID&rx=ID")
     sb.add_argument("--profile", default="koala", choices=sorted(PROFILES))

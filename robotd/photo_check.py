@@ -1,0 +1,240 @@
+"""Place recognition on your own photographs (``robotd photos MANIFEST``): would the model know these places?
+
+A researcher with a 360° camera photographs a room at known positions and asks what the robot would make of it
+before the robot drives there. The check runs the model's own stages, the way the issue's photograph check does:
+``LandmarkVision().process(image, heading, learn=True, is_panorama=True)`` and ``PlaceCells.learn_cell`` once per
+reference photograph (one place cell each), then each query photograph with learning off; its answer is the
+most active cell (``PlaceCells.activity``: the model's winner, or its best guess below RT). A query is answered
+right when that cell is the reference nearest to where the query was taken. Beside it, the same photographs
+through ORB (500 features, Lowe's ratio test; it reads no compass), a matcher with no model of places, so a
+figure can be read against what a plain feature matcher makes of the same images.
+
+The manifest is a CSV file with a header: ``file,x,y,heading_deg,role`` (``role`` is ``ref`` or ``query``;
+``x``, ``y`` in metres in any frame of the room; ``heading_deg`` the compass reading the photograph was taken
+with, degrees clockwise from north, of the panorama's column 0 (the robot's front); files relative to the
+manifest's folder). Images are unwrapped panoramas (the paper's 1500 x 240, any size the vision stage takes),
+grey or colour, any format OpenCV reads; ``frames=True`` takes the camera's circular frames instead, unwrapped
+with the ``[camera] mirror_*`` geometry.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import UsageError
+from .model.params import MirrorParams, ModelParams
+from .model.places import PlaceCells
+from .model.vision import LandmarkVision, as_8bit
+
+COLUMNS = ("file", "x", "y", "heading_deg", "role")
+ROLES = ("ref", "query")
+# A wrong answer whose reference lies more than this from the right one is a gross error (another part of the
+# room, another room), not a neighbour taken for the right place (bench/compass.py reads its references so)
+GROSS_M = 1.0
+# Queries grouped by their distance to the nearest reference (m): recognition is sure at a reference's own spot
+# and fades with distance (Fig. 2's place field), so one overall figure hides where it holds
+DISTANCE_BINS_M = (0.0, 0.25, 0.5, 1.0, math.inf)
+
+
+@dataclass(frozen=True)
+class Photo:
+    path: str  # as the manifest gives it (relative to its folder, or absolute)
+    x: float
+    y: float
+    heading_deg: float
+    role: str
+    line: int  # the manifest's line, for errors
+
+
+def read_manifest(path: str) -> list[Photo]:
+    """The manifest's rows, or a UsageError naming the line and column at fault."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except OSError as e:
+        raise UsageError(f"{path}: cannot read the manifest ({e.strerror or e})") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not a text (UTF-8) CSV file") from None
+    lines = [(n, r) for n, r in enumerate(rows, 1) if any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+    if not lines:
+        raise UsageError(f"{path}: empty; a header {','.join(COLUMNS)} and one row a photograph expected")
+    head_line, header = lines[0]
+    header = [h.strip().lower() for h in header]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise UsageError(f"{path}:{head_line}: the header lacks {', '.join(missing)} "
+                         f"(expected the columns {','.join(COLUMNS)}; got {','.join(header)})")
+    col = {c: header.index(c) for c in COLUMNS}
+    photos = []
+    for n, r in lines[1:]:
+        if len(r) < len(header):
+            raise UsageError(f"{path}:{n}: {len(r)} fields, the header has {len(header)}")
+        vals = {c: r[i].strip() for c, i in col.items()}
+        nums = {}
+        for c in ("x", "y", "heading_deg"):
+            try:
+                nums[c] = float(vals[c])
+            except ValueError:
+                raise UsageError(f"{path}:{n}: {c} = {vals[c]!r} is not a number") from None
+            if not math.isfinite(nums[c]):
+                raise UsageError(f"{path}:{n}: {c} = {vals[c]!r} is not finite")
+        role = vals["role"].lower()
+        if role not in ROLES:
+            raise UsageError(f"{path}:{n}: role = {vals['role']!r}, not one of {', '.join(ROLES)}")
+        if not vals["file"]:
+            raise UsageError(f"{path}:{n}: no file named")
+        photos.append(Photo(vals["file"], nums["x"], nums["y"], nums["heading_deg"] % 360.0, role, n))
+    for role in ROLES:
+        if not any(p.role == role for p in photos):
+            raise UsageError(f"{path}: no {role} photograph (role = {role}); a check needs references and queries")
+    if sum(p.role == "ref" for p in photos) < 2:
+        raise UsageError(f"{path}: one reference photograph; a check needs at least two to choose between")
+    return photos
+
+
+def read_image(photo: Photo, base: str) -> np.ndarray:
+    """The photograph's pixels as OpenCV reads them (8- or 16-bit, grey or colour), or a UsageError naming it."""
+    import cv2
+
+    full = photo.path if os.path.isabs(photo.path) else os.path.join(base, photo.path)
+    if not os.path.isfile(full):
+        raise UsageError(f"line {photo.line}: {full}: no such file")
+    img = cv2.imread(full, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise UsageError(f"line {photo.line}: {full}: not an image OpenCV can read")
+    return img
+
+
+class OrbPeer:
+    """A plain feature matcher on the same images: ORB (500 features) on each reference; a query is the reference
+    with the most matches passing Lowe's ratio test (0.75) on Hamming distances. (The benches' peer too.)"""
+
+    def __init__(self, references) -> None:
+        import cv2
+
+        self.orb = cv2.ORB.create(nfeatures=500)
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+        self.descriptors = [self.orb.detectAndCompute(_grey(p), None)[1] for p in references]
+
+    def best(self, image) -> int:
+        """Index of the reference this image matches best (detection included, as a query costs it)."""
+        _, d = self.orb.detectAndCompute(_grey(image), None)
+        good = []
+        for rd in self.descriptors:
+            pairs = self.matcher.knnMatch(d, rd, k=2) if d is not None and rd is not None else []
+            good.append(sum(1 for m in pairs if len(m) == 2 and m[0].distance < 0.75 * m[1].distance))
+        return int(max(range(len(good)), key=good.__getitem__))
+
+
+def _grey(img: np.ndarray) -> np.ndarray:
+    """8-bit grey, as ORB takes it (a colour photograph as BGR, OpenCV's order; an alpha channel dropped)."""
+    import cv2
+
+    a = as_8bit(img)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        return cv2.cvtColor(a, cv2.COLOR_BGR2GRAY if a.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+    return a[..., 0] if a.ndim == 3 else a
+
+
+def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | None = None,
+          mirror: MirrorParams | None = None, frames: bool = False, orb: bool = True) -> dict:
+    """One place cell per reference, then every query answered: per query and in all (see the module)."""
+    mp = params or ModelParams()
+    vision = LandmarkVision(mp.vision, mirror)
+    refs = [(p, im) for p, im in zip(photos, images, strict=True) if p.role == "ref"]
+    queries = [(p, im) for p, im in zip(photos, images, strict=True) if p.role == "query"]
+    cells = PlaceCells(0, mp.place)
+
+    def view(p: Photo, im: np.ndarray, learn: bool):
+        try:
+            return vision.process(im, p.heading_deg, learn=learn, is_panorama=not frames)
+        except ValueError as e:
+            raise UsageError(f"line {p.line}: {p.path}: {e}") from None
+
+    for p, im in refs:
+        L, th = view(p, im, True)
+        cells.grow_landmarks(vision.n)
+        cells.learn_cell(L, th)
+    peer = OrbPeer([im if not frames else vision.unwrap(im) for _, im in refs]) if orb else None
+    where = np.array([[p.x, p.y] for p, _ in refs])
+    rt = cells.p.rt
+    rows = []
+    for p, im in queries:
+        L, th = view(p, im, False)
+        act = cells.activity(L, th)
+        taken = int(np.argmax(act))
+        turned = math.degrees(float(cells.last_rotation[0]))
+        dist = np.hypot(where[:, 0] - p.x, where[:, 1] - p.y)
+        near = int(np.argmin(dist))
+        row = {"file": p.path, "line": p.line, "nearest_ref": refs[near][0].path,
+               "nearest_ref_m": float(dist[near]), "taken": refs[taken][0].path, "right": taken == near,
+               "at_rt": bool(act[taken] >= rt), "activity": float(act[taken]),
+               "taken_from_right_m": float(np.hypot(*(where[taken] - where[near]))), "view_turned_deg": turned}
+        if peer is not None:
+            o = peer.best(im if not frames else vision.unwrap(im))
+            row["orb_taken"], row["orb_right"] = refs[o][0].path, o == near
+            row["orb_taken_from_right_m"] = float(np.hypot(*(where[o] - where[near])))
+        rows.append(row)
+    return {"references": len(refs), "queries": len(queries), "landmark_neurons": vision.n, "rt": rt,
+            "compass_tolerance_deg": cells.p.compass_tolerance_deg, "compass_search_deg": cells.p.compass_search_deg,
+            "gross_m": GROSS_M, "summary": summarise(rows, orb), "by_distance": by_distance(rows, orb),
+            "rows": rows}
+
+
+def summarise(rows: list[dict], orb: bool = True) -> dict:
+    n = max(1, len(rows))
+    out = {"queries": len(rows), "right": sum(r["right"] for r in rows) / n,
+           "at_rt": sum(r["at_rt"] for r in rows) / n,
+           "gross": sum(r["taken_from_right_m"] > GROSS_M for r in rows) / n,
+           "views_turned": sum(r["view_turned_deg"] != 0.0 for r in rows)}
+    if orb:
+        out["orb_right"] = sum(r["orb_right"] for r in rows) / n
+        out["orb_gross"] = sum(r["orb_taken_from_right_m"] > GROSS_M for r in rows) / n
+    return out
+
+
+def by_distance(rows: list[dict], orb: bool = True) -> list[dict]:
+    """``summarise`` for the queries in each band of distance to their nearest reference (the bands with any)."""
+    out = []
+    for lo, hi in zip(DISTANCE_BINS_M[:-1], DISTANCE_BINS_M[1:], strict=True):
+        sel = [r for r in rows if lo <= r["nearest_ref_m"] < hi]
+        if sel:
+            out.append({"from_m": lo, "to_m": None if math.isinf(hi) else hi, **summarise(sel, orb)})
+    return out
+
+
+def format_check(res: dict, verbose: bool = False) -> str:
+    s = res["summary"]
+    orb = "orb_right" in s
+    lines = [f"place recognition on photographs: {res['references']} references (one place cell each), "
+             f"{res['queries']} queries; {res['landmark_neurons']} landmark neurons; RT {res['rt']:g}, compass "
+             f"tolerance {res['compass_tolerance_deg']:g} deg, search {res['compass_search_deg']:g} deg"]
+    if verbose:
+        lines.append(f"  {'query':<28} {'nearest ref':<28} {'m':>5}  {'ours took':<28} {'P/RT':>6}"
+                     + (f"  {'ORB took':<28}" if orb else ""))
+        for r in res["rows"]:
+            mark = "ok" if r["right"] else f"{r['taken_from_right_m']:.2f} m off"
+            lines.append(f"  {r['file']:<28} {r['nearest_ref']:<28} {r['nearest_ref_m']:5.2f}  "
+                         f"{r['taken'] + ' ' + mark:<28} {'at RT' if r['at_rt'] else 'below':>6}"
+                         + (f"  {r['orb_taken'] + (' ok' if r['orb_right'] else ''):<28}" if orb else ""))
+    head = f"  {'nearest reference':<18} {'queries':>7}  {'ours right':>10} {'at RT':>6} {'gross':>6}"
+    lines.append(head + (f"  {'ORB right':>9} {'gross':>6}" if orb else ""))
+    for b in res["by_distance"] + [{"from_m": None, **s}]:
+        if b["from_m"] is None:
+            band = "all"
+        elif b["to_m"] is None:
+            band = f">= {b['from_m']:g} m"
+        else:
+            band = f"{b['from_m']:g}-{b['to_m']:g} m"
+        lines.append(f"  {band:<18} {b['queries']:>7}  {100 * b['right']:9.1f}% {100 * b['at_rt']:5.1f}% "
+                     f"{100 * b['gross']:5.1f}%" + (f"  {100 * b['orb_right']:8.1f}% {100 * b['orb_gross']:5.1f}%"
+                                                   if orb else ""))
+    lines.append(f"  (right: the most active cell is the reference nearest the query; gross: the one taken is more "
+                 f"than {res['gross_m']:g} m from it; {s['views_turned']} views read beyond the compass tolerance "
+                 f"and turned back)")
+    return "\n".join(lines)

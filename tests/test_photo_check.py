@@ -1,0 +1,129 @@
+"""``robotd photos``: place recognition on a user's own photographs, read from image files and a CSV manifest.
+
+The photographs here are the simulator's rendered panoramas written to PNG and JPEG files, as a camera would
+leave them; the check reads them back through the model's own stages."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from robotd import cli
+from sim_backend.body import heading_from_theta
+from sim_backend.camera import PanoramicCamera
+from sim_backend.world import World
+
+HEADER = ["file", "x", "y", "heading_deg", "role"]
+
+
+def _write(path, rows, header=HEADER):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def _shoot(tmp_path, frames: bool = False, compass_off_deg: float = 0.0):
+    """Six references spread over one room (JPEG), and at each a query at a new heading (PNG, another frame's
+    noise), its compass reading off by ``compass_off_deg``: (manifest, {query file: its reference file})."""
+    world = World.load("one-room")
+    cam = PanoramicCamera(world, seed=5)
+    rng = np.random.default_rng(3)
+    spots = [(0.8, 0.8), (3.2, 0.8), (0.8, 3.2), (3.2, 3.2), (2.0, 2.0), (2.0, 3.3)]  # (the room: 0-4 m)
+    shoot = cam.render if frames else cam.panorama
+    rows, truth = [], {}
+    for k, (x, y) in enumerate(spots):
+        th = float(rng.uniform(-np.pi, np.pi))
+        ref = f"ref{k}.jpg"
+        img = shoot(x, y, th, frame=k)
+        cv2.imwrite(str(tmp_path / ref), img if img.ndim == 3 else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+        rows.append([ref, x, y, float(heading_from_theta(th)), "ref"])
+        th2 = float(rng.uniform(-np.pi, np.pi))
+        q = f"q{k}.png"
+        cv2.imwrite(str(tmp_path / q), shoot(x + 0.05, y, th2, frame=100 + k))
+        rows.append([q, x + 0.05, y, (float(heading_from_theta(th2)) + compass_off_deg) % 360.0, "query"])
+        truth[q] = ref
+    manifest = tmp_path / "manifest.csv"
+    _write(manifest, rows)
+    return manifest, truth
+
+
+def _run(argv, capsys) -> tuple[int, str, str]:
+    code = cli.main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_each_place_is_recognised_again_from_its_photographs_at_another_heading(tmp_path, capsys):
+    manifest, truth = _shoot(tmp_path)
+    code, out, _ = _run(["photos", str(manifest), "--json"], capsys)
+    assert code == 0
+    res = json.loads(out)
+    assert (res["references"], res["queries"]) == (6, 6)
+    rows = {r["file"]: r for r in res["rows"]}
+    assert {f: r["nearest_ref"] for f, r in rows.items()} == truth
+    assert sum(r["right"] for r in rows.values()) >= 5
+    assert sum(r["at_rt"] for r in rows.values()) >= 5
+    assert res["summary"]["right"] == pytest.approx(np.mean([r["right"] for r in rows.values()]))
+    assert "orb_right" in res["summary"] and all("orb_taken" in r for r in rows.values())
+    assert res["by_distance"][0]["from_m"] == 0.0 and res["by_distance"][0]["queries"] == 6
+
+
+def test_the_check_reads_the_compass_a_reading_far_off_loses_the_places(tmp_path, capsys):
+    """The control: the same photographs with every query's compass reading 120 degrees off, beyond the
+    tolerance and the search: the azimuths no longer agree, so the places are no longer at RT."""
+    manifest, _ = _shoot(tmp_path, compass_off_deg=120.0)
+    code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb"], capsys)
+    assert code == 0
+    res = json.loads(out)
+    assert res["summary"]["at_rt"] <= 1 / 6
+    assert "orb_right" not in res["summary"]
+
+
+def test_circular_camera_frames_are_unwrapped_with_the_mirror_geometry(tmp_path, capsys):
+    manifest, _ = _shoot(tmp_path, frames=True)
+    code, out, _ = _run(["photos", str(manifest), "--frames", "-v"], capsys)
+    assert code == 0
+    assert "q0.png" in out and "all" in out
+    # panoramas read as circular frames are refused, naming the mirror's keys and the photograph's line
+    (tmp_path / "p").mkdir()
+    pano, _ = _shoot(tmp_path / "p")
+    code, _, err = _run(["photos", str(pano), "--frames"], capsys)
+    assert code == 2
+    assert "mirror" in err and "line 2" in err
+
+
+@pytest.mark.parametrize("header, rows, says", [
+    (["file", "x", "heading_deg", "role"], [["a.png", 0, 0, "ref"]], "lacks y"),
+    (HEADER, [["a.png", 0, "north", 0, "ref"]], "m.csv:2: y = 'north' is not a number"),
+    (HEADER, [["a.png", 0, 0, "nan", "ref"]], "heading_deg = 'nan' is not finite"),
+    (HEADER, [["a.png", 0, 0, 0, "reference"]], "role = 'reference'"),
+    (HEADER, [["a.png", 0, 0, 0, "ref"], ["b.png", 1, 0, 0, "ref"]], "no query photograph"),
+    (HEADER, [["a.png", 0, 0, 0, "ref"], ["b.png", 1, 0, 0, "query"]], "at least two"),
+    (HEADER, [["a.png", 0, 0, 0, "ref"], ["b.png", 1, 0, 0, "ref"], ["c.png", 1, 0, 0, "query"]],
+     "no such file"),
+    (HEADER, [["a.png", 0, 0]], "3 fields"),
+])
+def test_a_bad_manifest_is_one_line_naming_what_is_wrong(tmp_path, capsys, header, rows, says):
+    m = tmp_path / "m.csv"
+    _write(m, rows, header)
+    code, _, err = _run(["photos", str(m)], capsys)
+    assert code == 2
+    assert says in err and err.count("\n") == 1
+
+
+def test_a_file_that_is_no_image_or_too_small_is_named(tmp_path, capsys):
+    (tmp_path / "a.png").write_bytes(b"not a png")
+    cv2.imwrite(str(tmp_path / "b.png"), np.zeros((20, 40), np.uint8))
+    cv2.imwrite(str(tmp_path / "c.png"), np.zeros((240, 1500), np.uint8))
+    m = tmp_path / "m.csv"
+    _write(m, [["a.png", 0, 0, 0, "ref"], ["b.png", 1, 0, 0, "ref"], ["c.png", 1, 0, 0, "query"]])
+    code, _, err = _run(["photos", str(m)], capsys)
+    assert code == 2 and "line 2" in err and "not an image" in err
+    _write(m, [["b.png", 0, 0, 0, "ref"], ["c.png", 1, 0, 0, "ref"], ["c.png", 1, 0, 0, "query"]])
+    code, _, err = _run(["photos", str(m)], capsys)
+    assert code == 2 and "line 2" in err and "too small" in err
