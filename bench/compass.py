@@ -11,10 +11,11 @@ Figures: how often the right reference wins (the nearest one) and how often its 
 Photographs are JPEGs, taken in whatever light there was: ``--jpeg Q`` saves every panorama (references and
 queries) as a JPEG of quality Q and reads it back; ``--light GAMMA,GAIN`` shows the queries in other light;
 ``--occluder``: a person 0.4 m away hides 40 degrees of each query; ``--blur SIGMA``: the queries are out of
-focus or taken moving (a Gaussian blur of SIGMA panorama pixels; the references are sharp, as from a tripod).
+focus or taken moving (a Gaussian blur of SIGMA panorama pixels; the references are sharp, as from a tripod);
+``--tilt DEG``: the queries taken with the camera tilted (a hand-held camera, a robot on an uneven floor).
 
     python bench/compass.py [--refs 60] [--queries 80] [--errors 0,4,8] [--off 20,40] [--world two-rooms]
-                            [--jpeg 75] [--light 1.4,0.7] [--occluder] [--blur 1.5] [--json]
+                            [--jpeg 75] [--light 1.4,0.7] [--occluder] [--blur 1.5] [--tilt 2] [--json]
 """
 
 from __future__ import annotations
@@ -73,11 +74,28 @@ def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
     return int(np.argmax(cells.scores(L, theta)[0]))
 
 
+# The simulated camera's rows per degree of elevation (240 rows from +25 to -35 degrees: sim_backend.camera)
+ROWS_PER_DEG = 239 / 60.0
+
+
+def tilted(pano: np.ndarray, tilt_deg: float, toward: float) -> np.ndarray:
+    """The panorama of a camera tilted by ``tilt_deg`` towards the bearing ``toward`` (radians from column 0): the
+    horizon becomes a sine, each column moved up or down by ``tilt_deg * cos(bearing - toward)`` degrees of
+    elevation (sub-pixel, bilinear; a small tilt's rotation of the view about the axis is left out)."""
+    h, w = pano.shape[:2]
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
+    shift = (tilt_deg * ROWS_PER_DEG * np.cos(2 * np.pi * cols[0] / w - toward)).astype(np.float32)
+    return cv2.remap(pano, cols, rows - shift[None, :], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
 def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: float = 1.0,
-          blur: float = 0.0) -> np.ndarray:
-    """A panorama as a photograph check may have it: in other light (``gamma``, then ``gain``), out of focus
-    (a Gaussian blur of ``blur`` pixels), then saved as a JPEG of ``jpeg_quality`` (100: not compressed) and read
-    back. (Relit pixels are rounded: truncating them darkened every one by half a grey level on average.)"""
+          blur: float = 0.0, tilt: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """A panorama as a photograph check may have it: taken with the camera tilted (``tilt``: degrees, towards
+    which bearing), in other light (``gamma``, then ``gain``), out of focus (a Gaussian blur of ``blur``
+    pixels), then saved as a JPEG of ``jpeg_quality`` (100: not compressed) and read back. (Relit pixels are
+    rounded: truncating them darkened every one by half a grey level on average.)"""
+    if tilt[0]:
+        pano = tilted(pano, *tilt)
     if (gamma, gain) != (1.0, 1.0):
         pano = np.clip(np.rint(255.0 * gain * (pano / 255.0) ** gamma), 0, 255).astype(np.uint8)
     if blur > 0:
@@ -93,12 +111,14 @@ def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: f
 def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         off_cm: tuple[float, float] = (20.0, 40.0), struts: tuple[float, ...] = (),
         vision_params: VisionParams | None = None, jpeg_quality: int = 100,
-        light: tuple[float, float] = (1.0, 1.0), occluder: bool = False, blur: float = 0.0) -> dict:
+        light: tuple[float, float] = (1.0, 1.0), occluder: bool = False, blur: float = 0.0,
+        tilt_deg: float = 0.0) -> dict:
     """``struts``: the camera's mirror supports drawn in every panorama (bearings, degrees); ``vision_params``:
     the vision stage's parameters (default: ours); ``jpeg_quality``: every panorama saved as such a JPEG
     (100: none); ``light``: (gamma, gain) of the queries' light against the references'; ``occluder``: a person
     0.4 m from the camera hides 40 degrees of every query, on a random side (the references are taken clear);
-    ``blur``: the queries blurred by a Gaussian of this many pixels (the references sharp)."""
+    ``blur``: the queries blurred by a Gaussian of this many pixels (the references sharp); ``tilt_deg``: each
+    query taken with the camera tilted by this much towards a random bearing (the references level)."""
     cv2.setNumThreads(1)
     world = World.load(world_name)
     cam = PanoramicCamera(world, seed=5, struts=struts)
@@ -120,6 +140,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
     # the same query poses and frames for every error: only the compass reading changes
     q = np.random.default_rng(100)
     sides = np.random.default_rng(200)
+    tilts = np.random.default_rng(300)  # (drawn apart too: the same poses and frames whatever the tilt)
     queries = []
     for i in range(n_queries):
         k = int(q.integers(n_refs))
@@ -132,10 +153,11 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         near = int(np.argmin(np.hypot(refs[:, 0] - nx, refs[:, 1] - ny)))
         # (its side drawn apart: the queries' poses and frames are the same with and without it, a paired test)
         person = (sides.uniform(0, 2 * np.pi), np.radians(20.0)) if occluder else None
+        tilt = (tilt_deg, float(tilts.uniform(0, 2 * np.pi)))
         at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i, occluder=person),
-                       jpeg_quality, *light, blur), heading(th))
+                       jpeg_quality, *light, blur, tilt), heading(th))
         off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i, occluder=person),
-                           jpeg_quality, *light, blur), heading(th2))
+                           jpeg_quality, *light, blur, tilt), heading(th2))
         queries.append((at, off, float(q.choice([-1.0, 1.0]))))
     def gross(taken: int, right: int) -> bool:
         """A wrong answer that is no neighbour: the reference taken is more than GROSS_M from the right one."""
@@ -164,7 +186,7 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         rows.append(row)
     return {"world": world_name, "references": n_refs, "queries": n_queries, "off_spot_cm": list(off_cm),
             "jpeg_quality": jpeg_quality, "query_light_gamma_gain": list(light), "occluder": occluder,
-            "query_blur_px": blur,
+            "query_blur_px": blur, "query_tilt_deg": tilt_deg,
             "tolerance_deg": ours.p.compass_tolerance_deg, "rows": rows,
             "gross_m": GROSS_M, "peer_orb": {"right_at_spot": orb_at, "right_off_spot": orb_off,
                                              "gross_off_spot": orb_gross}}
@@ -181,10 +203,14 @@ def main() -> int:
     ap.add_argument("--light", default="1,1", help="the queries' light against the references': GAMMA,GAIN")
     ap.add_argument("--occluder", action="store_true", help="a person hides 40 degrees of every query")
     ap.add_argument("--blur", type=float, default=0.0, help="the queries blurred by a Gaussian of SIGMA pixels")
+    ap.add_argument("--tilt", type=float, default=0.0,
+                    help="each query taken with the camera tilted by DEG towards a random bearing (references level)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if not 0 <= a.blur <= 20:
         ap.error(f"--blur {a.blur:g}: a Gaussian's sigma in pixels, 0 to 20")
+    if not 0 <= a.tilt <= 10:
+        ap.error(f"--tilt {a.tilt:g}: degrees, 0 to 10 (the panorama spans 60 degrees of elevation)")
     if not 1 <= a.jpeg <= 100:
         ap.error(f"--jpeg {a.jpeg}: a JPEG quality, 1 to 100")
     try:
@@ -206,7 +232,7 @@ def main() -> int:
     if not 0 <= lo <= hi:
         ap.error(f"--off {a.off!r}: 0 <= MIN <= MAX")
     res = run(a.world, a.refs, a.queries, errors, (lo, hi), jpeg_quality=a.jpeg, light=(gamma, gain),
-              occluder=a.occluder, blur=a.blur)
+              occluder=a.occluder, blur=a.blur, tilt_deg=a.tilt)
     span = f"{lo:g}-{hi:g} cm"
     if a.json:
         print(json.dumps(res))
@@ -215,6 +241,7 @@ def main() -> int:
     taken += "" if (gamma, gain) == (1.0, 1.0) else f", queries in other light (gamma {gamma:g}, gain {gain:g})"
     taken += ", a person hiding 40° of each query" if a.occluder else ""
     taken += f", queries blurred ({a.blur:g} px)" if a.blur else ""
+    taken += f", queries tilted {a.tilt:g}°" if a.tilt else ""
     print(f"place recognition with a compass off, {res['world']}, {res['references']} references, "
           f"{res['queries']} queries{taken} (right reference wins / P >= RT at its spot; right one {span} away)")
     print(f"  {'compass off':>11}  {'ours (tolerance ' + format(res['tolerance_deg'], 'g') + ')':>28}  "
