@@ -37,7 +37,7 @@ from robotd.model.params import VisionParams  # noqa: E402
 from robotd.model.places import PlaceCells  # noqa: E402
 from robotd.model.vision import LandmarkVision  # noqa: E402
 from sim_backend.body import heading_from_theta  # noqa: E402
-from sim_backend.camera import PanoramicCamera  # noqa: E402
+from sim_backend.camera import MirrorGeometry, PanoramicCamera  # noqa: E402
 from sim_backend.world import World  # noqa: E402
 
 
@@ -74,28 +74,35 @@ def highest_p(cells: PlaceCells, L: np.ndarray, theta: np.ndarray) -> int:
     return int(np.argmax(cells.scores(L, theta)[0]))
 
 
-# The simulated camera's rows per degree of elevation (240 rows from +25 to -35 degrees: sim_backend.camera)
-ROWS_PER_DEG = 239 / 60.0
+def tilted_camera(world: World, tilt_deg: float, struts: tuple[float, ...] = ()) -> tuple[PanoramicCamera, int]:
+    """A camera like the references' whose panorama reaches ``margin`` rows further up and down (the same rows
+    per degree of elevation), and that margin: a tilted view's band is cut from it (``tilted``), showing what a
+    real tilted camera sees beyond the level band rather than its edge rows repeated."""
+    g = MirrorGeometry()
+    per_deg = (g.pano_height - 1) / (g.elev_top_deg - g.elev_bottom_deg)
+    m = int(np.ceil(tilt_deg * per_deg)) + 2
+    ext = replace(g, pano_height=g.pano_height + 2 * m, elev_top_deg=g.elev_top_deg + m / per_deg,
+                  elev_bottom_deg=g.elev_bottom_deg - m / per_deg)
+    return PanoramicCamera(world, geometry=ext, seed=5, struts=struts), m
 
 
-def tilted(pano: np.ndarray, tilt_deg: float, toward: float) -> np.ndarray:
-    """The panorama of a camera tilted by ``tilt_deg`` towards the bearing ``toward`` (radians from column 0): the
-    horizon becomes a sine, each column moved up or down by ``tilt_deg * cos(bearing - toward)`` degrees of
-    elevation (sub-pixel, bilinear; a small tilt's rotation of the view about the axis is left out)."""
-    h, w = pano.shape[:2]
-    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
-    shift = (tilt_deg * ROWS_PER_DEG * np.cos(2 * np.pi * cols[0] / w - toward)).astype(np.float32)
-    return cv2.remap(pano, cols, rows - shift[None, :], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+def tilted(wide: np.ndarray, tilt_deg: float, toward: float, margin: int) -> np.ndarray:
+    """The level-sized panorama of a camera tilted by ``tilt_deg`` towards the bearing ``toward`` (radians from
+    column 0), cut from ``wide`` (``tilted_camera``'s, ``margin`` rows more at the top and the bottom): the horizon
+    becomes a sine, each column moved up or down by ``tilt_deg * cos(bearing - toward)`` degrees of elevation
+    (sub-pixel, bilinear; a small tilt's rotation of the view about the axis is left out)."""
+    g = MirrorGeometry()
+    per_deg = (g.pano_height - 1) / (g.elev_top_deg - g.elev_bottom_deg)
+    rows, cols = np.mgrid[0:g.pano_height, 0:wide.shape[1]].astype(np.float32)
+    shift = (tilt_deg * per_deg * np.cos(2 * np.pi * cols[0] / wide.shape[1] - toward)).astype(np.float32)
+    return cv2.remap(wide, cols, rows + margin - shift[None, :], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 def photo(pano: np.ndarray, jpeg_quality: int = 100, gamma: float = 1.0, gain: float = 1.0,
-          blur: float = 0.0, tilt: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
-    """A panorama as a photograph check may have it: taken with the camera tilted (``tilt``: degrees, towards
-    which bearing), in other light (``gamma``, then ``gain``), out of focus (a Gaussian blur of ``blur``
-    pixels), then saved as a JPEG of ``jpeg_quality`` (100: not compressed) and read back. (Relit pixels are
-    rounded: truncating them darkened every one by half a grey level on average.)"""
-    if tilt[0]:
-        pano = tilted(pano, *tilt)
+          blur: float = 0.0) -> np.ndarray:
+    """A panorama as a photograph check may have it: in other light (``gamma``, then ``gain``), out of focus
+    (a Gaussian blur of ``blur`` pixels), then saved as a JPEG of ``jpeg_quality`` (100: not compressed) and read
+    back. (Relit pixels are rounded: truncating them darkened every one by half a grey level on average.)"""
     if (gamma, gain) != (1.0, 1.0):
         pano = np.clip(np.rint(255.0 * gain * (pano / 255.0) ** gamma), 0, 255).astype(np.uint8)
     if blur > 0:
@@ -141,6 +148,16 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
     q = np.random.default_rng(100)
     sides = np.random.default_rng(200)
     tilts = np.random.default_rng(300)  # (drawn apart too: the same poses and frames whatever the tilt)
+    if tilt_deg > 0:
+        wide_cam, margin = tilted_camera(world, tilt_deg, struts)
+
+    def shoot(x: float, y: float, th: float, frame: int, person) -> np.ndarray:
+        """A query's panorama: level, or cut tilted from the taller one."""
+        if tilt_deg <= 0:
+            return cam.panorama(x, y, th, frame=frame, occluder=person)
+        return tilted(wide_cam.panorama(x, y, th, frame=frame, occluder=person), tilt_deg,
+                      float(tilts.uniform(0, 2 * np.pi)), margin)
+
     queries = []
     for i in range(n_queries):
         k = int(q.integers(n_refs))
@@ -153,11 +170,10 @@ def run(world_name: str, n_refs: int, n_queries: int, errors: list[float],
         near = int(np.argmin(np.hypot(refs[:, 0] - nx, refs[:, 1] - ny)))
         # (its side drawn apart: the queries' poses and frames are the same with and without it, a paired test)
         person = (sides.uniform(0, 2 * np.pi), np.radians(20.0)) if occluder else None
-        tilt = (tilt_deg, float(tilts.uniform(0, 2 * np.pi)))
-        at = (k, photo(cam.panorama(x, y, th := q.uniform(-np.pi, np.pi), frame=1000 + i, occluder=person),
-                       jpeg_quality, *light, blur, tilt), heading(th))
-        off = (near, photo(cam.panorama(nx, ny, th2 := q.uniform(-np.pi, np.pi), frame=3000 + i, occluder=person),
-                           jpeg_quality, *light, blur, tilt), heading(th2))
+        at = (k, photo(shoot(x, y, th := q.uniform(-np.pi, np.pi), 1000 + i, person), jpeg_quality, *light, blur),
+              heading(th))
+        off = (near, photo(shoot(nx, ny, th2 := q.uniform(-np.pi, np.pi), 3000 + i, person), jpeg_quality, *light,
+                           blur), heading(th2))
         queries.append((at, off, float(q.choice([-1.0, 1.0]))))
     def gross(taken: int, right: int) -> bool:
         """A wrong answer that is no neighbour: the reference taken is more than GROSS_M from the right one."""
