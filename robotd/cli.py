@@ -614,7 +614,7 @@ def cmd_photos(args: argparse.Namespace) -> int:
     base = os.path.dirname(os.path.abspath(args.manifest))
     images = [P.read_image(p, base) for p in photos]
     res = P.check(photos, images, params=cfg.compass.model_params(), mirror=cfg.camera.mirror(),
-                  frames=args.frames, orb=not args.no_orb)
+                  frames=args.frames, orb=not args.no_orb, equirect=args.equirect)
     res["manifest"] = args.manifest
     print(json.dumps(res) if args.json else P.format_check(res, verbose=args.verbose))
     return 0
@@ -952,6 +952,9 @@ def build_parser() -> argparse.ArgumentParser:
                                                     "[camera] mirror_* keys with --frames")
     ph.add_argument("--frames", action="store_true", help="the images are the camera's circular frames, not "
                                                           "unwrapped panoramas")
+    ph.add_argument("--equirect", action="store_true", help="the images are full 360 x 180 equirectangular ones "
+                                                            "(a 360-degree camera's export): the band from 25 "
+                                                            "degrees above to 35 below the horizon is cut out")
     ph.add_argument("--no-orb", action="store_true", help="without the ORB matcher beside (faster)")
     ph.add_argument("-v", "--verbose", action="store_true", help="one line a query")
     ph.add_argument("--json", action="store_true", help="one JSON object: the figures and every query")

@@ -14,7 +14,8 @@ The manifest is a CSV file with a header: ``file,x,y,heading_deg,role`` (``role`
 with, degrees clockwise from north, of the panorama's column 0 (the robot's front); files relative to the
 manifest's folder). Images are unwrapped panoramas (the paper's 1500 x 240, any size the vision stage takes),
 grey or colour, any format OpenCV reads; ``frames=True`` takes the camera's circular frames instead, unwrapped
-with the ``[camera] mirror_*`` geometry.
+with the ``[camera] mirror_*`` geometry; ``equirect=True`` full 360 x 180 equirectangular images (a consumer 360°
+camera's export), cut to the panorama's band of elevations (``BAND_DEG``) and resized to 1500 x 240.
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ GROSS_M = 1.0
 # Queries grouped by their distance to the nearest reference (m): recognition is sure at a reference's own spot
 # and fades with distance (Fig. 2's place field), so one overall figure hides where it holds
 DISTANCE_BINS_M = (0.0, 0.25, 0.5, 1.0, math.inf)
+# The band of elevations a panorama holds, degrees above (+) and below (-) the horizon: the simulator's camera
+# (sim_backend.camera.MirrorGeometry) and so every figure of the project, 60 degrees over the paper's 240 rows
+BAND_DEG = (25.0, -35.0)
+PANORAMA = (1500, 240)  # section 2: width x height
 
 
 @dataclass(frozen=True)
@@ -97,6 +102,26 @@ def read_manifest(path: str) -> list[Photo]:
     return photos
 
 
+def equirect_band(img: np.ndarray, band_deg: tuple[float, float] = BAND_DEG,
+                  size: tuple[int, int] = PANORAMA) -> np.ndarray:
+    """The panorama the vision stage takes, from a full equirectangular 360 x 180 degree image (a consumer 360°
+    camera's export, 2:1): the rows from ``band_deg[0]`` down to ``band_deg[1]`` degrees of elevation, resized to
+    ``size`` (area-averaged: a larger image is shrunk as a lens would integrate it). Columns stay as they are:
+    bearing clockwise across the image, its column 0 the direction ``heading_deg`` names."""
+    import cv2
+
+    h, w = img.shape[:2]
+    if not 1.6 <= w / h <= 2.4:
+        raise ValueError(f"a {w}x{h} image is not equirectangular (360 x 180 degrees: twice as wide as high)")
+    # the whole image first to the panorama's rows per degree (180 degrees: 720 rows for 240 over 60), then the
+    # band's whole rows: no band edge falls between two rows
+    full = int(round(size[1] * 180.0 / (band_deg[0] - band_deg[1])))
+    top = int(round((90.0 - band_deg[0]) / 180.0 * full))
+    shrink = size[0] < w or full < h
+    scaled = cv2.resize(img, (size[0], full), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return np.ascontiguousarray(scaled[top: top + size[1]])
+
+
 def read_image(photo: Photo, base: str) -> np.ndarray:
     """The photograph's pixels as OpenCV reads them (8- or 16-bit, grey or colour), or a UsageError naming it."""
     import cv2
@@ -142,8 +167,19 @@ def _grey(img: np.ndarray) -> np.ndarray:
 
 
 def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | None = None,
-          mirror: MirrorParams | None = None, frames: bool = False, orb: bool = True) -> dict:
-    """One place cell per reference, then every query answered: per query and in all (see the module)."""
+          mirror: MirrorParams | None = None, frames: bool = False, orb: bool = True, equirect: bool = False) -> dict:
+    """One place cell per reference, then every query answered: per query and in all (see the module).
+    ``equirect``: the images are full equirectangular ones, cut to the panorama's band first (``equirect_band``)."""
+    if frames and equirect:
+        raise UsageError("photos: images are circular camera frames or equirectangular ones, not both")
+    if equirect:
+        cut = []
+        for p, im in zip(photos, images, strict=True):
+            try:
+                cut.append(equirect_band(im))
+            except ValueError as e:
+                raise UsageError(f"line {p.line}: {p.path}: {e}") from None
+        images = cut
     mp = params or ModelParams()
     vision = LandmarkVision(mp.vision, mirror)
     refs = [(p, im) for p, im in zip(photos, images, strict=True) if p.role == "ref"]

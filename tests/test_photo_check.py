@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from robotd import cli
+from robotd.photo_check import equirect_band
 from sim_backend.body import heading_from_theta
 from sim_backend.camera import PanoramicCamera
 from sim_backend.world import World
@@ -27,14 +28,20 @@ def _write(path, rows, header=HEADER):
         w.writerows(rows)
 
 
-def _shoot(tmp_path, frames: bool = False, compass_off_deg: float = 0.0):
+def _shoot(tmp_path, frames: bool = False, compass_off_deg: float = 0.0, develop=None):
     """Six references spread over one room (JPEG), and at each a query at a new heading (PNG, another frame's
-    noise), its compass reading off by ``compass_off_deg``: (manifest, {query file: its reference file})."""
+    noise), its compass reading off by ``compass_off_deg``; ``develop``: each image as it is written (a function
+    of the rendered one): (manifest, {query file: its reference file})."""
     world = World.load("one-room")
     cam = PanoramicCamera(world, seed=5)
     rng = np.random.default_rng(3)
     spots = [(0.8, 0.8), (3.2, 0.8), (0.8, 3.2), (3.2, 3.2), (2.0, 2.0), (2.0, 3.3)]  # (the room: 0-4 m)
-    shoot = cam.render if frames else cam.panorama
+    render = cam.render if frames else cam.panorama
+
+    def shoot(*a, **k):
+        img = render(*a, **k)
+        return img if develop is None else develop(img)
+
     rows, truth = [], {}
     for k, (x, y) in enumerate(spots):
         th = float(rng.uniform(-np.pi, np.pi))
@@ -82,6 +89,36 @@ def test_the_check_reads_the_compass_a_reading_far_off_loses_the_places(tmp_path
     res = json.loads(out)
     assert res["summary"]["at_rt"] <= 1 / 6
     assert "orb_right" not in res["summary"]
+
+
+def _equirect(pano, height: int = 750):
+    """A full equirectangular image (twice as wide as ``height``) holding the panorama's band (25 degrees above to
+    35 below the horizon), a bright ceiling above it and a dark floor below, as a 360-degree camera exports."""
+    top, bottom = round(65 / 180 * height), round(125 / 180 * height)
+    out = np.empty((height, 2 * height), np.uint8)
+    out[:top], out[bottom:] = 200, 60
+    out[top:bottom] = cv2.resize(pano, (2 * height, bottom - top), interpolation=cv2.INTER_LINEAR)
+    return out
+
+
+def test_equirectangular_images_are_cut_to_the_panoramas_band(tmp_path, capsys):
+    manifest, _ = _shoot(tmp_path, develop=_equirect)
+    code, out, _ = _run(["photos", str(manifest), "--equirect", "--json", "--no-orb"], capsys)
+    assert code == 0
+    res = json.loads(out)
+    assert res["summary"]["right"] >= 5 / 6 and res["summary"]["at_rt"] >= 5 / 6
+    # the band cut is the panorama the camera rendered, row for row (within the resampling: 1.7-2.1 grey levels),
+    # not the band a degree higher (9.6-9.7)
+    pano = PanoramicCamera(World.load("one-room"), seed=5).panorama(2.0, 2.0, 0.3)
+    for height in (750, 1500):  # shrunk a little, or by half
+        cut = equirect_band(_equirect(pano, height)).astype(float)
+        assert cut.shape == pano.shape and np.abs(cut - pano).mean() < 3.0
+        assert np.abs(equirect_band(_equirect(pano, height), (26.0, -34.0)).astype(float) - pano).mean() > 6.0
+    # a panorama is no equirectangular image: refused, naming it
+    (tmp_path / "p").mkdir()
+    pano, _ = _shoot(tmp_path / "p")
+    code, _, err = _run(["photos", str(pano), "--equirect"], capsys)
+    assert code == 2 and "not equirectangular" in err and "line 2" in err
 
 
 def test_circular_camera_frames_are_unwrapped_with_the_mirror_geometry(tmp_path, capsys):
