@@ -616,6 +616,13 @@ def cmd_photos(args: argparse.Namespace) -> int:
     res = P.check(photos, images, params=cfg.compass.model_params(), mirror=cfg.camera.mirror(),
                   frames=args.frames, orb=not args.no_orb, equirect=args.equirect)
     res["manifest"] = args.manifest
+    if args.out:
+        if not args.out.lower().endswith(".png"):
+            raise UsageError(f"--out {args.out}: the plan is written as PNG: give a name ending in .png")
+        try:
+            res["figure"] = P.draw_check(res, args.out, title=f"robotd photos: {os.path.basename(args.manifest)}")
+        except OSError as e:
+            raise UsageError(f"--out {args.out}: {e}") from None
     print(json.dumps(res) if args.json else P.format_check(res, verbose=args.verbose))
     return 0
 
@@ -957,6 +964,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                             "degrees above to 35 below the horizon is cut out")
     ph.add_argument("--no-orb", action="store_true", help="without the ORB matcher beside (faster)")
     ph.add_argument("-v", "--verbose", action="store_true", help="one line a query")
+    ph.add_argument("--out", default=None, metavar="PLAN.png", help="also draw the check: references, queries "
+                                                                     "right and wrong, the reference each took")
     ph.add_argument("--json", action="store_true", help="one JSON object: the figures and every query")
     ph.set_defaults(func=cmd_photos)
     sb = sub.add_parser("stop-base", help="send D,0,0 to a base and exit (for systemd ExecStopPost)")

@@ -207,7 +207,7 @@ def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | N
         turned = math.degrees(float(cells.last_rotation[0]))
         dist = np.hypot(where[:, 0] - p.x, where[:, 1] - p.y)
         near = int(np.argmin(dist))
-        row = {"file": p.path, "line": p.line, "nearest_ref": refs[near][0].path,
+        row = {"file": p.path, "line": p.line, "xy": [p.x, p.y], "nearest_ref": refs[near][0].path,
                "nearest_ref_m": float(dist[near]), "taken": refs[taken][0].path, "right": taken == near,
                "at_rt": bool(act[taken] >= rt), "activity": float(act[taken]),
                "taken_from_right_m": float(np.hypot(*(where[taken] - where[near]))), "view_turned_deg": turned}
@@ -217,6 +217,7 @@ def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | N
             row["orb_taken_from_right_m"] = float(np.hypot(*(where[o] - where[near])))
         rows.append(row)
     return {"references": len(refs), "queries": len(queries), "landmark_neurons": vision.n, "rt": rt,
+            "reference_xy": {p.path: [p.x, p.y] for p, _ in refs},
             "compass_tolerance_deg": cells.p.compass_tolerance_deg, "compass_search_deg": cells.p.compass_search_deg,
             "gross_m": GROSS_M, "summary": summarise(rows, orb), "by_distance": by_distance(rows, orb),
             "rows": rows}
@@ -274,3 +275,41 @@ def format_check(res: dict, verbose: bool = False) -> str:
                  f"than {res['gross_m']:g} m from it; {s['views_turned']} views read beyond the compass tolerance "
                  f"and turned back)")
     return "\n".join(lines)
+
+
+def draw_check(res: dict, path: str, title: str = "robotd photos") -> str:
+    """A plan of the check (PNG): the references, each query where it was taken, green when the model took it
+    for its nearest reference, red with a line to the one it took otherwise; metres on both axes."""
+    from .plot import Plot
+
+    ref_xy = np.array(list(res["reference_xy"].values()), float)
+    q_xy = np.array([r["xy"] for r in res["rows"]], float).reshape(-1, 2)
+    pts = np.vstack([ref_xy, q_xy])
+    lo, hi = pts.min(axis=0) - 0.3, pts.max(axis=0) + 0.3
+    span = np.maximum(hi - lo, 0.5)
+    width = 760
+    plot_w = width - 90
+    height = int(np.clip(plot_w * span[1] / span[0], 250, 900)) + 142  # metres the same length on both axes
+    s = res["summary"]
+    orb = f", ORB {100 * s['orb_right']:.0f} %" if "orb_right" in s else ""
+    caption = (f"{res['references']} references, {res['queries']} queries: ours right {100 * s['right']:.0f} % "
+               f"(at RT {100 * s['at_rt']:.0f} %){orb}")
+    pl = Plot((float(lo[0]), float(lo[0] + span[0])), (float(lo[1]), float(lo[1] + span[1])), title, caption,
+              "x (m)", "y (m)", size=(width, height))
+    step = 0.5 if max(span) <= 5 else 1.0
+    pl.ticks([float(v) + 0.0 for v in np.arange(np.ceil(lo[0] / step) * step, lo[0] + span[0], step)],
+             [float(v) + 0.0 for v in np.arange(np.ceil(lo[1] / step) * step, lo[1] + span[1], step)], ".1f")
+    green, red = (40, 160, 40), (40, 40, 220)
+    wrong = [r for r in res["rows"] if not r["right"]]
+    for k, r in enumerate(wrong):
+        taken = res["reference_xy"][r["taken"]]
+        pl.line([r["xy"][0], taken[0]], [r["xy"][1], taken[1]], red,
+                "answered wrong: a line to the reference taken" if k == 0 else None)
+    right = np.array([r["xy"] for r in res["rows"] if r["right"]], float).reshape(-1, 2)
+    if len(right):
+        pl.points(right[:, 0], right[:, 1], green, "query answered right (its nearest reference)")
+    if wrong:
+        bad = np.array([r["xy"] for r in wrong], float)
+        pl.points(bad[:, 0], bad[:, 1], red)
+    pl.points(ref_xy[:, 0], ref_xy[:, 1], (0, 0, 0), "reference (one place cell)", marker=6, filled=False)
+    return pl.save(path)

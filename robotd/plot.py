@@ -58,6 +58,14 @@ class Plot:
             self._legend.append((label, colour))
         return self
 
+    def points(self, xs, ys, colour, label: str | None = None, marker: int = 4, filled: bool = True) -> Plot:
+        """Markers alone (a scatter), no line between them."""
+        for x, y in zip(xs, ys, strict=True):
+            cv2.circle(self.img, self.px(float(x), float(y)), marker, colour, -1 if filled else 1, cv2.LINE_AA)
+        if label:
+            self._legend.append((label, colour))
+        return self
+
     def band(self, xs, lo, hi, colour, label: str | None = None) -> Plot:
         """A shaded region between ``lo`` and ``hi`` (e.g. an interquartile range)."""
         top = [self.px(float(x), float(y)) for x, y in zip(xs, hi, strict=True)]

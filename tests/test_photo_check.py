@@ -80,6 +80,17 @@ def test_each_place_is_recognised_again_from_its_photographs_at_another_heading(
     assert res["by_distance"][0]["from_m"] == 0.0 and res["by_distance"][0]["queries"] == 6
 
 
+def test_the_plan_is_drawn_where_asked_and_only_as_png(tmp_path, capsys):
+    manifest, _ = _shoot(tmp_path)
+    out = tmp_path / "plan.png"
+    code, text, _ = _run(["photos", str(manifest), "--no-orb", "--out", str(out), "--json"], capsys)
+    assert code == 0 and json.loads(text)["figure"] == str(out)
+    img = cv2.imread(str(out))
+    assert img is not None and img.shape[1] == 760 and (img < 250).any()
+    code, _, err = _run(["photos", str(manifest), "--no-orb", "--out", str(tmp_path / "plan.jpg")], capsys)
+    assert code == 2 and "PNG" in err
+
+
 def test_the_check_reads_the_compass_a_reading_far_off_loses_the_places(tmp_path, capsys):
     """The control: the same photographs with every query's compass reading 120 degrees off, beyond the
     tolerance and the search: the azimuths no longer agree, so the places are no longer at RT."""
