@@ -18,6 +18,7 @@ few comparisons a cycle:
 
 from __future__ import annotations
 
+import statistics
 from collections import deque
 
 from drivers.compass import STALE as COMPASS_STALE
@@ -28,9 +29,14 @@ _NOISY = ("timeouts", "corrupt", "retries", "firmware_errors")  # link counters 
 
 
 class Diagnostics:
-    def __init__(self, window: int = 50) -> None:
+    def __init__(self, window: int = 50, turn_window: int = 20) -> None:
         self.window = window  # cycles a link error keeps the base at WARN
         self._history: deque[dict[str, int]] = deque(maxlen=window + 1)
+        # the views the place cells turned back, over the last turn_window cycles (one second at 20 Hz): a compass
+        # disturbed by steel reads off for as long as the robot is near it, views in a row, while a view turned
+        # once in a while at a place field's edge (parallax, an exact compass: 8 in 1,000 cycles of a one-room
+        # daemon run, never more than 2 in 20) is no disturbance; the count says which it is
+        self._turns: deque[float] = deque(maxlen=turn_window)
 
     def __call__(self, faults: dict[str, str], base: dict, loop: M.LoopHealth, vision: bool,
                  recording: str | None, recording_error: str | None, save_failures: int,
@@ -39,10 +45,13 @@ class Diagnostics:
         """``recording``: the file being recorded (None: not recording); ``recording_error``: why a recording
         stopped, if one did; ``save_failures``: consecutive failed saves of the map; ``compass_deviation_deg``:
         the largest error of the compass's deviation curve taken out (None: none measured, or none over 2°);
-        ``compass_turned_deg``: how far the place cells turned the last view back, a compass error beyond their
-        tolerance found by the camera (PlaceParams.compass_search_deg; None: not turned)."""
-        out = {"base": self._base(faults, base),
-               "compass": _compass(faults, compass_deviation_deg, compass_turned_deg)}
+        ``compass_turned_deg``: how far the place cells turned this cycle's view back, a compass error beyond their
+        tolerance found by the camera (PlaceParams.compass_search_deg; None: not turned); the compass's message
+        says how many of the last ``turn_window`` views were, and their median."""
+        self._turns.append(abs(compass_turned_deg) if compass_turned_deg else 0.0)
+        turned = [t for t in self._turns if t]
+        turns = (float(statistics.median(turned)), len(turned), len(self._turns)) if turned else None
+        out = {"base": self._base(faults, base), "compass": _compass(faults, compass_deviation_deg, turns)}
         if vision:
             out["camera"] = (M.Diagnostic("ERROR", f"lost: {faults['camera']}") if "camera" in faults
                              else M.Diagnostic("OK", "frames arriving"))
@@ -80,15 +89,16 @@ class Diagnostics:
 
 
 def _compass(faults: dict[str, str], deviation_deg: float | None = None,
-             turned_deg: float | None = None) -> M.Diagnostic:
+             turns: tuple[float, int, int] | None = None) -> M.Diagnostic:
     why = faults.get("compass")
     if why is None:
         text = "headings arriving"
         if deviation_deg is not None:
             text += f"; a deviation of up to {deviation_deg:.1f} deg, measured by the camera, taken out"
-        if turned_deg is not None:
-            text += (f"; the last view read {abs(turned_deg):.1f} deg off by the camera (beyond the tolerance: "
-                     f"steel nearby?), turned back")
+        if turns is not None:
+            deg, k, n = turns
+            text += (f"; {k} of the last {n} views read {deg:.1f} deg off (median) by the camera, beyond the "
+                     f"tolerance, and turned back (many in a row: steel nearby?)")
         return M.Diagnostic("OK", text)
     if why.startswith(COMPASS_STALE):
         return M.Diagnostic("STALE", why)

@@ -1,6 +1,7 @@
 """The daemon: configuration, commands, systemd notify, the loop on the simulator and on a pty, zenoh."""
 
 import json
+import math
 import os
 import signal
 import socket
@@ -186,6 +187,53 @@ def test_loop_on_the_simulator_explores_and_reports(tmp_path):
     again.start()
     assert again.agent.places.count[0] == d.agent.places.count[0]  # loaded at start
     again.run(max_cycles=1)
+
+
+def test_the_state_says_when_the_camera_turns_views_back_from_a_compass_far_off(tmp_path):
+    """A compass that starts reading 25 degrees off where the places were learned (steel nearby): the place
+    cells find the views' rotation (PlaceParams.compass_search_deg) and the daemon's state says how many of the
+    last 20 views they turned back and by how much, through the loop's own wiring (checked each cycle against
+    the place cells' own ``last_rotation``); with the compass as it learned, a view is turned once in a while
+    at most (a field's edge: the control)."""
+    import re
+    import statistics
+    from dataclasses import replace
+
+    ft = FakeTime()
+    backend = SimBackend("one-room", seed=2, vision=True)
+    d = Daemon(backend, rate_hz=20, state_dir=str(tmp_path), clock=ft.clock, sleep=ft.sleep)
+    d.start()
+    rotations: list[float] = []
+
+    def turned(cycles: int) -> list[int]:
+        """Views turned of the last 20, each cycle, as the state's compass diagnostic says."""
+        out = []
+        for _ in range(cycles):
+            d.cycle()
+            ft.t += d.period
+            rotations.append(abs(math.degrees(float(d.agent.places.last_rotation[0]))))
+            m = re.search(r"(\d+) of the last (\d+) views read ([\d.]+) deg off",
+                          d.last_state["diagnostics"]["compass"]["message"])
+            last = [r for r in rotations[-20:] if r]
+            if m is None:
+                assert not last
+                out.append(0)
+                continue
+            assert (int(m.group(1)), int(m.group(2))) == (len(last), len(rotations[-20:]))
+            assert float(m.group(3)) == pytest.approx(statistics.median(round(r, 1) for r in last), abs=0.051)
+            out.append(int(m.group(1)))
+        return out
+
+    try:
+        clean = turned(600)
+        animats = backend.sim.animats
+        animats.noise = replace(animats.noise, compass_offset_deg=25.0)
+        steel = turned(30)
+    finally:
+        d.shutdown()
+    assert max(steel) >= 10 > max(clean)
+    # the view's rotation; each cell's own correction within the tolerance (8 degrees) takes out the rest
+    assert 17.0 <= statistics.median(r for r in rotations[600:] if r) <= 33.0
 
 
 def test_an_unreadable_map_is_kept_aside_and_the_robot_starts(tmp_path):

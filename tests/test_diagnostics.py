@@ -55,18 +55,23 @@ def test_the_compass_says_when_its_deviation_is_measured_and_taken_out():
     assert lost.level == "ERROR" and "deviation" not in lost.message  # lost is lost, calibrated or not
 
 
-def test_the_compass_says_when_the_camera_turned_a_view_back():
-    d = Diagnostics()
+def test_the_compass_says_how_many_of_the_last_views_the_camera_turned_back():
+    d = Diagnostics(turn_window=4)
     plain = d({}, base(), loop(), True, None, None, 0, "/var/x.npz")["compass"]
+    assert plain.level == "OK" and "turned" not in plain.message
     turned = d({}, base(), loop(), True, None, None, 0, "/var/x.npz", compass_turned_deg=-23.4)["compass"]
-    assert plain.level == turned.level == "OK" and "turned" not in plain.message
-    assert "23.4 deg off" in turned.message and "turned back" in turned.message
-    both = d({}, base(), loop(), True, None, None, 0, "/var/x.npz", compass_deviation_deg=10.4,
-             compass_turned_deg=12.0)["compass"]
-    assert "10.4 deg" in both.message and "12.0 deg off" in both.message
+    assert turned.level == "OK" and "1 of the last 2 views read 23.4 deg off" in turned.message
+    for deg in (20.0, 30.0, 25.0):  # a window of 4: the first (none) has left it
+        turned = d({}, base(), loop(), True, None, None, 0, "/var/x.npz", compass_turned_deg=deg)["compass"]
+    assert "4 of the last 4 views read 24.2 deg off (median)" in turned.message
+    both = d({}, base(), loop(), True, None, None, 0, "/var/x.npz", compass_deviation_deg=10.4)["compass"]
+    assert "10.4 deg" in both.message and "3 of the last 4 views read 25.0 deg off" in both.message
     lost = d({"compass": "port closed"}, base(), loop(), True, None, None, 0, "/var/x.npz",
              compass_turned_deg=12.0)["compass"]
     assert lost.level == "ERROR" and "turned" not in lost.message
+    for _ in range(4):  # turned views leave the window as they age
+        calm = d({}, base(), loop(), True, None, None, 0, "/var/x.npz")["compass"]
+    assert "turned" not in calm.message
 
 
 def test_a_late_loop_warns_and_failed_saves_and_recordings_are_errors():
