@@ -125,8 +125,10 @@ def test_lost_compass_holds_and_lost_camera_keeps_avoiding(explored):
     assert held.wheels == (0.0, 0.0) and "compass lost" in held.events[0]
     still = agent.step(Observation(obs.cycle, None, obs.encoders, obs.ir))  # said once, not every cycle
     assert still.wheels == (0.0, 0.0) and still.events == []
+    agent.places.last_rotation[:] = 0.3  # as if the last view had been turned back (places.PlaceCells)
     blind = agent.step(Observation(obs.cycle + 1, obs.heading_deg, obs.encoders, obs.ir, landmarks=None))
     assert blind.place == -1 and blind.wheels != (0.0, 0.0) and "compass back: moving" in blind.events
+    assert not agent.places.last_rotation.any()  # no view this cycle: none turned (not the last one again)
 
 
 def test_goal_directed_behaviour_reaches_the_source():

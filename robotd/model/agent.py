@@ -180,6 +180,9 @@ class Agent:
     # -- the cycle ---------------------------------------------------------------------------------
     def step(self, obs: Observation) -> Decision:
         events: list[str] = []
+        # no view turned until one is scored this cycle (the compass lost, stopped, the camera lost: none is; a
+        # diagnostic that counts the views turned back must not count the last one again each cycle)
+        self.places.last_rotation[:] = 0.0
         if self.mode == "stop" or obs.heading_deg is None or obs.encoders is None:
             self._last_enc = obs.encoders if obs.encoders is not None else self._last_enc
             if obs.heading_deg is None and self.mode != "stop" and not self._holding:
