@@ -30,7 +30,7 @@ import numpy as np
 from .errors import UsageError
 from .model.params import MirrorParams, ModelParams
 from .model.places import PlaceCells
-from .model.vision import LandmarkVision, as_8bit
+from .model.vision import LandmarkVision, as_8bit, as_grey
 
 COLUMNS = ("file", "x", "y", "heading_deg", "role")
 ROLES = ("ref", "query")
@@ -97,6 +97,13 @@ def read_manifest(path: str) -> list[Photo]:
     for role in ROLES:
         if not any(p.role == role for p in photos):
             raise UsageError(f"{path}: no {role} photograph (role = {role}); a check needs references and queries")
+    seen: dict[str, int] = {}
+    for p in photos:
+        if p.role == "ref" and p.path in seen:
+            raise UsageError(f"{path}:{p.line}: {p.path} is a reference already (line {seen[p.path]}): one place "
+                             f"cell a photograph, at one position")
+        if p.role == "ref":
+            seen[p.path] = p.line
     if sum(p.role == "ref" for p in photos) < 2:
         raise UsageError(f"{path}: one reference photograph; a check needs at least two to choose between")
     return photos
@@ -157,13 +164,8 @@ class OrbPeer:
 
 
 def _grey(img: np.ndarray) -> np.ndarray:
-    """8-bit grey, as ORB takes it (a colour photograph as BGR, OpenCV's order; an alpha channel dropped)."""
-    import cv2
-
-    a = as_8bit(img)
-    if a.ndim == 3 and a.shape[2] in (3, 4):
-        return cv2.cvtColor(a, cv2.COLOR_BGR2GRAY if a.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
-    return a[..., 0] if a.ndim == 3 else a
+    """8-bit grey, as ORB takes it: the vision stage's own reading of an image (colour as BGR, OpenCV's order)."""
+    return as_grey(as_8bit(img))
 
 
 def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | None = None,

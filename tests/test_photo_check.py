@@ -155,6 +155,8 @@ def test_circular_camera_frames_are_unwrapped_with_the_mirror_geometry(tmp_path,
     (HEADER, [["a.png", 0, 0, 0, "ref"], ["b.png", 1, 0, 0, "ref"], ["c.png", 1, 0, 0, "query"]],
      "no such file"),
     (HEADER, [["a.png", 0, 0]], "3 fields"),
+    (HEADER, [["a.png", 0, 0, 0, "ref"], ["a.png", 1, 0, 0, "ref"], ["c.png", 1, 0, 0, "query"]],
+     "m.csv:3: a.png is a reference already (line 2)"),
 ])
 def test_a_bad_manifest_is_one_line_naming_what_is_wrong(tmp_path, capsys, header, rows, says):
     m = tmp_path / "m.csv"

@@ -79,7 +79,7 @@ class LandmarkVision:
         if frame.shape[:2] != (m.height, m.width):  # the maps would sample the wrong pixels, silently
             raise ValueError(f"vision: a {frame.shape[1]}x{frame.shape[0]} frame, but the mirror is placed in a "
                              f"{m.width}x{m.height} one ([camera] mirror_width, mirror_height, mirror_cx, ...)")
-        gray = _grey(frame)
+        gray = as_grey(frame)
         # bilinear: nearest-pixel sampling makes the snapshots of a rotated view differ (measured)
         return cv2.remap(gray, self._maps[0], self._maps[1], cv2.INTER_LINEAR)
 
@@ -237,7 +237,7 @@ class LandmarkVision:
         if pano.shape[0] < self.p.snapshot + 3 or pano.shape[1] < 2 * self.p.snapshot:
             raise ValueError(f"vision: a panorama of {pano.shape[1]}x{pano.shape[0]} is too small for "
                              f"{self.p.snapshot}-pixel snapshots")
-        pano = _grey(pano)
+        pano = as_grey(pano)
         grad = self.gradient(pano)
         exclude = None
         if self.p.fixed_structure:
@@ -329,7 +329,8 @@ def as_8bit(img) -> np.ndarray:
     raise ValueError(f"vision: {what}: grey or BGR pixels as uint8 (or floats, uint16) expected")
 
 
-def _grey(img: np.ndarray) -> np.ndarray:
+def as_grey(img: np.ndarray) -> np.ndarray:
+    """A grey, BGR or BGRA image as one grey channel (a ValueError naming any other channel count)."""
     if img.ndim == 2:
         return img
     code = {1: None, 3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}.get(img.shape[2], -1)
