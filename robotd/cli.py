@@ -1109,6 +1109,17 @@ def main(argv: list[str] | None = None) -> int:
     # Set before numpy is first imported; an explicit setting in the environment wins.
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # the reader of our output went away (`robotd experiment ... | head`): nothing of ours failed, so no
+        # traceback; stdout goes to /dev/null so that the interpreter's flush at exit does not raise again, and
+        # the exit status is the shell's for a writer stopped by SIGPIPE (128 + 13)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     from . import logs
 

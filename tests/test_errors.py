@@ -157,3 +157,21 @@ def test_the_mirror_is_configured_and_checked():
         from_dict({"robot": koala, "camera": {"mirror_cx": 700}})
     with pytest.raises(ConfigError, match=r"\[camera\] mirror_\* .*'mirror_cx': 330.0.* sim backend"):
         from_dict({"camera": {"mirror_cx": 330}})  # the simulator's camera is fixed
+
+
+def test_output_read_by_a_reader_that_went_away_is_no_traceback():
+    """`robotd ... | head`: the pipe's reader closes early. The writer stops quietly with the status a shell
+    gives a writer stopped by SIGPIPE, not a traceback (which reads as a bug of ours)."""
+    import os
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)  # the reader gone before the first write: every write fails, deterministically
+    try:
+        p = subprocess.run([sys.executable, "-m", "robotd", "messages"], stdout=w, stderr=subprocess.PIPE,
+                           text=True, timeout=60, env=dict(os.environ, PYTHONPATH=os.getcwd()))
+    finally:
+        os.close(w)
+    assert p.returncode == 141, p.stderr
+    assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr
