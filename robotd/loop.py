@@ -414,8 +414,5 @@ class Daemon:
                 round(a.compass.amplitude(), 1) if a.compass.applied else None,
                 round(math.degrees(float(a.places.last_rotation[0])), 1) if a.places.last_rotation[0] else None))
 
-    def state(self, r: Readings, d) -> dict:
-        return M.to_json(self.state_message(r, d))
-
     def map_json(self) -> dict:
         return M.to_json(map_message(self.agent, self.stats.cycles))
