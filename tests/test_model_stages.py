@@ -201,6 +201,27 @@ def test_the_views_rotation_is_looked_for_only_beyond_the_tolerance_and_kept_onl
         assert (p_read < p.rt).all() and np.array_equal(p_search, p_read) and pc.last_rotation[0] == 0.0
 
 
+def test_a_turned_reading_needs_its_winner_to_find_the_share_of_its_landmarks():
+    """compass_search_share: the view turned back is believed only where its winner finds that share of its
+    landmarks (E): the place seen from near its own spot, not a field's edge. The search's constants are
+    parameters, checked like the others."""
+    az = np.linspace(0.2, 6.0, 12)
+    some = (np.arange(12) < 7).astype(float)  # 7 of the cell's 12 landmarks found: E = 7 / 12 when turned back
+    off20 = np.mod(az - math.radians(20.0), 2 * math.pi)
+    for share, taken in ((0.5, True), (0.6, False)):
+        pc = PlaceCells(12, PlaceParams(min_landmarks=1, compass_search_share=share))
+        k = pc.learn_cell(np.ones(12), az)
+        a = pc.activity(some, off20)[k]
+        assert (a >= pc.p.rt) == taken and (pc.last_rotation[0] != 0.0) == taken
+        if taken:
+            assert math.degrees(pc.last_rotation[0]) == pytest.approx(20.0, abs=1e-4)
+    for bad, key in ((dict(compass_search_share=1.5), "compass_search_share"),
+                     (dict(compass_search_mode_deg=0), "compass_search_mode_deg"),
+                     (dict(compass_search_median_deg=0.0), "compass_search_median_deg")):
+        with pytest.raises(ValueError, match=key):
+            PlaceCells(3, PlaceParams(**bad))
+
+
 @pytest.mark.parametrize(("window", "tol"), [(5.0, 0.0), (15.0, 0.0), (15.0, 8.0), (100.0, 8.0), (180.0, 0.0)])
 def test_the_pair_index_gives_every_cell_its_windowed_rule(window, tol):
     rng = np.random.default_rng(int(window))

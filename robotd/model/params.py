@@ -282,12 +282,25 @@ class PlaceParams:
     # the building's frame: a position-dependent error the calibration by heading does not take out), and each
     # photograph of a check carries its own reading. 45: the calibration's own bound (a curve over 45 degrees is
     # taken for wrong pairs); past 90 the window of a look-alike reaches half the circle. 0: off. A turned reading
-    # is taken only where its winner finds half its landmarks (places.TURNED_SHARE). Measured (python
+    # is taken only where its winner finds half its landmarks (compass_search_share). Measured (python
     # bench/compass.py --errors 0,16,24,32, 60 references, the right reference at its spot, one / two / four
     # rooms): the compass 16 degrees off 21 / 39 / 86 % -> 96 / 99 / 100 %, P at RT there 0 -> 96 / 99 / 100 %;
     # 24 and 32 degrees off 0 -> 99-100 %; 20-40 cm from a reference at 24 degrees 12.5 / 13.8 / 32.5 -> 46 / 36 /
     # 35 %; with an exact compass the same figures (and a one-room exploration of 10,000 cycles the same to the
     # last digit). README: the table and the variant without the share, which widened the place fields
+    compass_search_share: float = 0.5  # chosen: a turned reading is taken only where its winner finds at least
+    # this share of its landmarks (Eq. 1's E): the place seen from near its own spot. A cell finds 0.81 of its
+    # landmarks at its spot (5th percentile), 0.57 after a turn in place, 0.49 10 cm away and a third at its
+    # field's edge (quorum), where a move's parallax turns the near side's landmarks together and would pass for a
+    # compass error. Without it (0) the photograph check between the references did better with the compass off,
+    # but an exploration with an exact compass took field edges for compass errors: one room, 10,000 cycles, 52
+    # cells against 57, the winner learned within 50 cm 90.4 against 96.5 %, 17.3 against 10.5 % of the cells
+    # recruited in the second half (README)
+    compass_search_mode_deg: int = 7  # chosen: the view's rotation is the mode of the pairs' azimuth differences,
+    # their counts per degree summed over this many degrees: wider than the spread of a cell's landmarks found at
+    # its spot (86 % within 1 degree), narrower than the tolerance (8)
+    compass_search_median_deg: float = 5.0  # chosen: and then the median of the differences within this many
+    # degrees of the mode's peak (a look-alike's difference far off does not pull it)
     abstract_window_deg: float = 180.0  # chosen: the window with abstract landmarks, whose identities are exact.
     # There is no look-alike to reject, so a landmark seen far from its learned azimuth is this landmark displaced
     # and counts with its error (g_d, Eq. 1). With the vision window, a third of a cell's landmarks (the far ones,

@@ -139,12 +139,6 @@ def best_guess(p: np.ndarray, e: np.ndarray, rt: float) -> int:
     return w if w >= 0 else int(np.argmax(p))
 
 
-# A turned reading is believed only where its winner is the place seen from near its own spot: Eq. 1's E (the
-# share of the cell's landmarks found, each by its g_d) at least a half. A cell finds 0.81 of its landmarks at its
-# spot (5th percentile), 0.57 after a turn in place, 0.49 10 cm away and a third at its field's edge
-# (PlaceParams.quorum): at the edge the parallax of a move, which turns the near side's landmarks together,
-# would otherwise pass for a compass error and widen the field.
-TURNED_SHARE = 0.5
 
 
 class _PairIndex:
@@ -227,6 +221,14 @@ class PlaceCells:
             raise ValueError(f"place.compass_tolerance_deg={self.p.compass_tolerance_deg} must be in [0, 45]")
         if not 0.0 <= self.p.compass_search_deg <= 90.0:
             raise ValueError(f"place.compass_search_deg={self.p.compass_search_deg} must be in [0, 90]")
+        if not 0.0 <= self.p.compass_search_share <= 1.0:
+            raise ValueError(f"place.compass_search_share={self.p.compass_search_share} must be in [0, 1] (E is at "
+                             "most 1)")
+        if self.p.compass_search_mode_deg < 1:
+            raise ValueError(f"place.compass_search_mode_deg={self.p.compass_search_mode_deg} must be at least 1 "
+                             "degree")
+        if not self.p.compass_search_median_deg > 0.0:
+            raise ValueError(f"place.compass_search_median_deg={self.p.compass_search_median_deg} must be above 0")
         if not 0.0 <= self.p.prune_below < 1.0:
             raise ValueError(f"place.prune_below={self.p.prune_below} must be in [0, 1)")
         if self.p.prune_every < 1:
@@ -315,7 +317,7 @@ class PlaceCells:
         found = self._found[b]
         p2, e2 = self._rule(b, fl, act, row[keep], cell[keep], turned[keep])
         w = compete(p2, e2, rt)
-        if w >= 0 and e2[w] >= TURNED_SHARE and (np.max(np.where(p2 >= rt, rt + (1.0 - rt) * e2, p2))
+        if w >= 0 and e2[w] >= prm.compass_search_share and (np.max(np.where(p2 >= rt, rt + (1.0 - rt) * e2, p2))
                                                  > np.max(np.where(p1 >= rt, rt + (1.0 - rt) * e1, p1))):
             self.last_rotation[b] = r
             return p2, e2
@@ -355,9 +357,8 @@ class PlaceCells:
 
         The cells near the place are those with enough pairs within that range to reach RT under some
         rotation (as the tolerance's bound, places.py): a far cell's pairs are look-alikes at any angle, a
-        flat background. The mode: the counts per degree summed over 7 degrees (wider than the spread of a
-        cell's landmarks found at its spot, 86 % within 1 degree; narrower than the tolerance), then the
-        median of the differences within 5 degrees of the peak."""
+        flat background. The mode: the counts per degree summed over ``compass_search_mode_deg`` degrees, then
+        the median of the differences within ``compass_search_median_deg`` of the peak (PlaceParams: why)."""
         p = self.p
         search, tol = math.radians(p.compass_search_deg), math.radians(p.compass_tolerance_deg)
         k = int(self.count[b])
@@ -372,8 +373,8 @@ class PlaceCells:
             return None
         lim = math.degrees(reach)
         counts = np.bincount(np.minimum((d + lim).astype(np.int64), int(2 * lim)), minlength=int(2 * lim) + 1)
-        peak = int(np.argmax(np.convolve(counts, np.ones(7), mode="same"))) + 0.5 - lim
-        r = math.radians(float(np.median(d[np.abs(d - peak) <= 5.0])))
+        peak = int(np.argmax(np.convolve(counts, np.ones(p.compass_search_mode_deg), mode="same"))) + 0.5 - lim
+        r = math.radians(float(np.median(d[np.abs(d - peak) <= p.compass_search_median_deg])))
         return r if tol < abs(r) <= search else None  # (the range takes in the window beyond the search)
 
     def _rule(self, b: int, fl: np.ndarray, act: np.ndarray, row: np.ndarray, cell: np.ndarray, x: np.ndarray
