@@ -139,8 +139,6 @@ def best_guess(p: np.ndarray, e: np.ndarray, rt: float) -> int:
     return w if w >= 0 else int(np.argmax(p))
 
 
-
-
 class _PairIndex:
     """The learned (landmark, azimuth) pairs of cells ``0 .. cells - 1`` of one agent, sorted by
     ``landmark * bins + azimuth bin``; ``indptr`` delimits each (landmark, bin)."""
