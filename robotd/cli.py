@@ -1114,9 +1114,25 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         # the reader of our output went away (`robotd experiment ... | head`): nothing of ours failed, so no
         # traceback; stdout goes to /dev/null so that the interpreter's flush at exit does not raise again, and
-        # the exit status is the shell's for a writer stopped by SIGPIPE (128 + 13)
+        # the exit status is the shell's for a writer stopped by SIGPIPE (128 + 13). Only then: a pipe or socket
+        # of our own that breaks (a worker process, a link) is an error with its traceback.
+        if not _stdout_gone():
+            raise
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+
+
+def _stdout_gone() -> bool:
+    """Whether standard output is a pipe whose reader has closed it (poll's POLLERR on its write end)."""
+    import select
+
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # replaced by an object with no descriptor (a test's capture)
+        return False
+    poller = select.poll()
+    poller.register(fd, select.POLLOUT)
+    return any(events & select.POLLERR for _, events in poller.poll(0))
 
 
 def _main(argv: list[str] | None) -> int:

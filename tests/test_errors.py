@@ -1,5 +1,7 @@
 """The error family: known errors are one line and an exit code; anything else is a bug with its traceback."""
 
+import sys
+
 import pytest
 
 from robotd import cli
@@ -29,6 +31,23 @@ def test_a_bug_is_not_reported_as_a_bad_option(monkeypatch, tmp_path):
     monkeypatch.setattr(cli, "cmd_config_check", broken)
     with pytest.raises(ValueError, match="numpy-style bug"):
         cli.main(["config", "check", str(tmp_path / "x.toml")])
+
+
+def test_a_broken_pipe_of_our_own_keeps_its_traceback(monkeypatch):
+    """Only a reader of our output going away is quiet (below): a pipe of our own that breaks while stdout,
+    a real pipe here, is still read is an error, not exit 141."""
+    import os
+
+    def broken(args):
+        raise BrokenPipeError("a worker's pipe")
+
+    r, w = os.pipe()
+    with os.fdopen(w, "w") as out:
+        monkeypatch.setattr(sys, "stdout", out)
+        monkeypatch.setattr(cli, "cmd_messages", broken)
+        with pytest.raises(BrokenPipeError, match="worker's pipe"):
+            cli.main(["messages"])
+    os.close(r)
 
 
 def test_an_unknown_message_schema_is_a_usage_error(capsys):
