@@ -275,12 +275,15 @@ class PanoramicCamera:
         g = self.geom
         centre = math.fmod(theta - azimuth, 2 * math.pi) % (2 * math.pi) / (2 * math.pi) * g.pano_width
         cols = np.arange(g.pano_width)
-        off = np.abs(_signed_columns(cols, centre, g.pano_width))
-        c = np.nonzero(off <= half_width / (2 * math.pi) * g.pano_width)[0]
+        off = _signed_columns(cols, centre, g.pano_width)
+        c = np.nonzero(np.abs(off) <= half_width / (2 * math.pi) * g.pano_width)[0]
         z = self.hc + 0.4 * self._tan_e  # heights seen at 0.4 m
         r = np.nonzero((z >= 0) & (z <= 1.7))[0]
         lev = textures.level_for(np.array(0.4 * self._pixel_angle * TEXELS_PER_M))
-        person = textures.sample(9, lev, (c * 0.4 * self._pixel_angle * TEXELS_PER_M)[None, :],
+        # the texture is the person's: across it by the angle from its centre, so the robot turning in place
+        # sees the same person turned (indexed by the panorama's column, it slid across the silhouette as the
+        # robot turned: a new pattern at every heading, which no person shows)
+        person = textures.sample(9, lev, (off[c] * 0.4 * self._pixel_angle * TEXELS_PER_M)[None, :],
                                  ((1.7 - z[r]) * TEXELS_PER_M)[:, None])
         pano[np.ix_(r, c)] = 0.8 * person
 

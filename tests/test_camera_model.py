@@ -74,6 +74,19 @@ def test_rotation_shifts_the_panorama_by_whole_columns():
     assert (np.roll(a, k, axis=1) == b).mean() > 0.995
 
 
+def test_a_person_beside_the_robot_looks_the_same_when_the_robot_turns():
+    # the person stands at one world azimuth; a robot turning in place sees the same person, turned with the
+    # rest of the scene (its texture once stayed with the camera's columns: a new pattern at every heading)
+    cam = PanoramicCamera(World.load("one-room"), noise_sd=0)
+    person = (1.0, math.radians(20.0))
+    k = 125
+    a = cam.panorama(1.5, 2.5, 0.4, occluder=person)
+    b = cam.panorama(1.5, 2.5, 0.4 + 2 * math.pi * k / G.pano_width, occluder=person)
+    hidden = np.roll(a != cam.panorama(1.5, 2.5, 0.4), k, axis=1)  # where the person is, turned
+    assert hidden.mean() > 0.05
+    assert (np.roll(a, k, axis=1) == b)[hidden].mean() > 0.995
+
+
 def test_circular_image_and_unwrap_agree():
     cam = PanoramicCamera(World.load("one-room"), noise_sd=0)
     img = cam.render(2.0, 2.0, 0.0)
