@@ -265,7 +265,8 @@ def main() -> int:
     if not 0 <= a.blur <= 20:
         ap.error(f"--blur {a.blur:g}: a Gaussian's sigma in pixels, 0 to 20")
     if not 0 <= a.tilt <= 10:
-        ap.error(f"--tilt {a.tilt:g}: degrees, 0 to 10 (the panorama spans 60 degrees of elevation)")
+        ap.error(f"--tilt {a.tilt:g}: degrees, 0 to 10 (the camera's panorama spans 60 degrees of elevation, "
+                 "or --band's)")
     if not 1 <= a.jpeg <= 100:
         ap.error(f"--jpeg {a.jpeg}: a JPEG quality, 1 to 100")
     try:
