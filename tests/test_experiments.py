@@ -155,6 +155,28 @@ def test_a_relocated_robot_links_nothing_to_where_it_was():
             assert d.new_transition  # without it: a transition from the far corner, learned from a carry
 
 
+def test_a_relocated_robot_draws_its_exploration_directions_anew():
+    """A trial's cycles count from 0 again; the exploration direction held until a cycle of the exploration's own
+    count (~2,000 here, ~30,000 after the goals experiment's exploration) must not hold through the trial: the
+    random-walk control once drove in the exploration's last direction until it was stuck."""
+    import copy
+
+    from robotd.experiments import SimRun
+
+    run = SimRun("one-room", seed=3)
+    run.run(2000)
+    agent = copy.deepcopy(run.agent)
+    agent.relocated()
+    agent.learning = False
+    trial = SimRun("one-room", seed=4, pose=(2.0, 2.0, 0.0), agent=agent)
+    hold = agent.params.explore.hold_cycles[1]
+    draws, last = 0, agent._explore_until
+    for _ in range(10 * hold):
+        trial.step()
+        draws, last = draws + (agent._explore_until != last), agent._explore_until
+    assert draws >= 10  # a new direction at least every ``hold`` cycles (a detour, when stuck, draws one too)
+
+
 def test_table1_curve_and_rt_sweep(capsys, tmp_path):
     from robotd.cli import main
 

@@ -170,6 +170,10 @@ class Agent:
         self.field.reset()
         self._anchor = (-1, self.poses.position.copy())
         self._detour_until = -1
+        # the exploration's direction is drawn anew (a trial's cycles may count from 0 again: the direction held
+        # until a cycle of the old count held through the whole trial, and the goals experiment's random-walk
+        # control drove straight on in the exploration's last direction until it was stuck)
+        self._explore_until = -1
         self._goal_track = None
         self._forget_failures(None)
 
