@@ -220,8 +220,9 @@ class PanoramicCamera:
     def scene(self, x: float, y: float, theta: float, occluder=None, frame: int = 0,
               turn_rate: float = 0.0) -> np.ndarray:
         """Photo style: the lit, textured panorama before the lens and the sensor (float32, 0..255); with an
-        exposure time, what the world shows is smeared by ``turn_rate`` (``motion_blur``), but not what turns with
-        the robot (the person beside it, the mirror's supports).
+        exposure time, what the world shows is smeared by ``turn_rate`` (``motion_blur``), the person beside the
+        robot too (it stands at a world azimuth: a turn moves it across the view), but not what turns with the
+        robot (the mirror's supports).
 
         Computed on whole (row, column) grids rather than on the gathered wall and floor pixels: a wall
         pixel's height and a floor pixel's ground distance are products of a row's elevation and a
@@ -263,10 +264,10 @@ class PanoramicCamera:
         self._draw_posts(pano, x, y, theta, d, light, frame)
         if self.lamp is not None:
             pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]
-        if self.exposure_s > 0 and turn_rate:
-            pano = self.motion_blur(pano, turn_rate)
         if occluder is not None:
             self._occlude(pano, theta, *occluder)
+        if self.exposure_s > 0 and turn_rate:
+            pano = self.motion_blur(pano, turn_rate)
         return self._draw_struts(pano)
 
     def _occlude(self, pano: np.ndarray, theta: float, azimuth: float, half_width: float) -> None:

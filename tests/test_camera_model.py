@@ -188,8 +188,8 @@ def test_a_frame_taken_while_turning_is_the_mean_of_the_views_passed():
 
 
 def test_what_turns_with_the_robot_is_not_smeared_by_its_turn():
-    # the mirror's supports (and a person walking beside it) keep their place in the panorama as the robot
-    # turns: only the world slides past during the exposure
+    # the mirror's supports keep their place in the panorama as the robot turns: only the world slides past
+    # during the exposure (a person beside the robot is in the world: it slides past too)
     from sim_backend.camera import STRUT_WIDTH_DEG
 
     w = World.load("one-room")
@@ -202,3 +202,7 @@ def test_what_turns_with_the_robot_is_not_smeared_by_its_turn():
     assert np.array_equal(turning[:, strut], still[:, strut])
     world = slice(centre + 100, centre + 400)
     assert np.abs(np.diff(turning[:, world], axis=1)).mean() < 0.7 * np.abs(np.diff(still[:, world], axis=1)).mean()
+    person = (th - math.pi, math.radians(20.0))  # behind the robot: the panorama's middle column
+    still, turning = cam.scene(x, y, th, occluder=person), cam.scene(x, y, th, occluder=person, turn_rate=2.0)
+    inside = slice(G.pano_width // 2 - 30, G.pano_width // 2 + 30)
+    assert np.abs(np.diff(turning[:, inside], axis=1)).mean() < 0.7 * np.abs(np.diff(still[:, inside], axis=1)).mean()

@@ -158,7 +158,8 @@ class Agent:
     def relocated(self) -> None:
         """The robot was carried somewhere else (a new trial; picked up and put down): what it knew of where
         it was no longer holds. Forgets the current place (the next one starts no transition), the encoder
-        baseline and the integrated vector (the carry is no movement of a transition), and the field's state."""
+        baseline and the integrated vector (the carry is no movement of a transition), the field's state and the
+        exploration's held direction."""
         self.place = self._entered_by = -1
         self.places.current[:] = -1  # no place holds against a challenger, and no count of unfamiliar frames
         self.places.challenger[:], self.places.challenges[:] = -1, 0
