@@ -217,6 +217,7 @@ def test_a_turned_reading_needs_its_winner_to_find_the_share_of_its_landmarks():
             assert math.degrees(pc.last_rotation[0]) == pytest.approx(20.0, abs=1e-4)
     for bad, key in ((dict(compass_search_share=1.5), "compass_search_share"),
                      (dict(compass_search_mode_deg=0), "compass_search_mode_deg"),
+                     (dict(compass_search_mode_deg=7.5), "compass_search_mode_deg"),
                      (dict(compass_search_median_deg=0.0), "compass_search_median_deg")):
         with pytest.raises(ValueError, match=key):
             PlaceCells(3, PlaceParams(**bad))

@@ -222,9 +222,10 @@ class PlaceCells:
         if not 0.0 <= self.p.compass_search_share <= 1.0:
             raise ValueError(f"place.compass_search_share={self.p.compass_search_share} must be in [0, 1] (E is at "
                              "most 1)")
-        if self.p.compass_search_mode_deg < 1:
-            raise ValueError(f"place.compass_search_mode_deg={self.p.compass_search_mode_deg} must be at least 1 "
-                             "degree")
+        mode = self.p.compass_search_mode_deg
+        if not (mode >= 1 and int(mode) == mode):
+            raise ValueError(f"place.compass_search_mode_deg={mode} must be a whole number of degrees, at least 1 "
+                             "(the mode sums the counts of that many one-degree bins)")
         if not self.p.compass_search_median_deg > 0.0:
             raise ValueError(f"place.compass_search_median_deg={self.p.compass_search_median_deg} must be above 0")
         if not 0.0 <= self.p.prune_below < 1.0:
@@ -371,7 +372,7 @@ class PlaceCells:
             return None
         lim = math.degrees(reach)
         counts = np.bincount(np.minimum((d + lim).astype(np.int64), int(2 * lim)), minlength=int(2 * lim) + 1)
-        peak = int(np.argmax(np.convolve(counts, np.ones(p.compass_search_mode_deg), mode="same"))) + 0.5 - lim
+        peak = int(np.argmax(np.convolve(counts, np.ones(int(p.compass_search_mode_deg)), mode="same"))) + 0.5 - lim
         r = math.radians(float(np.median(d[np.abs(d - peak) <= p.compass_search_median_deg])))
         return r if tol < abs(r) <= search else None  # (the range takes in the window beyond the search)
 
