@@ -518,6 +518,11 @@ def goal_trial(agent, kind: str, world: str, seed: int, pose, grid, cell: float,
     run until it is on the source or ``timeout`` cycles have passed."""
     agent.motivation.level[:] = 1.0
     agent.motivation.level[agent.motivation.index(kind)] = 0.05
+    # the trial's own draws (exploration directions and holds, detours): every trial is a copy of one explored
+    # agent, and with its generator copied too, all of a need's starts drew the same sequence of turns (the
+    # random-walk control's walks were one walk from 30 places). Seeded by the trial and the need: the same
+    # start's soft, strict and random trials draw alike (paired), runs stay deterministic for a seed.
+    agent.rng = np.random.default_rng([seed, agent.motivation.index(kind)])
     trial = SimRun(world, seed=seed, pose=pose, agent=agent, vision=vision)
     return _one_trial(trial, kind, grid, cell, timeout)
 

@@ -210,3 +210,28 @@ def test_saturation_control_separates_cells_for_new_ground_from_cells_for_ground
     assert s["second_half_recruited"] == pytest.approx(3 / 7)
     assert s["second_half_on_covered_ground"] == pytest.approx(1 / 7)
     assert s["coverage_first_half"] == pytest.approx(1 / 3) and s["coverage_end"] == pytest.approx(2 / 3)
+
+
+def test_goal_trials_draw_their_own_turns():
+    """Each goal trial is a copy of one explored agent: it must not copy the generator's state as well, or every
+    start's random-walk control makes the same sequence of turns."""
+    import copy
+
+    from robotd.experiments import SimRun, goal_starts, goal_trial
+
+    run = SimRun("one-room", seed=3)
+    run.run(300)
+    grid, cell, _, _ = goal_starts(run.sim.world, "eat", 1, np.random.default_rng(0))
+    draws = []
+    for k in range(3):
+        agent = copy.deepcopy(run.agent)
+        agent.relocated()
+        agent.planning = agent.learning = False
+        goal_trial(agent, "eat", "one-room", 10 + k, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
+        draws.append(agent.rng.random())
+    assert len(set(draws)) == 3  # copied with the agent, the three generators would be in one state
+    agent = copy.deepcopy(run.agent)
+    agent.relocated()
+    agent.planning = agent.learning = False
+    goal_trial(agent, "eat", "one-room", 10, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
+    assert agent.rng.random() == draws[0]  # and a trial's seed fixes them: runs stay deterministic
