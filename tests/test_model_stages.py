@@ -223,6 +223,18 @@ def test_a_turned_reading_needs_its_winner_to_find_the_share_of_its_landmarks():
             PlaceCells(3, PlaceParams(**bad))
 
 
+@pytest.mark.parametrize("width", [1, 4, 6, 7])
+def test_the_view_rotations_mode_is_centred_whatever_its_width(width):
+    """The mode of the azimuth differences is the centre of the span of ``width`` degrees holding most of them:
+    differences spread evenly over [12, 12 + width) degrees give 12 + width / 2, for an odd width and an even one
+    (an even one was taken half a degree low)."""
+    from robotd.model.places import _mode_centre
+
+    rng = np.random.default_rng(width)
+    d = np.concatenate([np.linspace(12.0, 12.0 + width, 40 * width, endpoint=False), rng.uniform(-40, 40, 20)])
+    assert _mode_centre(d, 45.0, width) == pytest.approx(12.0 + width / 2)
+
+
 @pytest.mark.parametrize(("window", "tol"), [(5.0, 0.0), (15.0, 0.0), (15.0, 8.0), (100.0, 8.0), (180.0, 0.0)])
 def test_the_pair_index_gives_every_cell_its_windowed_rule(window, tol):
     rng = np.random.default_rng(int(window))

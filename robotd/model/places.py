@@ -370,9 +370,7 @@ class PlaceCells:
         d = np.degrees(x[near].astype(float))
         if len(d) < p.min_landmarks:
             return None
-        lim = math.degrees(reach)
-        counts = np.bincount(np.minimum((d + lim).astype(np.int64), int(2 * lim)), minlength=int(2 * lim) + 1)
-        peak = int(np.argmax(np.convolve(counts, np.ones(int(p.compass_search_mode_deg)), mode="same"))) + 0.5 - lim
+        peak = _mode_centre(d, math.degrees(reach), int(p.compass_search_mode_deg))
         r = math.radians(float(np.median(d[np.abs(d - peak) <= p.compass_search_median_deg])))
         return r if tol < abs(r) <= search else None  # (the range takes in the window beyond the search)
 
@@ -576,3 +574,12 @@ class PlaceCells:
         if self._seen.size:
             self._seen[b] = 0
         self._wins[b] = 0  # (the pruning tallies are not saved: they start again)
+
+
+def _mode_centre(d: np.ndarray, lim: float, width: int) -> float:
+    """The centre (degrees) of the ``width``-degree span holding most of the differences ``d`` (all within
+    +-``lim``): counts per degree from -``lim``, summed over ``width`` consecutive degrees. (``np.convolve``'s
+    "same" span for an odd width is centred on a degree's middle, for an even one on its lower edge.)"""
+    counts = np.bincount(np.minimum((d + lim).astype(np.int64), int(2 * lim)), minlength=int(2 * lim) + 1)
+    start = int(np.argmax(np.convolve(counts, np.ones(width), mode="same")))
+    return start + (0.5 if width % 2 else 0.0) - lim
