@@ -498,7 +498,7 @@ def _trials_of(learned, world: str, seed: int, kind: str, mode: str, starts, hea
         agent.strict = mode == "strict"
         agent.planning = mode != "random"
         agent.learning = False
-        recs.append(goal_trial(agent, kind, world, seed + 10 + k, (x, y, th), grid, cell, timeout, vision))
+        recs.append(goal_trial(agent, kind, world, seed, k, (x, y, th), grid, cell, timeout, vision))
     return recs
 
 
@@ -512,18 +512,18 @@ def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, v
               flush=True)
 
 
-def goal_trial(agent, kind: str, world: str, seed: int, pose, grid, cell: float, timeout: int,
+def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell: float, timeout: int,
                vision: bool) -> dict:
-    """One goal trial: ``agent`` put down at ``pose`` with only ``kind``'s need pressing (the others sated),
-    run until it is on the source or ``timeout`` cycles have passed."""
+    """Trial ``k`` of a run of ``seed``: ``agent`` put down at ``pose`` with only ``kind``'s need pressing (the
+    others sated), run until it is on the source or ``timeout`` cycles have passed."""
     agent.motivation.level[:] = 1.0
     agent.motivation.level[agent.motivation.index(kind)] = 0.05
     # the trial's own draws (exploration directions and holds, detours): every trial is a copy of one explored
     # agent, and with its generator copied too, all of a need's starts drew the same sequence of turns (the
-    # random-walk control's walks were one walk from 30 places). Seeded by the trial and the need: the same
-    # start's soft, strict and random trials draw alike (paired), runs stay deterministic for a seed.
-    agent.rng = np.random.default_rng([seed, agent.motivation.index(kind)])
-    trial = SimRun(world, seed=seed, pose=pose, agent=agent, vision=vision)
+    # random-walk control's walks were one walk from 30 places). Seeded by the run, the trial and the need: the
+    # same start's soft, strict and random trials draw alike (paired), runs stay deterministic for a seed.
+    agent.rng = np.random.default_rng([seed, k, agent.motivation.index(kind)])
+    trial = SimRun(world, seed=seed + 10 + k, pose=pose, agent=agent, vision=vision)
     return _one_trial(trial, kind, grid, cell, timeout)
 
 

@@ -47,7 +47,7 @@ def latent_learning(world: str = "one-room", cycles: int = 20_000, trials: int =
                     agent.learning = False
                 else:
                     agent = SimRun(world, seed=seed + 100 + k, params=mp, vision=vision).agent  # never explored
-                recs.append(goal_trial(agent, kind, world, seed + 10 + k, (x, y, th), grid, cell, timeout, vision))
+                recs.append(goal_trial(agent, kind, world, seed, k, (x, y, th), grid, cell, timeout, vision))
             row[cond] = summarise_trials(recs)
             print(f"  {kind} {cond}: {row[cond]['reached']}/{len(recs)} reached", file=out, flush=True)
         res["needs"][kind] = row

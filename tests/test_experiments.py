@@ -227,11 +227,11 @@ def test_goal_trials_draw_their_own_turns():
         agent = copy.deepcopy(run.agent)
         agent.relocated()
         agent.planning = agent.learning = False
-        goal_trial(agent, "eat", "one-room", 10 + k, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
+        goal_trial(agent, "eat", "one-room", 1, k, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
         draws.append(agent.rng.random())
     assert len(set(draws)) == 3  # copied with the agent, the three generators would be in one state
     agent = copy.deepcopy(run.agent)
     agent.relocated()
     agent.planning = agent.learning = False
-    goal_trial(agent, "eat", "one-room", 10, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
+    goal_trial(agent, "eat", "one-room", 1, 0, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
     assert agent.rng.random() == draws[0]  # and a trial's seed fixes them: runs stay deterministic
