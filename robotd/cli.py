@@ -111,6 +111,14 @@ def _angle(text: str) -> float:
     return x
 
 
+def _tcp_port(text: str) -> int:
+    """An argparse type: a TCP port, 1-65535."""
+    n = _at_least(1)(text)
+    if n > 65535:
+        raise argparse.ArgumentTypeError(f"{n} is not a TCP port (1-65535)")
+    return n
+
+
 def _positive(text: str) -> float:
     """An argparse type: a finite number > 0."""
     x = _number(text)
@@ -869,7 +877,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=_positive, default=None, help="stop after this many seconds")
     run.add_argument("--state-dir", default=None, help="where the learned map is loaded and saved")
     run.add_argument("--name", default=None, help="robot name: zenoh keys robot/NAME/...")
-    run.add_argument("--seed", type=int, default=None)
+    run.add_argument("--seed", type=_at_least(0), default=None)
     run.add_argument("--zenoh-listen", action="append", default=[], metavar="ENDPOINT")
     run.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT")
     run.add_argument("--zenoh-config", default=None, help="a zenoh JSON5 config file")
@@ -904,7 +912,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="zenoh endpoint of the robot (default tcp/127.0.0.1:7447)")
     fx.add_argument("--name", default=None, help="the robot to bridge (default: the first whose state arrives)")
     fx.add_argument("--host", default="127.0.0.1", help="address to serve on (default loopback only)")
-    fx.add_argument("--port", type=int, default=8765)
+    fx.add_argument("--port", type=_tcp_port, default=8765)
     fx.add_argument("--tls-cert", default=None, metavar="PEM", help="serve wss:// with this certificate ...")
     fx.add_argument("--tls-key", default=None, metavar="PEM", help="... and this private key")
     fx.add_argument("--duration", type=_positive, default=None, help="stop after this many seconds")
@@ -971,9 +979,9 @@ def build_parser() -> argparse.ArgumentParser:
     sb = sub.add_parser("stop-base", help="send D,0,0 to a base and exit (for systemd ExecStopPost)")
     sb.add_argument("--port", required=True, help="device path, pyserial URL or can://IFACE/CH?tx=ID&rx=ID")
     sb.add_argument("--profile", default="koala", choices=sorted(PROFILES))
-    sb.add_argument("--baudrate", type=int, default=None, help="override the profile's baud rate")
-    sb.add_argument("--timeout", type=float, default=0.2, help="seconds to wait for the 'd' reply")
-    sb.add_argument("--retries", type=int, default=2)
+    sb.add_argument("--baudrate", type=_at_least(1), default=None, help="override the profile's baud rate")
+    sb.add_argument("--timeout", type=_positive, default=0.2, help="seconds to wait for the 'd' reply")
+    sb.add_argument("--retries", type=_at_least(0), default=2)
     sb.set_defaults(func=cmd_stop_base)
 
     mp = sub.add_parser("map", help="the learned cognitive map")
@@ -999,23 +1007,24 @@ def build_parser() -> argparse.ArgumentParser:
     exp = sub.add_parser("experiment", help="the paper's experiments on the simulator")
     exp_sub = exp.add_subparsers(dest="experiment", required=True)
     t1 = exp_sub.add_parser("table1", help="Table 1: place and transition cells in 1/2/4 rooms, beside the paper's")
-    t1.add_argument("--animats", type=int, default=10)
-    t1.add_argument("--cycles", type=int, default=50_000)
+    t1.add_argument("--animats", type=_at_least(1), default=10)
+    t1.add_argument("--cycles", type=_at_least(1), default=50_000)
     t1.add_argument("--rt", type=_thresholds, default=[0.97], metavar="RT[,RT...]",
                     help="recognition threshold; several (0.95,0.97,0.98) run the table for each")
     t1.add_argument("--curve", action="store_true", help="also nbp, nbt and the ratio every --curve-every cycles")
     t1.add_argument("--curve-every", type=_at_least(1), default=10_000)
     t1.add_argument("--out", default=None, metavar="FILE.png", help="with --curve: draw it")
-    t1.add_argument("--seed", type=int, default=1)
-    t1.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    t1.add_argument("--seed", type=_at_least(0), default=1)
+    t1.add_argument("--workers", type=_at_least(1), default=None, help="processes (default: one per core)")
     t1.add_argument("--json", action="store_true")
     t1.set_defaults(func=cmd_experiment)
     go = exp_sub.add_parser("goals", help="goal reaching after exploration: soft vs strict competition, beside a "
                                           "random-walk control")
     go.add_argument("--world", default="one-room")
-    go.add_argument("--cycles", type=int, default=30_000, help="exploration cycles before the trials")
+    go.add_argument("--cycles", type=_at_least(0), default=30_000,
+                    help="exploration cycles before the trials (0: a robot that never explored)")
     go.add_argument("--trials", type=_at_least(1), default=10, help="random starts per motivation")
-    go.add_argument("--seed", type=int, default=1)
+    go.add_argument("--seed", type=_at_least(0), default=1)
     go.add_argument("--seeds", type=_at_least(1), default=1,
                     help="repeat exploration and trials for this many seeds (from --seed), pooled")
     go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
@@ -1026,14 +1035,14 @@ def build_parser() -> argparse.ArgumentParser:
     fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6, 7 and 8")
     fg.add_argument("--out", required=True, help="directory to write into")
     fg.add_argument("--world", default="one-room")
-    fg.add_argument("--cycles", type=int, default=20_000)
-    fg.add_argument("--seed", type=int, default=1)
+    fg.add_argument("--cycles", type=_at_least(1), default=20_000)
+    fg.add_argument("--seed", type=_at_least(0), default=1)
     fg.set_defaults(func=cmd_experiment)
     rc = exp_sub.add_parser("recognition", help="place recognition after exploration: rotation, place fields, "
                                                 "new poses, saturation (and robustness with --noise)")
     rc.add_argument("--world", default="one-room")
     rc.add_argument("--cycles", type=_at_least(2), default=50_000, help="exploration cycles")
-    rc.add_argument("--seed", type=int, default=1)
+    rc.add_argument("--seed", type=_at_least(0), default=1)
     rc.add_argument("--poses", type=_at_least(1), default=200, help="new poses asked after the exploration")
     rc.add_argument("--noise", default=None, metavar="K=V,...",
                     help="degraded sensing: miss=0.1,gain=0.3,sensor_sd=6,occluder=1,azimuth_deg=2,lamp=0.4,"
@@ -1051,7 +1060,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                "learned (Fig. 2), beside the same cells read from far away")
     pf.add_argument("--world", default="one-room")
     pf.add_argument("--cycles", type=_at_least(1), default=5000, help="exploration cycles before the cells")
-    pf.add_argument("--seed", type=int, default=1)
+    pf.add_argument("--seed", type=_at_least(0), default=1)
     pf.add_argument("--spots", type=_at_least(1), default=10, help="cells learned, each at a random place")
     pf.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
     pf.add_argument("--json", action="store_true")
@@ -1062,7 +1071,7 @@ def build_parser() -> argparse.ArgumentParser:
     js.add_argument("--start", default="0.5,1.25", metavar="X,Y", help="start position, metres")
     js.add_argument("--heading", type=_finite, default=90.0, help="the joystick's heading, degrees from north")
     js.add_argument("--cycles", type=_at_least(2), default=160)
-    js.add_argument("--seed", type=int, default=1)
+    js.add_argument("--seed", type=_at_least(0), default=1)
     js.add_argument("--out", default=None, metavar="FILE.png", help="also draw the figure")
     js.add_argument("--json", action="store_true")
     js.set_defaults(func=cmd_experiment)
@@ -1075,7 +1084,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--cycles", type=_at_least(1), default=20_000, help="exploration cycles")
         sp.add_argument("--trials", type=_at_least(1), default=10, help="starts per need")
         sp.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
-        sp.add_argument("--seed", type=int, default=1)
+        sp.add_argument("--seed", type=_at_least(0), default=1)
         sp.add_argument("--json", action="store_true")
         sp.set_defaults(func=cmd_experiment)
     sw = exp_sub.add_parser("sweep", help="an experiment over worlds x parameter values x seeds, one job (and one "

@@ -92,6 +92,24 @@ def test_a_recognition_run_needs_cycles_and_poses(capsys):
     assert e.value.code == 2 and "less than 2" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv,says", [
+    (["stop-base", "--port", "loop://", "--retries", "-1"], "--retries: -1 is less than 0"),
+    (["stop-base", "--port", "loop://", "--baudrate", "0"], "--baudrate: 0 is less than 1"),
+    (["stop-base", "--port", "loop://", "--timeout", "-1"], "--timeout: -1 must be"),
+    (["foxglove", "--port", "99999"], "--port: 99999 is not a TCP port"),
+    (["run", "--seed", "-1"], "--seed: -1 is less than 0"),
+    (["experiment", "table1", "--animats", "0"], "--animats: 0 is less than 1"),
+    (["experiment", "goals", "--cycles", "-5"], "--cycles: -5 is less than 0"),
+    (["experiment", "figures", "--out", "x", "--cycles", "0"], "--cycles: 0 is less than 1")])
+def test_numbers_out_of_range_are_refused_by_name(argv, says, capsys):
+    """Each once reached the code below it: a traceback from the link or the WebSocket server (stop-base runs as
+    the unit's ExecStopPost), numpy's seed error, or a table of zeros and NaNs."""
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and says in err and "Traceback" not in err
+
+
 # -- newcomer mistakes (issue 10.10): one line naming the option, exit 2 --------------------------------------------
 
 
