@@ -895,7 +895,7 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("json", help='e.g. \'{"mode": "stop"}\'')
             sp.add_argument("--all", action="store_true", help="every robot on the network (robot/*): a fleet stop")
             sp.add_argument("--key", default="cmd", choices=["cmd", "map"])
-            sp.add_argument("--timeout", type=float, default=3.0)
+            sp.add_argument("--timeout", type=_positive, default=3.0)
             sp.set_defaults(func=cmd_send)
         else:
             sp.add_argument("--once", action="store_true", help="print one state and exit")

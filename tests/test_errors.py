@@ -97,6 +97,7 @@ def test_a_recognition_run_needs_cycles_and_poses(capsys):
     (["stop-base", "--port", "loop://", "--baudrate", "0"], "--baudrate: 0 is less than 1"),
     (["stop-base", "--port", "loop://", "--timeout", "-1"], "--timeout: -1 must be"),
     (["foxglove", "--port", "99999"], "--port: 99999 is not a TCP port"),
+    (["send", "{}", "--timeout", "-3"], "--timeout: -3 must be"),
     (["run", "--seed", "-1"], "--seed: -1 is less than 0"),
     (["experiment", "table1", "--animats", "0"], "--animats: 0 is less than 1"),
     (["experiment", "goals", "--cycles", "-5"], "--cycles: -5 is less than 0"),
