@@ -234,6 +234,7 @@ def validate(cfg: Config, origin: str = "config") -> Config:
          "a non-empty zenoh key chunk (no '/' or '*')"),
         (r.rate_hz > 0 and r.rate_hz <= 200, "robot", "rate_hz", r.rate_hz, "in (0, 200]"),
         (r.save_every_s > 0, "robot", "save_every_s", r.save_every_s, "> 0"),
+        (r.seed >= 0, "robot", "seed", r.seed, ">= 0 (it seeds numpy's generators)"),
         (r.joystick_timeout_s >= 0, "robot", "joystick_timeout_s", r.joystick_timeout_s, ">= 0 (0: no timeout)"),
         (r.backend == "sim" or bool(r.port), "robot", "port", r.port, "set for a hardware backend"),
         (b.deadman_s >= 0, "base", "deadman_s", b.deadman_s, ">= 0 (0 disables)"),

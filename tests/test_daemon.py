@@ -52,6 +52,7 @@ def test_defaults_and_a_full_file(tmp_path):
         ("[robots]\n", r"unknown table\(s\) \['robots'\]"),
         ("[robot]\nrate_hz = \"fast\"\n", r"\[robot\] rate_hz = 'fast': must be a number"),
         ("[robot]\nrate_hz = -5\n", r"\[robot\] rate_hz = -5.0: must be in \(0, 200\]"),
+        ("[robot]\nseed = -1\n", r"\[robot\] seed = -1: must be >= 0"),  # (numpy's own error, in the run, before)
         ("[robot]\nbackend = \"roomba\"\n", r"\[robot\] backend = 'roomba'"),
         ("[robot]\nbackend = \"koala\"\n", r"\[robot\] port = '': must be set for a hardware backend"),
         ("[compass]\nformat = \"kvh\"\n", r"\[compass\] format = 'kvh'"),
