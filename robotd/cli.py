@@ -770,8 +770,18 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             print("\n\n".join(ex.format_table1(r) for r in results))
         return 0
     if args.experiment == "goals":
+        if args.records:  # refused before a long run, not after it
+            _check_writable_dir(os.path.dirname(os.path.abspath(args.records)), f"--records {args.records}")
         res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
-                       landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout, workers=args.workers)
+                       landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout, workers=args.workers,
+                       records=args.records)
+        print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
+        return 0
+    if args.experiment == "goals-pool":
+        try:
+            res = ex.pool_goal_records(args.files)
+        except ValueError as e:
+            raise UsageError(f"goals-pool: {e}") from None
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "figures":
@@ -1030,8 +1040,15 @@ def build_parser() -> argparse.ArgumentParser:
     go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
     go.add_argument("--workers", type=_at_least(1), default=None,
                     help="processes: the seeds' explorations, then each need and mode's trials (default: one per core)")
+    go.add_argument("--records", default=None, metavar="FILE.jsonl",
+                    help="write every trial as a JSON line (as each need and mode ends), for goals-pool")
     go.add_argument("--json", action="store_true")
     go.set_defaults(func=cmd_experiment)
+    gp = exp_sub.add_parser("goals-pool", help="one goals table from the --records files of runs made apart "
+                                               "(other seeds, other days): the trials pooled")
+    gp.add_argument("files", nargs="+", metavar="FILE.jsonl")
+    gp.add_argument("--json", action="store_true")
+    gp.set_defaults(func=cmd_experiment)
     fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6, 7 and 8")
     fg.add_argument("--out", required=True, help="directory to write into")
     fg.add_argument("--world", default="one-room")

@@ -375,7 +375,7 @@ MODES = ("soft", "strict", "random")  # the paper's two competitions, and the co
 
 def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
           timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None, landmarks: str = "vision",
-          seeds: int = 1, workers: int | None = None) -> dict:
+          seeds: int = 1, workers: int | None = None, records: str | None = None) -> dict:
     """Explore, then for each motivation reach its source from random starts: soft competition, strict
     competition, and a random-walk control (the same learned agent, planning removed: it explores until it
     happens on the source, where it stops like the others). ``seeds`` repeats the whole (exploration and
@@ -387,19 +387,54 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
 
     ``workers`` (default: one per core) > 1: the seeds' explorations, then every (seed, motivation, mode)'s
     trials, in that many processes. Each trial has its own seed and a copy of the learned agent, so the
-    results are those of one process, in the same order."""
+    results are those of one process, in the same order.
+
+    ``records``: a file that gets one JSON line per trial as each need and mode's trials finish (a run
+    stopped part way keeps the trials done); :func:`pool_goal_records` pools such files of runs made apart
+    (other seeds, another day) into this same table."""
     vision = landmarks == "vision"
     t0 = time.perf_counter()
     runs: dict = {}
-    place_cells = []
+    place_cells: list[int] = []
     seed_list = list(range(seed, seed + seeds))
     workers = workers or os.cpu_count() or 1
+    header = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "timeout_cycles": timeout}
+    sink = open(records, "w", encoding="utf-8") if records else None  # noqa: SIM115 (closed below)
+
+    def keep(s: int, cells: int, kind: str, mode: str, recs: list[dict]) -> None:
+        runs.setdefault(kind, {}).setdefault(mode, []).extend(recs)
+        if sink is not None:
+            for k, rec in enumerate(recs):
+                sink.write(json.dumps({**header, "seed": s, "place_cells": cells, "motivation": kind, "mode": mode,
+                                       "start": k, **rec}, default=float) + "\n")
+            sink.flush()
+
+    try:
+        _run_goal_trials(world, seed_list, cycles, params, vision, trials, timeout, workers, out, place_cells, keep)
+    finally:
+        if sink is not None:
+            sink.close()
+    results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
+                     "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "motivations": {}}
+    for kind, by_mode in runs.items():
+        results["motivations"][kind] = {mode: summarise_trials(recs) for mode, recs in by_mode.items()}
+    results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
+    results["seconds"] = time.perf_counter() - t0
+    results["place_cells"] = place_cells  # one count per seed
+    return results
+
+
+def _run_goal_trials(world: str, seed_list: list[int], cycles: int, params, vision: bool, trials: int, timeout: int,
+                     workers: int, out, place_cells: list, keep) -> None:
+    """:func:`goals`' explorations and trials; ``keep(seed, place cells, motivation, mode, records)`` takes each
+    need and mode's records of a seed, in one order whatever the number of processes."""
+    seeds = len(seed_list)
     if workers <= 1:
         for s in seed_list:
             learned, w = _explored(world, s, cycles, params, vision, out)
             place_cells.append(learned.summary()["place_cells"])
-            for kind, mode, rec in _goal_trials(learned, w, world, s, trials, timeout, vision, out):
-                runs.setdefault(kind, {}).setdefault(mode, []).append(rec)
+            for kind, mode, recs in _goal_trials(learned, w, world, s, trials, timeout, vision, out):
+                keep(s, place_cells[-1], kind, mode, recs)
     else:
         with local_pool(workers) as pool:
             # (the workers print their progress to their own stderr: ``out`` may not cross a process boundary)
@@ -415,15 +450,65 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
                 kind, mode = job[3], job[4]
                 print(f"  seed {job[2]}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached",
                       file=out, flush=True)
-                runs.setdefault(kind, {}).setdefault(mode, []).extend(recs)
-    results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
-                     "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "motivations": {}}
+                keep(job[2], place_cells[seed_list.index(job[2])], kind, mode, recs)
+
+
+RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles")  # what every pooled record shares
+TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached", "path_over_geodesic",
+                "heading_errors", "collisions")
+
+
+def pool_goal_records(paths: list[str]) -> dict:
+    """The :func:`goals` table of the trials in record files (``goals(records=...)``) of runs made apart: the
+    same world, landmarks, exploration and timeout, any seeds, no trial twice. Success, the path medians and
+    IQRs and the heading error are those of the pooled trials (not averages of each run's)."""
+    rows: list[tuple[tuple[int, str, str, int], tuple, dict]] = []
+    where: dict[tuple[int, str, str, int], str] = {}
+    for path in paths:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                lines = [(n, line) for n, line in enumerate(fh, 1) if line.strip()]
+        except OSError as e:
+            raise ValueError(f"{path}: {e.strerror or e}") from None
+        if not lines:
+            raise ValueError(f"{path}: no trial records in it (a run stopped before its first need and mode ended?)")
+        for n, line in lines:
+            try:
+                rec = json.loads(line)
+                missing = [f for f in (*RECORD_KEYS, *TRIAL_FIELDS) if f not in rec]
+                if missing:
+                    raise KeyError(", ".join(missing))
+                key = (int(rec["seed"]), str(rec["motivation"]), str(rec["mode"]), int(rec["start"]))
+                shared = tuple(rec[k] for k in RECORD_KEYS)
+            except (ValueError, KeyError, TypeError) as e:
+                raise ValueError(f"{path}:{n}: not a goal trial record ({type(e).__name__}: {e})") from None
+            if rows and shared != rows[0][1]:
+                what = ", ".join(f"{k} {a!r} vs {b!r}" for k, a, b in zip(RECORD_KEYS, shared, rows[0][1], strict=True)
+                                 if a != b)
+                raise ValueError(f"{path}:{n}: a trial of another experiment than {where[rows[0][0]]}'s ({what}): "
+                                 "only runs of one world, landmarks, exploration and timeout pool")
+            if key in where:
+                raise ValueError(f"{path}:{n}: seed {key[0]}, {key[1]} {key[2]}, start {key[3]} is already in "
+                                 f"{where[key]}: the same run twice?")
+            where[key] = f"{path}:{n}"
+            rows.append((key, shared, rec))
+    runs: dict = {}
+    cells: dict[int, int] = {}
+    for (s, kind, mode, _), _, rec in rows:  # (in the files' order: the runs' own order of needs and modes)
+        runs.setdefault(kind, {}).setdefault(mode, []).append(rec)
+        if cells.setdefault(s, int(rec["place_cells"])) != int(rec["place_cells"]):
+            raise ValueError(f"seed {s}: explored to {cells[s]} place cells in one record and {rec['place_cells']} "
+                             f"in {where[(s, kind, mode, rec['start'])]}: not one run (another version of the model?)")
+    starts = {(k[0], k[1], k[2]) for k in where}
+    per = [sum(1 for k in where if k[:3] == sk) for sk in starts]
+    res: dict = dict(zip(RECORD_KEYS, rows[0][1], strict=True))
+    res.update({"trials": max(per), "seeds": sorted(cells), "motivations": {}, "pooled_from": list(paths)})
     for kind, by_mode in runs.items():
-        results["motivations"][kind] = {mode: summarise_trials(recs) for mode, recs in by_mode.items()}
-    results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
-    results["seconds"] = time.perf_counter() - t0
-    results["place_cells"] = place_cells  # one count per seed
-    return results
+        res["motivations"][kind] = {mode: summarise_trials(recs) for mode, recs in by_mode.items()}
+    res["soft_vs_strict"] = _soft_vs_strict(res["motivations"])
+    res["seconds"] = None
+    res["place_cells"] = [cells[s] for s in res["seeds"]]
+    return res
 
 
 def summarise_trials(recs: list[dict]) -> dict:
@@ -504,10 +589,10 @@ def _trials_of(learned, world: str, seed: int, kind: str, mode: str, starts, hea
 
 def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, vision: bool, out,
                  modes: tuple[str, ...] = MODES):
-    """(motivation, mode, record) for every trial: the same starts for every mode."""
+    """(motivation, mode, records) for every motivation and mode: the same starts for every mode."""
     for kind, mode, starts, headings, grid, cell in _trial_specs(learned, w, seed, trials, modes):
         recs = _trials_of(learned, world, seed, kind, mode, starts, headings, grid, cell, timeout, vision)
-        yield from ((kind, mode, rec) for rec in recs)
+        yield kind, mode, recs
         print(f"  seed {seed}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached", file=out,
               flush=True)
 
@@ -524,7 +609,7 @@ def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell
     # same start's soft, strict and random trials draw alike (paired), runs stay deterministic for a seed.
     agent.rng = np.random.default_rng([seed, k, agent.motivation.index(kind)])
     trial = SimRun(world, seed=seed + 10 + k, pose=pose, agent=agent, vision=vision)
-    return _one_trial(trial, kind, grid, cell, timeout)
+    return {"start_pose": [float(v) for v in pose], **_one_trial(trial, kind, grid, cell, timeout)}
 
 
 def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
@@ -570,7 +655,9 @@ def format_goals(res: dict) -> str:
              f"{res['exploration_cycles']} exploration cycles "
              f"({', '.join(map(str, res['place_cells']))} place cells), "
              f"{res['trials']} random starts per motivation x {len(seeds)} seed(s), timeout "
-             f"{res.get('timeout_cycles', 3000)} cycles, {res['seconds']:.0f} s",
+             f"{res.get('timeout_cycles', 3000)} cycles, "
+             + (f"{res['seconds']:.0f} s" if res.get("seconds") is not None else
+                f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"),
              "random = the same learned agent with planning removed (a random walk that stops on the source)",
              f"{'motivation':<10} {'mode':<7} {'success':>8} {'95% interval':>14} {'path/geodesic':>14} "
              f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11}"]

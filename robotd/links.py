@@ -54,8 +54,8 @@ def link_effect(world: str = "one-room", cycles: int = 20_000, trials: int = 10,
                      "links_at_floor": float(np.mean(links < mp.map.link_floor + 0.01)) if len(links) else None,
                      "needs": {}}
         by_need: dict = {}
-        for kind, _, rec in _goal_trials(learned, w, world, seed, trials, timeout, vision, out, modes=("soft",)):
-            by_need.setdefault(kind, []).append(rec)
+        for kind, _, recs in _goal_trials(learned, w, world, seed, trials, timeout, vision, out, modes=("soft",)):
+            by_need.setdefault(kind, []).extend(recs)
         row["needs"] = {k: summarise_trials(v) for k, v in by_need.items()}
         res["settings"][name] = row
     res["seconds"] = time.perf_counter() - t0

@@ -235,3 +235,45 @@ def test_goal_trials_draw_their_own_turns():
     agent.planning = agent.learning = False
     goal_trial(agent, "eat", "one-room", 1, 0, (2.0, 2.0, 0.0), grid, cell, timeout=1, vision=False)
     assert agent.rng.random() == draws[0]  # and a trial's seed fixes them: runs stay deterministic
+
+
+def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
+    """Seeds run apart (two sessions, two machines) give, pooled from their record files, the table of one
+    run of both seeds; a file of another experiment, a trial twice or a damaged line is refused by name."""
+    from robotd.experiments import format_goals, goals, pool_goal_records
+
+    small = {"cycles": 1000, "trials": 2, "timeout": 150, "landmarks": "abstract", "workers": 1}
+    both = goals(**small, seeds=2, records=str(tmp_path / "both.jsonl"))
+    alone = goals(**small, seed=2, records=str(tmp_path / "s2.jsonl"))
+    lines = (tmp_path / "both.jsonl").read_text().splitlines()
+    assert len(lines) == 2 * 2 * 3 * 3  # seeds x starts x needs x modes, one line a trial
+    (tmp_path / "s1.jsonl").write_text("\n".join(ln for ln in lines if json.loads(ln)["seed"] == 1) + "\n")
+    pooled = pool_goal_records([str(tmp_path / "s1.jsonl"), str(tmp_path / "s2.jsonl")])
+    assert pooled["motivations"] == both["motivations"] and pooled["seeds"] == [1, 2]
+    assert pooled["place_cells"] == both["place_cells"] and alone["place_cells"] == both["place_cells"][1:]
+    assert list(pooled["motivations"]) == list(both["motivations"])  # the needs in the run's order
+    assert "pooled from 2 record file(s), seeds 1, 2" in format_goals(pooled)
+    assert any(r["reached"] for row in both["motivations"].values() for r in row.values())  # medians to compare
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "goals-pool", str(tmp_path / "s1.jsonl"),
+                        str(tmp_path / "s2.jsonl"), "--json"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["motivations"] == both["motivations"]
+
+    with pytest.raises(ValueError, match="already in .*s1.jsonl:1: the same run twice"):
+        pool_goal_records([str(tmp_path / "s1.jsonl"), str(tmp_path / "both.jsonl")])
+    other = json.loads(lines[0]) | {"world": "two-rooms", "seed": 9}
+    (tmp_path / "other.jsonl").write_text(json.dumps(other) + "\n")
+    with pytest.raises(ValueError, match=r"other.jsonl:1: .*world 'two-rooms' vs 'one-room'"):
+        pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "other.jsonl")])
+    (tmp_path / "cut.jsonl").write_text(lines[0][: len(lines[0]) // 2] + "\n")
+    with pytest.raises(ValueError, match=r"cut.jsonl:1: not a goal trial record"):
+        pool_goal_records([str(tmp_path / "cut.jsonl")])
+    (tmp_path / "short.jsonl").write_text(json.dumps({k: v for k, v in json.loads(lines[0]).items() if k != "reached"}))
+    with pytest.raises(ValueError, match=r"short.jsonl:1: not a goal trial record \(KeyError: 'reached'\)"):
+        pool_goal_records([str(tmp_path / "short.jsonl")])
+    (tmp_path / "empty.jsonl").write_text("")
+    with pytest.raises(ValueError, match="no trial records"):
+        pool_goal_records([str(tmp_path / "empty.jsonl")])
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "goals-pool", str(tmp_path / "nowhere.jsonl")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "nowhere.jsonl" in r.stderr and "Traceback" not in r.stderr
