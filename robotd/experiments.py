@@ -398,7 +398,8 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     place_cells: list[int] = []
     seed_list = list(range(seed, seed + seeds))
     workers = workers or os.cpu_count() or 1
-    header = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "timeout_cycles": timeout}
+    header = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "timeout_cycles": timeout,
+              "code": code_version()}
     sink = open(records, "w", encoding="utf-8") if records else None  # noqa: SIM115 (closed below)
 
     def keep(s: int, cells: int, kind: str, mode: str, recs: list[dict]) -> None:
@@ -421,6 +422,7 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
     results["seconds"] = time.perf_counter() - t0
     results["place_cells"] = place_cells  # one count per seed
+    results["code"] = header["code"]
     return results
 
 
@@ -451,6 +453,21 @@ def _run_goal_trials(world: str, seed_list: list[int], cycles: int, params, visi
                 print(f"  seed {job[2]}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached",
                       file=out, flush=True)
                 keep(job[2], place_cells[seed_list.index(job[2])], kind, mode, recs)
+
+
+def code_version() -> str:
+    """A fingerprint of the code a trial's outcome depends on (the model, the per-cycle code, these experiments,
+    the simulator and its worlds): records carry it, so a pool of runs made apart says whether one code made them."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    files = sorted([*root.glob("robotd/model/*.py"), root / "robotd/cycle.py", root / "robotd/experiments.py",
+                    *root.glob("sim_backend/*.py"), *root.glob("sim_backend/worlds/*.toml")])
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:12]
 
 
 RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles")  # what every pooled record shares
@@ -508,6 +525,7 @@ def pool_goal_records(paths: list[str]) -> dict:
     res["soft_vs_strict"] = _soft_vs_strict(res["motivations"])
     res["seconds"] = None
     res["place_cells"] = [cells[s] for s in res["seeds"]]
+    res["code_versions"] = sorted({str(rec.get("code") or "unrecorded") for _, _, rec in rows})
     return res
 
 
@@ -657,7 +675,9 @@ def format_goals(res: dict) -> str:
              f"{res['trials']} random starts per motivation x {len(seeds)} seed(s), timeout "
              f"{res.get('timeout_cycles', 3000)} cycles, "
              + (f"{res['seconds']:.0f} s" if res.get("seconds") is not None else
-                f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"),
+                f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"
+                + ("" if len(res.get("code_versions", [])) < 2 else
+                   f" (made by {len(res['code_versions'])} versions of the code: {', '.join(res['code_versions'])})")),
              "random = the same learned agent with planning removed (a random walk that stops on the source)",
              f"{'motivation':<10} {'mode':<7} {'success':>8} {'95% interval':>14} {'path/geodesic':>14} "
              f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11}"]

@@ -253,6 +253,7 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     assert pooled["place_cells"] == both["place_cells"] and alone["place_cells"] == both["place_cells"][1:]
     assert list(pooled["motivations"]) == list(both["motivations"])  # the needs in the run's order
     assert "pooled from 2 record file(s), seeds 1, 2" in format_goals(pooled)
+    assert pooled["code_versions"] == [both["code"]] and "versions of the code" not in format_goals(pooled)
     assert any(r["reached"] for row in both["motivations"].values() for r in row.values())  # medians to compare
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "goals-pool", str(tmp_path / "s1.jsonl"),
                         str(tmp_path / "s2.jsonl"), "--json"], capture_output=True, text=True, timeout=60)
@@ -261,6 +262,11 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
 
     with pytest.raises(ValueError, match="already in .*s1.jsonl:1: the same run twice"):
         pool_goal_records([str(tmp_path / "s1.jsonl"), str(tmp_path / "both.jsonl")])
+    newer = json.loads(lines[0]) | {"seed": 9, "code": "0123456789ab"}  # a seed run after the model changed
+    (tmp_path / "newer.jsonl").write_text(json.dumps(newer) + "\n")
+    mixed = pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "newer.jsonl")])
+    assert mixed["code_versions"] == sorted([both["code"], "0123456789ab"])
+    assert "(made by 2 versions of the code: " in format_goals(mixed)
     other = json.loads(lines[0]) | {"world": "two-rooms", "seed": 9}
     (tmp_path / "other.jsonl").write_text(json.dumps(other) + "\n")
     with pytest.raises(ValueError, match=r"other.jsonl:1: .*world 'two-rooms' vs 'one-room'"):
