@@ -616,9 +616,17 @@ def _goal_trials(learned, w, world: str, seed: int, trials: int, timeout: int, v
 
 
 def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell: float, timeout: int,
-               vision: bool) -> dict:
+               vision: bool, camera: bool | None = None) -> dict:
     """Trial ``k`` of a run of ``seed``: ``agent`` put down at ``pose`` with only ``kind``'s need pressing (the
-    others sated), run until it is on the source or ``timeout`` cycles have passed."""
+    others sated), run until it is on the source or ``timeout`` cycles have passed.
+
+    ``camera`` (default: in vision mode, unless the agent neither plans nor learns): frames rendered for it. The
+    random-walk control (planning removed, learning off) moves by its own draws, the obstacle reflex and the
+    field, none of which reads what it sees: without frames (the simulator's landmark ids stand in, and move
+    nothing) its path is the same to the last bit (a test), at a 25th of the cost; its failed 3,000-cycle walks
+    were most of a vision run's time."""
+    if camera is None:
+        camera = vision and (agent.planning or agent.learning)
     agent.motivation.level[:] = 1.0
     agent.motivation.level[agent.motivation.index(kind)] = 0.05
     # the trial's own draws (exploration directions and holds, detours): every trial is a copy of one explored
@@ -626,8 +634,9 @@ def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell
     # random-walk control's walks were one walk from 30 places). Seeded by the run, the trial and the need: the
     # same start's soft, strict and random trials draw alike (paired), runs stay deterministic for a seed.
     agent.rng = np.random.default_rng([seed, k, agent.motivation.index(kind)])
-    trial = SimRun(world, seed=seed + 10 + k, pose=pose, agent=agent, vision=vision)
-    return {"start_pose": [float(v) for v in pose], **_one_trial(trial, kind, grid, cell, timeout)}
+    trial = SimRun(world, seed=seed + 10 + k, pose=pose, agent=agent, vision=camera)
+    return {"start_pose": [float(v) for v in pose], "camera": bool(camera),
+            **_one_trial(trial, kind, grid, cell, timeout)}
 
 
 def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
@@ -647,7 +656,7 @@ def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
         if obs.on_source == kind:
             reached = True
             break
-    return {"reached": reached, "path_over_geodesic": length / best if reached else None,
+    return {"reached": reached, "path_m": length, "path_over_geodesic": length / best if reached else None,
             "heading_errors": errors, "collisions": int(trial.sim.animats.collisions[0])}
 
 
@@ -678,7 +687,8 @@ def format_goals(res: dict) -> str:
                 f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"
                 + ("" if len(res.get("code_versions", [])) < 2 else
                    f" (made by {len(res['code_versions'])} versions of the code: {', '.join(res['code_versions'])})")),
-             "random = the same learned agent with planning removed (a random walk that stops on the source)",
+             "random = the same learned agent with planning removed (a random walk that stops on the source; "
+             "its path does not depend on what it sees: no frames are rendered for it)",
              f"{'motivation':<10} {'mode':<7} {'success':>8} {'95% interval':>14} {'path/geodesic':>14} "
              f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11}"]
     for kind, row in res["motivations"].items():

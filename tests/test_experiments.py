@@ -283,3 +283,32 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "goals-pool", str(tmp_path / "nowhere.jsonl")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "nowhere.jsonl" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_random_walk_control_walks_the_same_without_frames():
+    """The control's path does not depend on what it sees, so a vision run renders it no frames: the same trial
+    with the camera on gives the same record to the last bit (if the control ever reads its view, this fails and
+    the control must see again). Put down where it explored, the camera's trial recognises its places. A trial
+    that plans still sees."""
+    import copy
+
+    from robotd.experiments import SimRun, goal_starts, goal_trial
+
+    run = SimRun("one-room", seed=5, vision=True)
+    run.run(300)
+    pose = tuple(float(v) for v in run.sim.animats.pose[0])
+    grid, cell, _, _ = goal_starts(run.sim.world, "eat", 1, np.random.default_rng(0))
+    recs, places = {}, {}
+    for camera in (None, True):
+        agent = copy.deepcopy(run.agent)
+        agent.relocated()
+        agent.planning, agent.learning = False, False
+        recs[camera] = goal_trial(agent, "eat", "one-room", 5, 0, pose, grid, cell, 150, True, camera=camera)
+        places[camera] = agent.place
+    assert recs[None].pop("camera") is False and recs[True].pop("camera") is True
+    assert recs[None] == recs[True] and recs[True]["path_m"] > 1.0  # (it walked)
+    assert places[True] >= 0  # the one with frames knew where it was
+    agent = copy.deepcopy(run.agent)
+    agent.relocated()
+    agent.learning = False
+    assert goal_trial(agent, "eat", "one-room", 5, 0, pose, grid, cell, 5, True)["camera"]
