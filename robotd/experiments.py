@@ -455,18 +455,30 @@ def _run_goal_trials(world: str, seed_list: list[int], cycles: int, params, visi
                 keep(job[2], place_cells[seed_list.index(job[2])], kind, mode, recs)
 
 
-def code_version() -> str:
+def code_version(root=None) -> str:
     """A fingerprint of the code a trial's outcome depends on (the model, the per-cycle code, these experiments,
-    the simulator and its worlds): records carry it, so a pool of runs made apart says whether one code made them."""
+    the simulator and its worlds): records carry it, so a pool of runs made apart says whether one code made them.
+    Python files count by their syntax tree without docstrings (comments never reach it): a corrected comment or
+    docstring leaves it as it was, any change to what runs does not."""
+    import ast
     import hashlib
     from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(root) if root is not None else Path(__file__).resolve().parent.parent  # (root: the tests' copy)
     files = sorted([*root.glob("robotd/model/*.py"), root / "robotd/cycle.py", root / "robotd/experiments.py",
                     *root.glob("sim_backend/*.py"), *root.glob("sim_backend/worlds/*.toml")])
     h = hashlib.sha256()
     for f in files:
-        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+        text = f.read_bytes()
+        if f.suffix == ".py":
+            tree = ast.parse(text)
+            for node in ast.walk(tree):
+                body = getattr(node, "body", None)
+                if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+                        and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
+                    node.body = body[1:] or [ast.Pass()]  # type: ignore[attr-defined]
+            text = ast.dump(tree).encode()
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + text + b"\0")
     return h.hexdigest()[:12]
 
 
@@ -623,8 +635,8 @@ def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell
     ``camera`` (default: in vision mode, unless the agent neither plans nor learns): frames rendered for it. The
     random-walk control (planning removed, learning off) moves by its own draws, the obstacle reflex and the
     field, none of which reads what it sees: without frames (the simulator's landmark ids stand in, and move
-    nothing) its path is the same to the last bit (a test), at a 25th of the cost; its failed 3,000-cycle walks
-    were most of a vision run's time."""
+    nothing) its path is the same to the last bit (a test), 9-25 times faster; its failed 3,000-cycle walks were
+    most of a vision run's time."""
     if camera is None:
         camera = vision and (agent.planning or agent.learning)
     agent.motivation.level[:] = 1.0

@@ -312,3 +312,29 @@ def test_the_random_walk_control_walks_the_same_without_frames():
     agent.relocated()
     agent.learning = False
     assert goal_trial(agent, "eat", "one-room", 5, 0, pose, grid, cell, 5, True)["camera"]
+
+
+def test_the_code_fingerprint_reads_what_runs_not_what_is_said(tmp_path):
+    """Records carry a fingerprint of the code a trial depends on: a docstring or comment corrected keeps it, a
+    change to what runs (here one number of the model) gives another."""
+    import shutil
+    from pathlib import Path
+
+    from robotd.experiments import code_version
+
+    root = Path(__file__).resolve().parent.parent
+    for d in ("robotd/model", "sim_backend", "sim_backend/worlds"):
+        (tmp_path / d).mkdir(parents=True, exist_ok=True)
+    for f in [*root.glob("robotd/model/*.py"), root / "robotd/cycle.py", root / "robotd/experiments.py",
+              *root.glob("sim_backend/*.py"), *root.glob("sim_backend/worlds/*.toml")]:
+        shutil.copy(f, tmp_path / f.relative_to(root))
+    assert code_version(tmp_path) == code_version()
+    field = tmp_path / "robotd/model/field.py"
+    text = field.read_text()
+    field.write_text(text.replace('"""', '"""Said otherwise. ', 1) + "\n# a comment\n")
+    assert code_version(tmp_path) == code_version()
+    params = tmp_path / "robotd/model/params.py"
+    src = params.read_text()
+    assert "rt: float = 0.97" in src
+    params.write_text(src.replace("rt: float = 0.97", "rt: float = 0.98", 1))
+    assert code_version(tmp_path) != code_version()
