@@ -779,7 +779,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         return 0
     if args.experiment == "goals-pool":
         try:
-            res = ex.pool_goal_records(args.files)
+            from .goal_records import pool_goal_records
+
+            res = pool_goal_records(args.files)
         except ValueError as e:
             raise UsageError(f"goals-pool: {e}") from None
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))

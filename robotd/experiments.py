@@ -390,8 +390,10 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     results are those of one process, in the same order.
 
     ``records``: a file that gets one JSON line per trial as each need and mode's trials finish (a run
-    stopped part way keeps the trials done); :func:`pool_goal_records` pools such files of runs made apart
-    (other seeds, another day) into this same table."""
+    stopped part way keeps the trials done); :func:`robotd.goal_records.pool_goal_records` pools such files of
+    runs made apart (other seeds, another day) into this same table."""
+    from .goal_records import code_version
+
     vision = landmarks == "vision"
     t0 = time.perf_counter()
     runs: dict = {}
@@ -453,92 +455,6 @@ def _run_goal_trials(world: str, seed_list: list[int], cycles: int, params, visi
                 print(f"  seed {job[2]}, {kind} {mode}: {sum(r['reached'] for r in recs)}/{len(recs)} reached",
                       file=out, flush=True)
                 keep(job[2], place_cells[seed_list.index(job[2])], kind, mode, recs)
-
-
-def code_version(root=None) -> str:
-    """A fingerprint of the code a trial's outcome depends on (the model, the per-cycle code, these experiments,
-    the simulator and its worlds): records carry it, so a pool of runs made apart says whether one code made them.
-    Python files count by their syntax tree without docstrings (comments never reach it): a corrected comment or
-    docstring leaves it as it was, any change to what runs does not."""
-    import ast
-    import hashlib
-    from pathlib import Path
-
-    root = Path(root) if root is not None else Path(__file__).resolve().parent.parent  # (root: the tests' copy)
-    files = sorted([*root.glob("robotd/model/*.py"), root / "robotd/cycle.py", root / "robotd/experiments.py",
-                    *root.glob("sim_backend/*.py"), *root.glob("sim_backend/worlds/*.toml")])
-    h = hashlib.sha256()
-    for f in files:
-        text = f.read_bytes()
-        if f.suffix == ".py":
-            tree = ast.parse(text)
-            for node in ast.walk(tree):
-                body = getattr(node, "body", None)
-                if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                        and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
-                    node.body = body[1:] or [ast.Pass()]  # type: ignore[attr-defined]
-            text = ast.dump(tree).encode()
-        h.update(f.relative_to(root).as_posix().encode() + b"\0" + text + b"\0")
-    return h.hexdigest()[:12]
-
-
-RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles")  # what every pooled record shares
-TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached", "path_over_geodesic",
-                "heading_errors", "collisions")
-
-
-def pool_goal_records(paths: list[str]) -> dict:
-    """The :func:`goals` table of the trials in record files (``goals(records=...)``) of runs made apart: the
-    same world, landmarks, exploration and timeout, any seeds, no trial twice. Success, the path medians and
-    IQRs and the heading error are those of the pooled trials (not averages of each run's)."""
-    rows: list[tuple[tuple[int, str, str, int], tuple, dict]] = []
-    where: dict[tuple[int, str, str, int], str] = {}
-    for path in paths:
-        try:
-            with open(path, encoding="utf-8") as fh:
-                lines = [(n, line) for n, line in enumerate(fh, 1) if line.strip()]
-        except OSError as e:
-            raise ValueError(f"{path}: {e.strerror or e}") from None
-        if not lines:
-            raise ValueError(f"{path}: no trial records in it (a run stopped before its first need and mode ended?)")
-        for n, line in lines:
-            try:
-                rec = json.loads(line)
-                missing = [f for f in (*RECORD_KEYS, *TRIAL_FIELDS) if f not in rec]
-                if missing:
-                    raise KeyError(", ".join(missing))
-                key = (int(rec["seed"]), str(rec["motivation"]), str(rec["mode"]), int(rec["start"]))
-                shared = tuple(rec[k] for k in RECORD_KEYS)
-            except (ValueError, KeyError, TypeError) as e:
-                raise ValueError(f"{path}:{n}: not a goal trial record ({type(e).__name__}: {e})") from None
-            if rows and shared != rows[0][1]:
-                what = ", ".join(f"{k} {a!r} vs {b!r}" for k, a, b in zip(RECORD_KEYS, shared, rows[0][1], strict=True)
-                                 if a != b)
-                raise ValueError(f"{path}:{n}: a trial of another experiment than {where[rows[0][0]]}'s ({what}): "
-                                 "only runs of one world, landmarks, exploration and timeout pool")
-            if key in where:
-                raise ValueError(f"{path}:{n}: seed {key[0]}, {key[1]} {key[2]}, start {key[3]} is already in "
-                                 f"{where[key]}: the same run twice?")
-            where[key] = f"{path}:{n}"
-            rows.append((key, shared, rec))
-    runs: dict = {}
-    cells: dict[int, int] = {}
-    for (s, kind, mode, _), _, rec in rows:  # (in the files' order: the runs' own order of needs and modes)
-        runs.setdefault(kind, {}).setdefault(mode, []).append(rec)
-        if cells.setdefault(s, int(rec["place_cells"])) != int(rec["place_cells"]):
-            raise ValueError(f"seed {s}: explored to {cells[s]} place cells in one record and {rec['place_cells']} "
-                             f"in {where[(s, kind, mode, rec['start'])]}: not one run (another version of the model?)")
-    starts = {(k[0], k[1], k[2]) for k in where}
-    per = [sum(1 for k in where if k[:3] == sk) for sk in starts]
-    res: dict = dict(zip(RECORD_KEYS, rows[0][1], strict=True))
-    res.update({"trials": max(per), "seeds": sorted(cells), "motivations": {}, "pooled_from": list(paths)})
-    for kind, by_mode in runs.items():
-        res["motivations"][kind] = {mode: summarise_trials(recs) for mode, recs in by_mode.items()}
-    res["soft_vs_strict"] = _soft_vs_strict(res["motivations"])
-    res["seconds"] = None
-    res["place_cells"] = [cells[s] for s in res["seeds"]]
-    res["code_versions"] = sorted({str(rec.get("code") or "unrecorded") for _, _, rec in rows})
-    return res
 
 
 def summarise_trials(recs: list[dict]) -> dict:
@@ -699,8 +615,9 @@ def format_goals(res: dict) -> str:
                 f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"
                 + ("" if len(res.get("code_versions", [])) < 2 else
                    f" (made by {len(res['code_versions'])} versions of the code: {', '.join(res['code_versions'])})")),
-             "random = the same learned agent with planning removed (a random walk that stops on the source; "
-             "its path does not depend on what it sees: no frames are rendered for it)",
+             "random = the same learned agent with planning removed (a random walk that stops on the source"
+             + ("; its path does not depend on what it sees: no frames are rendered for it)"
+                if res.get("landmarks") == "vision" else ")"),
              f"{'motivation':<10} {'mode':<7} {'success':>8} {'95% interval':>14} {'path/geodesic':>14} "
              f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11}"]
     for kind, row in res["motivations"].items():

@@ -240,7 +240,8 @@ def test_goal_trials_draw_their_own_turns():
 def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     """Seeds run apart (two sessions, two machines) give, pooled from their record files, the table of one
     run of both seeds; a file of another experiment, a trial twice or a damaged line is refused by name."""
-    from robotd.experiments import format_goals, goals, pool_goal_records
+    from robotd.experiments import format_goals, goals
+    from robotd.goal_records import pool_goal_records
 
     small = {"cycles": 1000, "trials": 2, "timeout": 150, "landmarks": "abstract", "workers": 1}
     both = goals(**small, seeds=2, records=str(tmp_path / "both.jsonl"))
@@ -277,6 +278,11 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     (tmp_path / "short.jsonl").write_text(json.dumps({k: v for k, v in json.loads(lines[0]).items() if k != "reached"}))
     with pytest.raises(ValueError, match=r"short.jsonl:1: not a goal trial record \(KeyError: 'reached'\)"):
         pool_goal_records([str(tmp_path / "short.jsonl")])
+    for field, bad, said in (("reached", "yes", "reached = 'yes'"), ("heading_errors", 12.0, "heading_errors is not"),
+                             ("path_over_geodesic", -1.0, "path_over_geodesic = "), ("collisions", 1.5, "collisions")):
+        (tmp_path / "odd.jsonl").write_text(json.dumps(json.loads(lines[0]) | {field: bad}) + "\n")
+        with pytest.raises(ValueError, match=r"odd.jsonl:1: not a goal trial record \(TypeError: " + re.escape(said)):
+            pool_goal_records([str(tmp_path / "odd.jsonl")])
     (tmp_path / "empty.jsonl").write_text("")
     with pytest.raises(ValueError, match="no trial records"):
         pool_goal_records([str(tmp_path / "empty.jsonl")])
@@ -320,7 +326,7 @@ def test_the_code_fingerprint_reads_what_runs_not_what_is_said(tmp_path):
     import shutil
     from pathlib import Path
 
-    from robotd.experiments import code_version
+    from robotd.goal_records import code_version
 
     root = Path(__file__).resolve().parent.parent
     for d in ("robotd/model", "sim_backend", "sim_backend/worlds"):
