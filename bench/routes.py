@@ -49,13 +49,17 @@ def _free_chaining(source: np.ndarray, target: np.ndarray, n_places: int, cost: 
     return sparse.csr_matrix((np.full(keep.sum(), cost), (g.row[keep], g.col[keep])), shape=(n, n))
 
 
-def _route_ratio(forward: sparse.csr_matrix, goals: np.ndarray, source, target, spots, world, start,
-                 grid, cell: float) -> float | None:
-    """The cheapest chain's length through the spots over the start's geodesic (None: no chain from here)."""
-    if not len(goals):
-        return None
+def _to_goals(forward: sparse.csr_matrix, goals: np.ndarray):
+    """(cost, next node) of every node's cheapest chain to a goal: Dijkstra from the goals on the reversed links,
+    whose predecessor of a node is the node after it on the forward chain."""
     dist, pred, _ = csgraph.dijkstra(forward.T.tocsr(), directed=True, indices=goals, min_only=True,
-                                     return_predecessors=True)  # from every node to the nearest goal (forward)
+                                     return_predecessors=True)
+    return dist, pred
+
+
+def _route_ratio(dist, pred, goals: np.ndarray, source, target, spots, world, start, grid,
+                 cell: float) -> float | None:
+    """The cheapest chain's length through the spots over the start's geodesic (None: no chain from here)."""
     start = np.asarray(start, float)
     sees = ~world.crosses_wall(np.repeat(start[None], len(spots), 0), spots)
     d = np.hypot(*(spots - start).T)
@@ -97,7 +101,11 @@ def probe(agent, world, seed: int, trials: int) -> dict:
         goals = np.array(sorted(g for g in agent.motivation.goal_nodes[kind] if g < n), dtype=np.int64)
         row = {}
         for name, graph in (("linked", linked), ("free", free)):
-            r = [_route_ratio(graph, goals, source, target, spots, world, s, grid, cell) for s in starts]
+            if len(goals):
+                dist, pred = _to_goals(graph, goals)
+                r = [_route_ratio(dist, pred, goals, source, target, spots, world, s, grid, cell) for s in starts]
+            else:  # the need's source never found while exploring: no route
+                r = [None] * len(starts)
             ok = [x for x in r if x is not None]
             row[name] = {"routes": len(ok), "of": len(r), "median": statistics.median(ok) if ok else None,
                          "iqr": [float(q) for q in np.percentile(ok, [25, 75])] if ok else None}
