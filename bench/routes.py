@@ -81,7 +81,7 @@ def _route_ratio(dist, pred, goals: np.ndarray, source, target, spots, world, st
         t = int(pred[t])
     end = _lookup(grid, cell, *here)
     best = _lookup(grid, cell, *start)
-    if not np.isfinite(end):  # a spot off the free grid (learned against a wall): from the nearest free cell
+    if not np.isfinite(end):  # the last spot off the free grid (learned against a wall): not counted (see 'routes')
         return None
     return (length + float(end)) / float(best)
 

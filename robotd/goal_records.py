@@ -10,6 +10,14 @@ from __future__ import annotations
 import json
 import math
 
+FINGERPRINTED = ("robotd/model/*.py", "robotd/cycle.py", "robotd/experiments.py", "sim_backend/*.py",
+                 "sim_backend/worlds/*.toml")  # what a trial's outcome depends on, relative to the source root
+
+
+def fingerprinted_files(root) -> list:
+    """The files :func:`code_version` reads under ``root`` (a ``pathlib.Path``), sorted."""
+    return sorted(f for pattern in FINGERPRINTED for f in root.glob(pattern))
+
 
 def code_version(root=None) -> str:
     """A fingerprint of the code a trial's outcome depends on (the model, the per-cycle code, the experiments,
@@ -21,8 +29,7 @@ def code_version(root=None) -> str:
     from pathlib import Path
 
     root = Path(root) if root is not None else Path(__file__).resolve().parent.parent  # (root: the tests' copy)
-    files = sorted([*root.glob("robotd/model/*.py"), root / "robotd/cycle.py", root / "robotd/experiments.py",
-                    *root.glob("sim_backend/*.py"), *root.glob("sim_backend/worlds/*.toml")])
+    files = fingerprinted_files(root)
     h = hashlib.sha256()
     for f in files:
         text = f.read_bytes()
@@ -63,9 +70,8 @@ def _check_trial(rec: dict) -> None:
 
 def pool_goal_records(paths: list[str]) -> dict:
     """The :func:`robotd.experiments.goals` table of the trials in record files (``goals --records``) of runs made
-    apart: the
-    same world, landmarks, exploration and timeout, any seeds, no trial twice. Success, the path medians and
-    IQRs and the heading error are those of the pooled trials (not averages of each run's)."""
+    apart: the same world, landmarks, exploration and timeout, any seeds, no trial twice. Success, the path
+    medians and IQRs and the heading error are those of the pooled trials (not averages of each run's)."""
     rows: list[tuple[tuple[int, str, str, int], tuple, dict]] = []
     where: dict[tuple[int, str, str, int], str] = {}
     for path in paths:

@@ -326,13 +326,13 @@ def test_the_code_fingerprint_reads_what_runs_not_what_is_said(tmp_path):
     import shutil
     from pathlib import Path
 
-    from robotd.goal_records import code_version
+    from robotd.goal_records import code_version, fingerprinted_files
 
     root = Path(__file__).resolve().parent.parent
-    for d in ("robotd/model", "sim_backend", "sim_backend/worlds"):
-        (tmp_path / d).mkdir(parents=True, exist_ok=True)
-    for f in [*root.glob("robotd/model/*.py"), root / "robotd/cycle.py", root / "robotd/experiments.py",
-              *root.glob("sim_backend/*.py"), *root.glob("sim_backend/worlds/*.toml")]:
+    files = fingerprinted_files(root)
+    assert root / "robotd/cycle.py" in files and root / "sim_backend/worlds/two-rooms.toml" in files
+    for f in files:
+        (tmp_path / f.relative_to(root)).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(f, tmp_path / f.relative_to(root))
     assert code_version(tmp_path) == code_version()
     field = tmp_path / "robotd/model/field.py"
