@@ -472,8 +472,16 @@ def summarise_trials(recs: list[dict]) -> dict:
         "path_over_geodesic_median": float(np.median(ratios)) if ratios else None,
         "path_over_geodesic_iqr": [float(q) for q in np.percentile(ratios, [25, 75])] if ratios else None,
         "heading_error_deg_median": float(np.median(errors)) if errors else None,
+        # the path split at the last metre (LAST_METRE_M; reached runs; records made before it have none)
+        "approach_over_geodesic_median": _median_of(recs, "approach_over_geodesic"),
+        "last_metre_m_median": _median_of(recs, "last_metre_m"),
         "collisions_median": float(np.median([r["collisions"] for r in recs])) if recs else None,
     }
+
+
+def _median_of(recs: list[dict], key: str) -> float | None:
+    values = [r[key] for r in recs if r.get(key) is not None]
+    return float(np.median(values)) if values else None
 
 
 def _explored(world: str, seed: int, cycles: int, params: ModelParams | None, vision: bool, out=sys.stderr,
@@ -567,9 +575,18 @@ def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell
             **_one_trial(trial, kind, grid, cell, timeout)}
 
 
+# "The last metre": within this free-space distance of a source's disc (0.25 m radius) the robot is within a metre
+# of its centre, about two place fields from images (places are learned 0.47-0.53 m apart, median, in one and
+# two rooms). A trial's path is split there: the approach (the map's route, measured against the geodesic
+# distance less this) and what it took from there onto the disc (traced, 2026-12-24: most of two rooms' and one
+# room's long drink paths were spent circling within a metre of the source; README, "The last metre").
+LAST_METRE_M = 0.75
+
+
 def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
     x, y, _ = trial.sim.animats.pose[0]
     length, prev, best = 0.0, (x, y), float(_lookup(grid, cell, x, y))
+    approach = None  # the path length when the robot first came within LAST_METRE_M of the source's disc
     errors: list[float] = []
     reached = False
     for _ in range(timeout):
@@ -577,6 +594,8 @@ def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
         px, py, _ = trial.sim.animats.pose[0]
         length += float(np.hypot(px - prev[0], py - prev[1]))
         prev = (px, py)
+        if approach is None and float(_lookup(grid, cell, px, py)) <= LAST_METRE_M:
+            approach = length
         if d.mode == "goal" and d.target_deg is not None:
             opt = _best_direction(grid, cell, px, py)
             if opt is not None:
@@ -584,7 +603,12 @@ def _one_trial(trial, kind: str, grid, cell: float, timeout: int) -> dict:
         if obs.on_source == kind:
             reached = True
             break
+    split = None  # (approach / the geodesic distance less the last metre, the path from there onto the disc)
+    if reached and approach is not None and best > LAST_METRE_M:
+        split = (approach / (best - LAST_METRE_M), length - approach)
     return {"reached": reached, "path_m": length, "path_over_geodesic": length / best if reached else None,
+            "approach_over_geodesic": None if split is None else split[0],
+            "last_metre_m": None if split is None else split[1],
             "heading_errors": errors, "collisions": int(trial.sim.animats.collisions[0])}
 
 
@@ -619,7 +643,7 @@ def format_goals(res: dict) -> str:
              + ("; its path does not depend on what it sees: no frames are rendered for it)"
                 if res.get("landmarks") == "vision" else ")"),
              f"{'motivation':<10} {'mode':<7} {'success':>8} {'95% interval':>14} {'path/geodesic':>14} "
-             f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11}"]
+             f"{'(IQR)':>13} {'heading err':>12} {'collisions':>11} {'to 1 m':>7} {'last m':>7}"]
     for kind, row in res["motivations"].items():
         for mode, r in row.items():
             pg, iqr, he, ci = (r["path_over_geodesic_median"], r.get("path_over_geodesic_iqr"),
@@ -629,10 +653,18 @@ def format_goals(res: dict) -> str:
                 f"{'' if ci is None else f'{100 * ci[0]:.0f}-{100 * ci[1]:.0f}%':>14} "
                 f"{'-' if pg is None else f'{pg:.2f}':>14} "
                 f"{'' if iqr is None else f'{iqr[0]:.2f}-{iqr[1]:.2f}':>13} "
-                f"{'-' if he is None else f'{he:.0f} deg':>12} {r.get('collisions_median', 0):>11.0f}")
+                f"{'-' if he is None else f'{he:.0f} deg':>12} {r.get('collisions_median', 0):>11.0f} "
+                f"{_fmt(r.get('approach_over_geodesic_median'), '.2f'):>7} "
+                f"{_fmt(r.get('last_metre_m_median'), '.1f'):>7}")
     for kind, v in res.get("soft_vs_strict", {}).items():
         lines.append(f"soft vs strict, {kind}: more successes: {v['success']}, shorter paths: {v['shorter_path']}")
+    lines.append(f"to 1 m: path/geodesic until the robot came within {LAST_METRE_M:g} m of the source's disc (about a "
+                 "metre from its centre); last m: the median path (m) from there onto it (reached runs)")
     return "\n".join(lines)
+
+
+def _fmt(v: float | None, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
 
 
 # -- figures ---------------------------------------------------------------------------------------------

@@ -61,6 +61,10 @@ def _check_trial(rec: dict) -> None:
     if rec["reached"] != (ratio is not None) or (ratio is not None and not (number(ratio) and ratio > 0)):
         raise TypeError(f"path_over_geodesic = {ratio!r} for reached = {rec['reached']} (a ratio > 0 when reached, "
                         "null when not)")
+    for key in ("approach_over_geodesic", "last_metre_m"):  # (records made before the last metre was split: none)
+        v = rec.get(key)
+        if v is not None and not (number(v) and v >= 0):
+            raise TypeError(f"{key} = {v!r}, not a length >= 0 or null")
     errors = rec["heading_errors"]
     if not isinstance(errors, list) or not all(number(e) for e in errors):
         raise TypeError("heading_errors is not a list of degrees")

@@ -256,6 +256,18 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     assert "pooled from 2 record file(s), seeds 1, 2" in format_goals(pooled)
     assert pooled["code_versions"] == [both["code"]] and "versions of the code" not in format_goals(pooled)
     assert any(r["reached"] for row in both["motivations"].values() for r in row.values())  # medians to compare
+    # the path split at the last metre: the approach and what followed add up to the path; from within
+    # LAST_METRE_M of the disc onto it is at least about that far, the approach at least about the geodesic
+    # distance less it (within 0.1 m: a cycle's travel, 0.025 m, and the 5 cm grid of the geodesic distances)
+    from robotd.experiments import LAST_METRE_M
+
+    split = [json.loads(ln) for ln in lines if json.loads(ln)["last_metre_m"] is not None]
+    assert split and all(json.loads(ln)["reached"] for ln in lines if json.loads(ln)["last_metre_m"] is not None)
+    for rec in split:
+        geo = rec["path_m"] / rec["path_over_geodesic"]
+        approach = rec["approach_over_geodesic"] * (geo - LAST_METRE_M)
+        assert approach + rec["last_metre_m"] == pytest.approx(rec["path_m"])
+        assert rec["last_metre_m"] >= LAST_METRE_M - 0.1 and approach >= geo - LAST_METRE_M - 0.1
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "goals-pool", str(tmp_path / "s1.jsonl"),
                         str(tmp_path / "s2.jsonl"), "--json"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
@@ -279,7 +291,8 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     with pytest.raises(ValueError, match=r"short.jsonl:1: not a goal trial record \(KeyError: 'reached'\)"):
         pool_goal_records([str(tmp_path / "short.jsonl")])
     for field, bad, said in (("reached", "yes", "reached = 'yes'"), ("heading_errors", 12.0, "heading_errors is not"),
-                             ("path_over_geodesic", -1.0, "path_over_geodesic = "), ("collisions", 1.5, "collisions")):
+                             ("path_over_geodesic", -1.0, "path_over_geodesic = "), ("collisions", 1.5, "collisions"),
+                             ("last_metre_m", -0.5, "last_metre_m = ")):
         (tmp_path / "odd.jsonl").write_text(json.dumps(json.loads(lines[0]) | {field: bad}) + "\n")
         with pytest.raises(ValueError, match=r"odd.jsonl:1: not a goal trial record \(TypeError: " + re.escape(said)):
             pool_goal_records([str(tmp_path / "odd.jsonl")])
