@@ -575,11 +575,11 @@ def goal_trial(agent, kind: str, world: str, seed: int, k: int, pose, grid, cell
             **_one_trial(trial, kind, grid, cell, timeout)}
 
 
-# "The last metre": within this free-space distance of a source's disc (0.25 m radius) the robot is within a metre
-# of its centre, about two place fields from images (places are learned 0.47-0.53 m apart, median, in one and
-# two rooms). A trial's path is split there: the approach (the map's route, measured against the geodesic
-# distance less this) and what it took from there onto the disc (traced, 2026-12-24: most of two rooms' and one
-# room's long drink paths were spent circling within a metre of the source; README, "The last metre").
+# "The last metre": within this free-space distance of a source's disc (0.25 m radius) the robot is within a metre of
+# its centre, about two place fields from images (a transition's two places were learned 0.47-0.53 m apart, median, in
+# two and one rooms). A trial's path is split there: the approach (the map's route, measured against the geodesic
+# distance less this) and what it took from there onto the disc (traced, 2026-12-24: most of two rooms' and one room's
+# long drink paths were spent circling within a metre of the source; README, "The last metre").
 LAST_METRE_M = 0.75
 
 

@@ -256,16 +256,19 @@ def test_learning_off_leaves_the_goal_links_as_they_are(explored):
     assert any(not np.array_equal(before[k], counted[k]) for k in before)
 
 
-def _views(agent, plan):
+def _views(agent, plan, turned=None):
     """Feed ``agent`` a sequence of (view, cycles, on_source): view k shows landmark neurons 8k..8k+7 at
     azimuths 45 degrees apart (three places nothing alike); the last decision of each, with the events of all
-    its cycles."""
+    its cycles. ``turned``: {step of the plan: degrees}, that step's view with its first two landmarks that
+    much further round (the same place seen from a little way off)."""
     out, c = [], 0
-    for k, n, on_source in plan:
+    for step, (k, n, on_source) in enumerate(plan):
         L = np.zeros(24)
         L[8 * k: 8 * k + 8] = 1.0
         th = np.zeros(24)
         th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+        if turned and step in turned:
+            th[8 * k: 8 * k + 2] += np.radians(turned[step])
         events = []
         for _ in range(n):
             d = agent.step(Observation(c, 0.0, (10 * c, 10 * c), [0] * 16, landmarks=(L, th), on_source=on_source))
@@ -289,7 +292,9 @@ def test_every_transition_into_a_place_where_a_source_was_found_leads_to_the_goa
     from robotd.model.params import ModelParams
 
     mp = ModelParams()
-    agent = Agent(BodyGeometry.of(KOALA), replace(mp, motivation=replace(mp.motivation, source_places=source_places)))
+    # (source_cells off: with it the source would be a place of its own, the next test)
+    agent = Agent(BodyGeometry.of(KOALA), replace(mp, motivation=replace(mp.motivation, source_places=source_places,
+                                                                         source_cells=False)))
     a, b_in, b_found, c, b_again = _views(agent, [(0, 10, None), (1, 10, None), (1, 10, "drink"), (2, 10, None),
                                                   (1, 10, None)])
     places = [d.place for d in (a, b_in, c)]
@@ -302,6 +307,40 @@ def test_every_transition_into_a_place_where_a_source_was_found_leads_to_the_goa
         assert learned == [f"learned drink at transition {ab}", f"learned drink at transition {cb}"]  # once each
     else:
         assert agent.motivation.goal_nodes["drink"] == set() and learned == []
+
+
+@pytest.mark.parametrize("source_cells", [True, False])
+def test_a_source_gets_a_place_of_its_own(source_cells):
+    """MotivationParams.source_cells: on a source where no cell learned on it is at RT, a cell is learned for the
+    view there and the robot is in it, so the transition into it is completed on the source and linked (section
+    5); back on the source it is recognised (no second cell) and the way in is linked again. Off: the robot
+    stays in the place it was in (the source lies somewhere in it), and only a transition that happens to be
+    completed on the source is linked."""
+    from dataclasses import replace
+
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams
+
+    mp = ModelParams()
+    agent = Agent(BodyGeometry.of(KOALA), replace(mp, motivation=replace(mp.motivation, source_cells=source_cells)))
+    # view 1 off the source, then view 1 seen from the source: two of its landmarks 3 degrees round (P at RT)
+    a, b, on, a2, on2 = _views(agent, [(0, 10, None), (1, 10, None), (1, 10, "drink"), (0, 10, None),
+                                       (1, 10, "drink")], turned={2: 3.0, 4: 3.0})
+    own = [e for e in on.events if "a place of its own" in e]
+    if source_cells:
+        assert own == ["a place of its own for the drink source"] and on.place not in (a.place, b.place)
+        assert on2.place == on.place and not [e for e in on2.events if "place" in e and "new" in e]
+        assert agent.motivation.source_cells["drink"] == {on.place}
+        into = {agent.transitions.lookup(b.place, on.place), agent.transitions.lookup(a2.place, on.place)}
+        assert -1 not in into and agent.motivation.goal_nodes["drink"] == into
+        saved = agent.motivation.state()
+        fresh = Agent(BodyGeometry.of(KOALA), agent.params)
+        fresh.motivation.load_state(saved)
+        assert fresh.motivation.source_cells == agent.motivation.source_cells
+    else:
+        assert own == [] and on.place == b.place and on2.place == b.place
+        assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(a2.place, b.place)}
 
 
 def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explored):

@@ -347,7 +347,13 @@ class Agent:
         win, act, rec = self.places.recognise(L[None], th[None], learn=self.learning and sharp, count=sharp)
         w = int(win[0])
         dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
-        if rec[0]:
+        if (self.learning and sharp and not rec[0] and self.params.motivation.source_cells
+                and self.motivation.source_cell_needed(obs.on_source, self.places.last_activity[0],
+                                                       self.params.place.rt)):
+            w = self._learn_source_cell(L, th, str(obs.on_source))
+            dec.place, dec.place_activity, dec.recruited = w, 1.0, True
+            dec.events.append(f"a place of its own for the {obs.on_source} source")
+        if dec.recruited:
             dec.events.append(f"new place {w}")
             if obs.heading_deg is not None:
                 self.compass.cell_learned(w, obs.heading_deg % 360.0)
@@ -377,6 +383,14 @@ class Agent:
             t = -1
             self.motor.reset()
         self.place, self._entered_by = w, t
+
+    def _learn_source_cell(self, L: np.ndarray, th: np.ndarray, kind: str) -> int:
+        """A cell for the view on a source (MotivationParams.source_cells: why), and the robot in it now."""
+        w = self.places.learn_cell(L, th)
+        pc = self.places
+        pc.current[:], pc.challenger[:], pc.challenges[:], pc.unrecognised[:] = w, -1, 0, 0
+        self.motivation.source_cells[kind].add(w)
+        return w
 
     def _judge_following(self, entered: int) -> None:
         """Leaving the place by another way than the transition followed out of it: a failure of that transition

@@ -25,6 +25,7 @@ class Motivation:
         self.level = np.ones(len(self.kinds))
         self.goal_nodes: dict[str, set[int]] = {k: set() for k in self.kinds}
         self.source_places: dict[str, set[int]] = {k: set() for k in self.kinds}  # places a source was found in
+        self.source_cells: dict[str, set[int]] = {k: set() for k in self.kinds}  # cells learned on a source
         self.active: str | None = None
 
     def index(self, kind: str) -> int:
@@ -63,6 +64,15 @@ class Motivation:
         self.source_places[on_source].add(place)
         return self.learn(entered_by, on_source)
 
+    def source_cell_needed(self, on_source: str | None, activity: np.ndarray, rt: float) -> bool:
+        """The robot is on ``on_source`` and no cell learned on that source is at ``rt`` for this view
+        (``activity``: every cell's P): a cell of its own is learned here (MotivationParams.source_cells)."""
+        if on_source not in self.source_cells:
+            return False
+        cells = np.fromiter(self.source_cells[on_source], np.int64)
+        cells = cells[cells < len(activity)]
+        return not (activity[cells] >= rt).any()
+
     def sources_at(self, place: int) -> list[str]:
         """The motivations whose source can be found in ``place``."""
         return [k for k in self.kinds if place in self.source_places[k]]
@@ -78,6 +88,7 @@ class Motivation:
         for k in self.kinds:
             st[f"goal_{k}"] = np.array(sorted(self.goal_nodes[k]), np.int64)
             st[f"places_{k}"] = np.array(sorted(self.source_places[k]), np.int64)
+            st[f"cells_{k}"] = np.array(sorted(self.source_cells[k]), np.int64)
         return st
 
     def load_state(self, st: dict[str, np.ndarray]) -> None:
@@ -86,3 +97,5 @@ class Motivation:
             self.goal_nodes[k] = set(st.get(f"goal_{k}", np.zeros(0, np.int64)).tolist())
             # (older files: no source places; their goal links still hold, new ones come as sources are found)
             self.source_places[k] = set(st.get(f"places_{k}", np.zeros(0, np.int64)).tolist())
+            # (older files: no cells learned on a source; the first visit to one learns it)
+            self.source_cells[k] = set(st.get(f"cells_{k}", np.zeros(0, np.int64)).tolist())
