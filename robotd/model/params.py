@@ -442,11 +442,11 @@ class MotivationParams:
     # median from within a metre of the source onto it, 0.75 m at best). With it the source is a place, entered on the
     # disc. Measured (goals, vision, seed 1, 30 starts, two rooms; path/geodesic, before -> with): soft 1.08 / 1.94 /
     # 2.29 -> 1.06 / 1.24 / 1.56 (eat / drink / rest), strict 1.10 / 1.59 / 2.26 -> 1.10 / 2.69 / 1.76 and drink reached
-    # 30 -> 28 of 30; one room soft eat and drink 1.13 / 1.62 -> 1.11 / 1.15, strict eat 1.49 -> 2.20 (its last metre
-    # 3.9 m). Soft gains every need; strict does not: the drink source got three cells (0.14-0.28 m from its centre: a
-    # new one wherever no cell of the source was at RT in a frame), the transitions between them are linked, and the
-    # strict choice follows one out of the disc and the other back (traced), as it did between the places before. Off
-    # until the protocol (every world, 3 seeds) says more.
+    # 30 -> 28 of 30; one room soft 1.13 / 1.62 / 1.09 -> 1.11 / 1.15 / 1.11, strict 1.49 / 1.45 / 1.10 -> 2.20 / 1.47 /
+    # 1.11 (eat's last metre 3.9 m). Soft gains nearly every need; strict does not: the drink source got three cells
+    # (0.14-0.28 m from its centre: a new one wherever no cell of the source was at RT in a frame), the transitions
+    # between them are linked, and the strict choice follows one out of the disc and the other back (traced), as it did
+    # between the places before. Off until the protocol (every world, 3 seeds) says more.
     source_places: bool = False  # measured, off: section 5 links a motivation to a transition "when a transition
     # leads to a place cell where a source can be found". True: a place is one where a source can be found once the
     # robot has been on the source while in it, and every transition into it, then or later, is linked. False
