@@ -338,6 +338,10 @@ def test_a_source_gets_a_place_of_its_own(source_cells):
         fresh = Agent(BodyGeometry.of(KOALA), agent.params)
         fresh.motivation.load_state(saved)
         assert fresh.motivation.source_cells == agent.motivation.source_cells
+        # on another source with nothing in view (the camera covered): too few landmarks to be a place, no cell
+        d = agent.step(Observation(500, 0.0, (5000, 5000), [0] * 16, landmarks=(np.zeros(24), np.zeros(24)),
+                                   on_source="eat"))
+        assert not [e for e in d.events if "of its own" in e] and agent.motivation.source_cells["eat"] == set()
     else:
         assert own == [] and on.place == b.place and on2.place == b.place
         assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(a2.place, b.place)}

@@ -348,6 +348,7 @@ class Agent:
         w = int(win[0])
         dec.place, dec.place_activity, dec.recruited = w, float(act[0]), bool(rec[0])
         if (self.learning and sharp and not rec[0] and self.params.motivation.source_cells
+                and np.count_nonzero(L > 0) >= self.places.p.min_landmarks  # (too few to be a place: none)
                 and self.motivation.source_cell_needed(obs.on_source, self.places.last_activity[0],
                                                        self.params.place.rt)):
             w = self._learn_source_cell(L, th, str(obs.on_source))
