@@ -63,8 +63,8 @@ def _check_trial(rec: dict) -> None:
                         "null when not)")
     for key in ("approach_over_geodesic", "last_metre_m"):  # (records made before the last metre was split: none)
         v = rec.get(key)
-        if v is not None and not (number(v) and v >= 0):
-            raise TypeError(f"{key} = {v!r}, not a length >= 0 or null")
+        if v is not None and not (number(v) and v >= 0 and rec["reached"]):
+            raise TypeError(f"{key} = {v!r} for reached = {rec['reached']} (a number >= 0 when reached, or null)")
     errors = rec["heading_errors"]
     if not isinstance(errors, list) or not all(number(e) for e in errors):
         raise TypeError("heading_errors is not a list of degrees")

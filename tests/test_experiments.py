@@ -293,6 +293,11 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     for field, bad, said in (("reached", "yes", "reached = 'yes'"), ("heading_errors", 12.0, "heading_errors is not"),
                              ("path_over_geodesic", -1.0, "path_over_geodesic = "), ("collisions", 1.5, "collisions"),
                              ("last_metre_m", -0.5, "last_metre_m = ")):
+        if field == "last_metre_m":  # a split of a trial that did not reach the source is refused too
+            (tmp_path / "unreached.jsonl").write_text(json.dumps(json.loads(lines[0]) | {
+                "reached": False, "path_over_geodesic": None, "last_metre_m": 1.0}) + "\n")
+            with pytest.raises(ValueError, match=r"unreached.jsonl:1: .*last_metre_m = 1.0 for reached = False"):
+                pool_goal_records([str(tmp_path / "unreached.jsonl")])
         (tmp_path / "odd.jsonl").write_text(json.dumps(json.loads(lines[0]) | {field: bad}) + "\n")
         with pytest.raises(ValueError, match=r"odd.jsonl:1: not a goal trial record \(TypeError: " + re.escape(said)):
             pool_goal_records([str(tmp_path / "odd.jsonl")])

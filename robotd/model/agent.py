@@ -350,7 +350,7 @@ class Agent:
         if (self.learning and sharp and not rec[0] and self.params.motivation.source_cells
                 and np.count_nonzero(L > 0) >= self.places.p.min_landmarks  # (too few to be a place: none)
                 and self.motivation.source_cell_needed(obs.on_source, self.places.last_activity[0],
-                                                       self.params.place.rt)):
+                                                       self.places.p.rt)):  # (the cells' own threshold)
             w = self._learn_source_cell(L, th, str(obs.on_source))
             dec.place, dec.place_activity, dec.recruited = w, 1.0, True
             dec.events.append(f"a place of its own for the {obs.on_source} source")
