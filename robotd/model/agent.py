@@ -26,12 +26,13 @@ import numpy as np
 from .cognitive_map import CognitiveMap
 from .compass_calibration import CompassCalibration
 from .field import NeuralField
+from .homing import home_direction
 from .landmarks import AbstractLandmarks
 from .motivation import Motivation
 from .motor import MotorTransitions
 from .params import ModelParams
 from .place_poses import PlacePoses
-from .places import PlaceCells
+from .places import PlaceCells, f_s
 from .planner import Candidate, Planner, activity_from_costs
 from .transitions import TransitionCells
 
@@ -79,6 +80,7 @@ class Decision:
     goal: str | None = None
     candidates: list[Candidate] = field(default_factory=list)
     target_deg: float | None = None  # the field's peak, azimuth
+    homing: bool = False  # homing on the view learned on the goal's source (MotivationParams.source_homing)
     turn_rate: float = 0.0  # rad/s, counter-clockwise positive
     events: list[str] = field(default_factory=list)
 
@@ -416,6 +418,10 @@ class Agent:
         if self.mode in ("explore", "goal") and self._stuck(obs.cycle, dec, resting):
             return f.target_input([self._explore_dir], [1.0])
         if self.mode == "goal" and view is not None and self.planning:
+            home = self._home(view, dec.goal)
+            if home is not None:
+                dec.homing = True
+                return f.target_input([home], [1.0])
             cands = self._plan(view, obs.cycle, dec.goal)
             dec.candidates = cands
             if cands and self._no_nearer(obs.cycle, dec.goal, max(c.goal for c in cands), resting):
@@ -433,6 +439,18 @@ class Agent:
             spread = math.radians(self.params.explore.turn_sd_deg)
             self._explore_dir = float((self._heading + self.rng.normal(0.0, spread)) % (2 * math.pi))
         return f.target_input([self._explore_dir], [1.0])
+
+    def _home(self, view, goal: str | None) -> float | None:
+        """In a cell learned on ``goal``'s source (MotivationParams.source_homing): the direction to where it was
+        learned, from the view now (turned as the place cells read it) and the cell's; None otherwise."""
+        mp = self.params.motivation
+        if not (mp.source_homing and goal is not None and self.place in self.motivation.source_cells.get(goal, ())):
+            return None
+        L, th = view
+        seen, then = self.places.learned_view(self.place)
+        now = np.asarray(th, float) + float(self.places.last_rotation[0])
+        return home_direction(f_s(L, self.places.p.s) > 0, now, seen, then, mp.homing_max_shift_deg,
+                              mp.homing_min_pairs)
 
     def _plan(self, view, cycle: int, goal: str | None) -> list[Candidate]:
         if goal is None:

@@ -447,6 +447,14 @@ class MotivationParams:
     # (0.14-0.28 m from its centre: a new one wherever no cell of the source was at RT in a frame), the transitions
     # between them are linked, and the strict choice follows one out of the disc and the other back (traced), as it did
     # between the places before. Off until the protocol (every world, 3 seeds) says more.
+    source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
+    # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
+    # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
+    # it (README, "A place of its own for each source"): strict follows a linked transition from one of the source's
+    # cells to another, out of the disc and back. Measured: see the README.
+    homing_max_shift_deg: float = 45.0  # chosen: a landmark further than this from its learned azimuth is a
+    # look-alike for homing; from 0.5 m (a place field from images) a landmark 1 m away shifts by at most ~30 deg
+    homing_min_pairs: int = 3  # chosen: fewer shared landmarks than this give no direction (two leave it ambiguous)
     source_places: bool = False  # measured, off: section 5 links a motivation to a transition "when a transition
     # leads to a place cell where a source can be found". True: a place is one where a source can be found once the
     # robot has been on the source while in it, and every transition into it, then or later, is linked. False

@@ -545,6 +545,13 @@ class PlaceCells:
                       np.repeat(th[None], self.batch, axis=0))
         return int(self.count[b] - 1)
 
+    def learned_view(self, cell: int, b: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The view cell ``cell`` of agent ``b`` learned: which landmarks (n_landmarks,) bool, and their azimuths
+        (radians; 0 where not learned)."""
+        if not 0 <= cell < int(self.count[b]):
+            raise IndexError(f"place cell {cell} not learned (agent {b} has {int(self.count[b])})")
+        return self._w[b][:, cell].copy(), self._t[b][:, cell].astype(float)
+
     def rotate(self, cells: np.ndarray, delta: np.ndarray, b: int = 0) -> None:
         """Turn the learned azimuths of ``cells`` of agent ``b`` by ``delta`` (radians, one per cell): the
         compass they were learned with was found to err by that much then (compass_calibration.py)."""
