@@ -107,3 +107,4 @@ def test_in_the_sources_own_place_the_robot_heads_for_where_it_was_learned(homin
         assert gap(math.radians(off[-1].target_deg), bearing(-1.0, 0.0)) < math.radians(15)
     else:
         assert not any(d.homing for d in off)
+

@@ -28,6 +28,7 @@ from .compass_calibration import CompassCalibration
 from .field import NeuralField
 from .homing import home_direction
 from .landmarks import AbstractLandmarks
+from .look_alike_gate import LookAlikeGate
 from .motivation import Motivation
 from .motor import MotorTransitions
 from .params import ModelParams
@@ -101,6 +102,8 @@ class Agent:
         self.places = PlaceCells(16, p.place if vision is not None else p.place.for_abstract_landmarks(),
                                  capacity=64)
         self.transitions = TransitionCells(1, p.map.max_neighbours)
+        self.gate = LookAlikeGate(p.map.max_jump_m)  # (off at 0: MapParams.max_jump_m)
+        self._rejected = -1  # the look-alike the gate last kept the robot out of (one event per look-alike)
         self.map = CognitiveMap(p.map)
         self.motivation = Motivation(p.motivation)
         self.motor = MotorTransitions()
@@ -172,6 +175,7 @@ class Agent:
         self.motor.reset()
         self.field.reset()
         self._anchor = (-1, self.poses.position.copy())
+        self.gate.relocated()
         self._detour_until = -1
         # the exploration's direction is drawn anew (a trial's cycles may count from 0 again: the direction held
         # until a cycle of the old count held through the whole trial, and the goals experiment's random-walk
@@ -271,6 +275,7 @@ class Agent:
             dist = (dl + dr) / 2.0 * self.body.mm_per_pulse / 1000.0
             self.motor.integrate(dist, heading)
             self.poses.move(dist * math.sin(heading), dist * math.cos(heading))
+            self.gate.move(dist * math.sin(heading), dist * math.cos(heading))
         self._last_enc = (int(enc[0]), int(enc[1]))
 
     def _stuck(self, cycle: int, dec: Decision, resting: bool) -> bool:
@@ -353,14 +358,30 @@ class Agent:
                 and np.count_nonzero(L > 0) >= self.places.p.min_landmarks  # (too few to be a place: none)
                 and self.motivation.source_cell_needed(obs.on_source, self.places.last_activity[0],
                                                        self.places.p.rt)):  # (the cells' own threshold)
-            w = self._learn_source_cell(L, th, str(obs.on_source))
+            w = self._learn_here(L, th)
+            self.motivation.source_cells[str(obs.on_source)].add(w)
             dec.place, dec.place_activity, dec.recruited = w, 1.0, True
             dec.events.append(f"a place of its own for the {obs.on_source} source")
+        if not dec.recruited and w >= 0 and w != self.place and not self.gate.allows(w):
+            # a look-alike (MapParams.max_jump_m): learning, this is a place of its own; else not entered
+            far = self.gate.distance(w)
+            if self.learning and sharp and np.count_nonzero(L > 0) >= self.places.p.min_landmarks:
+                dec.events.append(f"place {w} won {far:.1f} m from where it was learned: a new place here")
+                w = self._learn_here(L, th)
+                dec.place, dec.place_activity, dec.recruited = w, 1.0, True
+            else:
+                if w != self._rejected:
+                    dec.events.append(f"place {w} won {far:.1f} m from where it was learned: not entered")
+                self._rejected = w
+                self.places.current[0] = self.place  # (the place cells' hysteresis holds from the robot's place)
+                dec.place = self.place
+                return
         if dec.recruited:
             dec.events.append(f"new place {w}")
             if obs.heading_deg is not None:
                 self.compass.cell_learned(w, obs.heading_deg % 360.0)
             self.poses.recruited(w, obs.true_xy)
+            self.gate.recruited(w)
         if w < 0 or w == self.place:
             return
         if self.place >= 0 and self._following >= 0:
@@ -385,14 +406,16 @@ class Agent:
         else:
             t = -1
             self.motor.reset()
+        if not dec.recruited:
+            self.gate.entered(w)
         self.place, self._entered_by = w, t
 
-    def _learn_source_cell(self, L: np.ndarray, th: np.ndarray, kind: str) -> int:
-        """A cell for the view on a source (MotivationParams.source_cells: why), and the robot in it now."""
+    def _learn_here(self, L: np.ndarray, th: np.ndarray) -> int:
+        """A cell for this view, whatever the place cells' rule says (a source's own place, a look-alike's
+        replacement), and the robot in it now."""
         w = self.places.learn_cell(L, th)
         pc = self.places
         pc.current[:], pc.challenger[:], pc.challenges[:], pc.unrecognised[:] = w, -1, 0, 0
-        self.motivation.source_cells[kind].add(w)
         return w
 
     def _judge_following(self, entered: int) -> None:

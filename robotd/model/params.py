@@ -423,6 +423,11 @@ class MapParams:
     decay: float = 1e-5  # chosen: per cycle, an unused link relaxes towards link_floor (lazily, exactly)
     link_floor: float = 0.5
     max_neighbours: int = 16  # the N of the M x N transition store (grows if a place ever needs more)
+    max_jump_m: float = 0.0  # 0: off (measured on one seed). A place that wins farther than this from where it was
+    # learned, by the movement integrated since the last place entered (look_alike_gate.py), is a look-alike: not
+    # entered, and while learning a new place is learned there instead. 1.5 m when on: three spacings of places
+    # from images (a transition's places were learned 0.47-0.53 m apart, median); the look-alikes traced were 5 m
+    # off (two rooms, seed 1), and the integration's own error between places is centimetres in the simulator.
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,8 @@ def _arrays(agent) -> dict[str, np.ndarray]:
             out[f"vision/{k}"] = np.asarray(v)
     for k, v in agent.poses.state(int(agent.places.count[0])).items():
         out[f"poses/{k}"] = v
+    for k, v in agent.gate.state(int(agent.places.count[0])).items():
+        out[f"gate/{k}"] = v
     return out
 
 
@@ -122,9 +124,10 @@ def load_into(agent, path: str | os.PathLike) -> dict:
         if "vision" in groups and getattr(fresh, "vision", None) is not None:
             fresh.vision.load_state(groups["vision"])
         fresh.poses.load_state(groups.get("poses", {}), int(fresh.places.count[0]))  # older files: unknown
+        fresh.gate.load_state(groups.get("gate", {}), int(fresh.places.count[0]))  # older files: none known
     except (KeyError, ValueError, IndexError) as e:
         raise ModelFileError(f"{os.fspath(path)}: inconsistent model file ({type(e).__name__}: {e})") from None
-    for attr in ("places", "transitions", "map", "motor", "motivation", "abstract", "poses", "compass"):
+    for attr in ("places", "transitions", "map", "motor", "motivation", "abstract", "poses", "compass", "gate"):
         setattr(agent, attr, getattr(fresh, attr))
     if getattr(fresh, "vision", None) is not None:
         agent.vision = fresh.vision
