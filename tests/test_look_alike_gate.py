@@ -14,7 +14,7 @@ def _walk(agent, plan, pulses_per_cycle: int):
     the events of all its cycles."""
     out, c = [], getattr(agent, "_test_cycle", 0)
     for k, n in plan:
-        L, th = np.zeros(24), np.zeros(24)
+        L, th = np.zeros(40), np.zeros(40)
         L[8 * k: 8 * k + 8] = 1.0
         th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
         events = []
@@ -78,3 +78,26 @@ def test_the_look_alike_gate_is_saved_with_the_model(tmp_path):
     assert np.isfinite(saved["xy"]).all() and saved["xy"][:, 1].max() > 2.0  # learned along 4 m north
     for k in saved:
         np.testing.assert_array_equal(loaded[k], saved[k])
+
+
+def test_three_look_alikes_in_a_row_mean_the_position_was_wrong():
+    """Put down where place A is (its view; the robot was in fact carried 3 m on, say): C, D and E, learned 3 m
+    from A, win in turn with no movement. C and D are not entered; the third says the position is what was
+    wrong: E is entered and the position is E's, so D, seen next, is entered too."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams
+
+    body = BodyGeometry.of(KOALA)
+    mp = ModelParams()
+    agent = Agent(body, replace(mp, map=replace(mp.map, max_jump_m=1.5)))
+    learned = _walk(agent, [(0, 3), (1, 60), (2, 3)], round(50.0 / body.mm_per_pulse))
+    more = _walk(agent, [(3, 3), (4, 3)], round(50.0 / body.mm_per_pulse))
+    a, c, d, e = learned[0].place, learned[2].place, more[0].place, more[1].place
+    assert len({a, c, d, e, learned[1].place}) == 5
+    agent.learning = False
+    agent.relocated()
+    seen = _walk(agent, [(0, 3), (2, 3), (3, 3), (4, 3), (3, 3)], 0)
+    assert [s.place for s in seen] == [a, a, a, e, d]
+    events = [ev for s in seen for ev in s.events if "from where it was learned" in ev]
+    assert len(events) == 3 and all("not entered" in ev for ev in events[:2]) and "the third" in events[2]

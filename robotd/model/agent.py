@@ -363,19 +363,24 @@ class Agent:
             dec.place, dec.place_activity, dec.recruited = w, 1.0, True
             dec.events.append(f"a place of its own for the {obs.on_source} source")
         if not dec.recruited and w >= 0 and w != self.place and not self.gate.allows(w):
-            # a look-alike (MapParams.max_jump_m): learning, this is a place of its own; else not entered
-            far = self.gate.distance(w)
-            if self.learning and sharp and np.count_nonzero(L > 0) >= self.places.p.min_landmarks:
-                dec.events.append(f"place {w} won {far:.1f} m from where it was learned: a new place here")
-                w = self._learn_here(L, th)
-                dec.place, dec.place_activity, dec.recruited = w, 1.0, True
-            else:
-                if w != self._rejected:
-                    dec.events.append(f"place {w} won {far:.1f} m from where it was learned: not entered")
+            # a look-alike (MapParams.max_jump_m; counted once, however long it wins): learning, a place of its own
+            # is learned here; else it is not entered. The third in a row: the position is what was wrong
+            far, again = self.gate.distance(w), w == self._rejected
+            if again or not self.gate.judge(w):
                 self._rejected = w
-                self.places.current[0] = self.place  # (the place cells' hysteresis holds from the robot's place)
-                dec.place = self.place
-                return
+                if not again and self.learning and sharp and np.count_nonzero(L > 0) >= self.places.p.min_landmarks:
+                    dec.events.append(f"place {w} won {far:.1f} m from where it was learned: a new place here")
+                    w = self._learn_here(L, th)
+                    dec.place, dec.place_activity, dec.recruited = w, 1.0, True
+                else:
+                    if not again:
+                        dec.events.append(f"place {w} won {far:.1f} m from where it was learned: not entered")
+                    self.places.current[0] = self.place  # (the place cells' hysteresis holds from the robot's)
+                    dec.place = self.place
+                    return
+            else:
+                dec.events.append(f"place {w} won {far:.1f} m from where it was learned, the third such in a row: "
+                                  "the position was wrong, entered")
         if dec.recruited:
             dec.events.append(f"new place {w}")
             if obs.heading_deg is not None:
@@ -408,6 +413,7 @@ class Agent:
             self.motor.reset()
         if not dec.recruited:
             self.gate.entered(w)
+            self._rejected = -1
         self.place, self._entered_by = w, t
 
     def _learn_here(self, L: np.ndarray, th: np.ndarray) -> int:

@@ -456,7 +456,10 @@ class MotivationParams:
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
     # it (README, "A place of its own for each source"): strict follows a linked transition from one of the source's
-    # cells to another, out of the disc and back. Measured: see the README.
+    # cells to another, out of the disc and back. Measured (two rooms, vision, seed 1, 30 starts, one map explored
+    # with source_cells, trials without -> with; path/geodesic, last metre): soft drink 1.82 (1.7 m) -> 1.60 (0.8 m),
+    # rest 1.45 -> 1.35, strict rest 1.87 (2.8 m, 28 of 30 reached) -> 1.43 (0.8 m, 30 of 30), drink 1.37 -> 1.43,
+    # eat unchanged; every last metre 0.7-0.9 m with it (0.75 m is the straight line). Off until the protocol.
     homing_max_shift_deg: float = 45.0  # chosen: a landmark further than this from its learned azimuth is a
     # look-alike for homing; from 0.5 m (a place field from images) a landmark 1 m away shifts by at most ~30 deg
     homing_min_pairs: int = 3  # chosen: fewer shared landmarks than this give no direction (two leave it ambiguous)
