@@ -1,9 +1,16 @@
 import time
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from sim_backend.body import WorldBody
 from sim_backend.firmware import Faults, KTeamFirmware, PtyFirmware
+
+# The machines are shared and noisy (the brief: no timed assertions in tests). Hypothesis's own timing checks are
+# such assertions: a 1.08 s pause while drawing one reply failed test_every_reply_round_trips_in_any_chunking
+# (FailedHealthCheck too_slow) with nothing wrong in the codec. What is checked stays: every example drawn.
+settings.register_profile("shared-machine", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("shared-machine")
 
 
 class ManualClock:
