@@ -7,6 +7,7 @@ kept records (``bench/results/goals-vision``) poolable with new runs as one vers
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 
@@ -80,10 +81,12 @@ def pool_goal_records(paths: list[str]) -> dict:
     where: dict[tuple[int, str, str, int], str] = {}
     for path in paths:
         try:
-            with open(path, encoding="utf-8") as fh:
+            # the kept records are gzipped (bench/results/goals-vision/*.jsonl.gz): read as they are kept
+            opener = gzip.open if str(path).endswith(".gz") else open
+            with opener(path, "rt", encoding="utf-8") as fh:
                 lines = [(n, line) for n, line in enumerate(fh, 1) if line.strip()]
-        except OSError as e:
-            raise ValueError(f"{path}: {e.strerror or e}") from None
+        except (OSError, EOFError) as e:
+            raise ValueError(f"{path}: {getattr(e, 'strerror', None) or e}") from None
         if not lines:
             raise ValueError(f"{path}: no trial records in it (a run stopped before its first need and mode ended?)")
         for n, line in lines:

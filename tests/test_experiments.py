@@ -255,6 +255,12 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     assert list(pooled["motivations"]) == list(both["motivations"])  # the needs in the run's order
     assert "pooled from 2 record file(s), seeds 1, 2" in format_goals(pooled)
     assert pooled["code_versions"] == [both["code"]] and "versions of the code" not in format_goals(pooled)
+    import gzip  # the records are kept gzipped: pooled as they are kept
+    with gzip.open(tmp_path / "s1.jsonl.gz", "wt", encoding="utf-8") as fh:
+        fh.write((tmp_path / "s1.jsonl").read_text())
+    gz = pool_goal_records([str(tmp_path / "s1.jsonl.gz"), str(tmp_path / "s2.jsonl")])
+    assert gz.pop("pooled_from")[0].endswith("s1.jsonl.gz") and gz == {k: v for k, v in pooled.items()
+                                                                        if k != "pooled_from"}
     assert any(r["reached"] for row in both["motivations"].values() for r in row.values())  # medians to compare
     # the path split at the last metre: the approach and what followed add up to the path; from within
     # LAST_METRE_M of the disc onto it is at least about that far, the approach at least about the geodesic
