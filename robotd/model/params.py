@@ -425,9 +425,13 @@ class MapParams:
     max_neighbours: int = 16  # the N of the M x N transition store (grows if a place ever needs more)
     max_jump_m: float = 0.0  # 0: off (measured on one seed). A place that wins farther than this from where it was
     # learned, by the movement integrated since the last place entered (look_alike_gate.py), is a look-alike: not
-    # entered, and while learning a new place is learned there instead. 1.5 m when on: three spacings of places
-    # from images (a transition's places were learned 0.47-0.53 m apart, median); the look-alikes traced were 5 m
-    # off (two rooms, seed 1), and the integration's own error between places is centimetres in the simulator.
+    # entered, and while learning a new place is learned there instead. 2.5 m when on: twice the largest distance
+    # measured for a place rightly entered (two rooms, vision, seed 1, the gate watching only: 1.28 m, 99 % within
+    # 1.06 m; a place field from images is ~0.5 m and the robot enters it anywhere on its edge); 1.5 m was measured
+    # too tight (166 cells against 144, 25 "look-alikes" at 1.5-2.1 m, all rightful). The look-alikes traced were 5 m
+    # off. With source_cells (seed 1, 30,000 cycles), without -> with 2.5 m: two rooms 144 -> 145 cells, transitions
+    # between places learned more than 2 m apart 2 of 553 (40 -> 4 -> 41, 5.1 m each) -> none of 563 (1.43 m at
+    # most); one room 64 cells with it (a transition's places 0.53 m apart, median; 1.37 m at most). Goals: README.
 
 
 @dataclass(frozen=True)
