@@ -93,10 +93,15 @@ def test_bad_model_files_get_clear_errors_and_change_nothing(explored, tmp_path)
     np.savez(newer, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(good.read_bytes()[: len(good.read_bytes()) // 2])
+    header["version"] = read(good)[0]["version"]  # a source's cell that is no place cell: named
+    far = tmp_path / "far.npz"
+    np.savez(far, header=np.frombuffer(json.dumps(header).encode(), np.uint8),
+             **(arrays | {"motivation/cells_drink": np.array([3, 10 ** 6])}))
     agent = SimRun("one-room", seed=1).agent
     agent.load(good)
     before = agent.summary()
-    for bad, match in ((newer, "newer"), (corrupt, "corrupt"), (tmp_path / "none.npz", "no such file")):
+    for bad, match in ((newer, "newer"), (corrupt, "corrupt"), (tmp_path / "none.npz", "no such file"),
+                       (far, r"inconsistent model file .*motivation/cells_drink holds \[1000000\]")):
         with pytest.raises(ModelFileError, match=match):
             agent.load(bad)
         assert agent.summary() == before

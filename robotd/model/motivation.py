@@ -73,6 +73,17 @@ class Motivation:
         cells = cells[cells < len(activity)]
         return not (activity[cells] >= rt).any()
 
+    def check(self, n_places: int, n_transitions: int) -> None:
+        """A ValueError naming the set whose index is no place cell (``n_places`` learned) or no transition
+        (``n_transitions``): a damaged model file's links would otherwise be silently kept and never match."""
+        for k in self.kinds:
+            for name, nodes, n in ((f"goal_{k}", self.goal_nodes[k], n_transitions),
+                                   (f"places_{k}", self.source_places[k], n_places),
+                                   (f"cells_{k}", self.source_cells[k], n_places)):
+                bad = sorted(i for i in nodes if not 0 <= i < n)
+                if bad:
+                    raise ValueError(f"motivation/{name} holds {bad[:5]}, not in 0..{n - 1}")
+
     def sources_at(self, place: int) -> list[str]:
         """The motivations whose source can be found in ``place``."""
         return [k for k in self.kinds if place in self.source_places[k]]

@@ -118,6 +118,7 @@ def load_into(agent, path: str | os.PathLike) -> dict:
         fresh.map.load_state(groups["map"])
         fresh.motor.load_state(groups["motor"])
         fresh.motivation.load_state(groups["motivation"])
+        fresh.motivation.check(int(fresh.places.count[0]), int(fresh.transitions.count[0]))
         fresh.abstract.load_state(groups["abstract"])
         if "compass" in groups:  # (a model saved before the compass's curve was learned has none: unknown)
             fresh.compass.load_state(groups["compass"])
