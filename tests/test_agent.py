@@ -352,6 +352,71 @@ def test_a_source_gets_a_place_of_its_own(source_cells):
         assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(a2.place, b.place)}
 
 
+def test_with_source_cells_only_a_way_into_the_source_s_own_cell_is_linked():
+    """MotivationParams.source_cells: the source's place is the goal (section 5). A transition completed on the
+    source's edge into a place beside it (a cell of the source at RT, another place winning) is not linked to the
+    need; the way into the source's own cell is."""
+    from dataclasses import replace
+
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams
+
+    mp = ModelParams()
+    agent = Agent(BodyGeometry.of(KOALA), replace(mp, motivation=replace(mp.motivation, source_cells=True)))
+    src, a, b = _views(agent, [(1, 10, "drink"), (0, 10, None), (2, 10, None)])
+    assert agent.motivation.source_cells["drink"] == {src.place}
+    # on the source's edge: B's view whole, the source's two landmarks 3 degrees round (its cell at RT, B's at 1)
+    L, th = np.zeros(24), np.zeros(24)
+    for k in (1, 2):
+        L[8 * k: 8 * k + 8] = 1.0
+        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+    th[8:10] += np.radians(3.0)
+    _views(agent, [(0, 10, None)])
+    for c in range(500, 510):
+        edge = agent.step(Observation(c, 0.0, (10 * c, 10 * c), [0] * 16, landmarks=(L, th), on_source="drink"))
+    assert edge.place == b.place and agent.places.last_activity[0][src.place] >= agent.places.p.rt
+    assert agent.motivation.goal_nodes["drink"] == set()  # a -> b, completed on the source, is not its way in
+    (back,) = _views(agent, [(1, 10, "drink")])
+    assert back.place == src.place
+    assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(b.place, src.place)}
+
+
+def test_a_place_learned_on_a_source_by_the_look_alike_gate_is_one_of_the_source_s():
+    """With source_cells and the gate (MapParams.max_jump_m): the source's cell wins again 3 m from where it was
+    learned (the position drifted), so a new place is learned there, on the source: it is a cell of the source,
+    and the way into it is linked."""
+    from dataclasses import replace
+
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams
+
+    body = BodyGeometry.of(KOALA)
+    per_cycle = round(50.0 / body.mm_per_pulse)  # 5 cm a cycle
+    mp = ModelParams()
+    agent = Agent(body, replace(mp, map=replace(mp.map, max_jump_m=1.5),
+                                motivation=replace(mp.motivation, source_cells=True)))
+    L, th = np.zeros(24), np.zeros(24)
+    c = 0
+    for k, n, src in ((1, 3, "drink"), (0, 60, None), (1, 5, "drink")):
+        L[:], th[:] = 0.0, 0.0
+        L[8 * k: 8 * k + 8] = 1.0
+        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+        events = []
+        for _ in range(n):
+            d = agent.step(Observation(c, 0.0, (per_cycle * c,) * 2, [0] * 16, landmarks=(L, th), on_source=src))
+            events += d.events
+            c += 1
+        if k == 1 and n == 3:
+            first, b = d.place, -1
+        elif k == 0:
+            b = d.place
+    assert [e for e in events if "a new place here" in e] and d.place not in (first, b)
+    assert agent.motivation.source_cells["drink"] == {first, d.place}
+    assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(b, d.place)}
+
+
 def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explored):
     """PlanParams.habituate_after: a transition followed out of its place whose whole learned movement was made,
     but which entered another place than its target, failed; after habituate_after failures it is no longer a

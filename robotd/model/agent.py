@@ -383,6 +383,9 @@ class Agent:
                                   "the position was wrong, entered")
         if dec.recruited:
             dec.events.append(f"new place {w}")
+            if self.params.motivation.source_cells and obs.on_source in self.motivation.source_cells:
+                # (however it was recruited, a cell learned from the view on the source is one of the source's)
+                self.motivation.source_cells[str(obs.on_source)].add(w)
             if obs.heading_deg is not None:
                 self.compass.cell_learned(w, obs.heading_deg % 360.0)
             self.poses.recruited(w, obs.true_xy)
@@ -402,6 +405,9 @@ class Agent:
                 self.motor.arrive(t)
                 if self.learning:
                     kinds = [obs.on_source] if obs.on_source is not None else []
+                    if self.params.motivation.source_cells:  # the source's place is the goal (section 5): a way
+                        # completed on the disc's edge into a place beside it is not (traced: README, seed 2)
+                        kinds = [k for k in kinds if w in self.motivation.source_cells.get(k, ())]
                     if self.params.motivation.source_places:  # a place where a source can be found (section 5)
                         kinds += [k for k in self.motivation.sources_at(w) if k != obs.on_source]
                     for kind in kinds:

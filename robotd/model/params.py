@@ -455,7 +455,11 @@ class MotivationParams:
     # 1.11 (eat's last metre 3.9 m). Soft gains nearly every need; strict does not: the drink source got three cells
     # (0.14-0.28 m from its centre: a new one wherever no cell of the source was at RT in a frame), the transitions
     # between them are linked, and the strict choice follows one out of the disc and the other back (traced), as it did
-    # between the places before. Off until the protocol (every world, 3 seeds) says more.
+    # between the places before. With it, only a transition into one of the source's cells is linked to the need (the
+    # source's place is the goal), and a cell learned on the source however it was recruited is one of them: traced
+    # on seed 2 (two rooms), a way completed on the disc's edge into a place beside it (116 -> 68) carried the goal
+    # back and forth between the two (soft drink 2.07; those links left out afterwards, 1.62). The figures above were
+    # measured before this. Off until the protocol (every world, 3 seeds) says more.
     source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
