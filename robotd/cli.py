@@ -740,6 +740,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _model_options(given: list[str], landmarks: str):
+    """The model's parameters with ``--param SECTION.FIELD=VALUE``s (one value each), refused by name before
+    a long run."""
+    from . import sweep as S
+
+    params = [S.parse_param(p) for p in given]
+    for key, values in params:
+        if len(values) != 1:
+            raise UsageError(f"--param {key}: one value here (a sweep takes several: robotd experiment sweep)")
+    S.check_params(params, landmarks)
+    return S.with_params({k: v[0] for k, v in params})
+
+
 def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
@@ -774,7 +787,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             _check_writable_dir(os.path.dirname(os.path.abspath(args.records)), f"--records {args.records}")
         res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
                        landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout, workers=args.workers,
-                       records=args.records)
+                       records=args.records, params=_model_options(args.param, args.landmarks))
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "goals-pool":
@@ -1042,6 +1055,9 @@ def build_parser() -> argparse.ArgumentParser:
     go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
     go.add_argument("--workers", type=_at_least(1), default=None,
                     help="processes: the seeds' explorations, then each need and mode's trials (default: one per core)")
+    go.add_argument("--param", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="a model parameter other than its default, e.g. motivation.source_cells=true (repeatable; "
+                         "the run's records and table say which)")
     go.add_argument("--records", default=None, metavar="FILE.jsonl",
                     help="write every trial as a JSON line (as each need and mode ends), for goals-pool")
     go.add_argument("--json", action="store_true")

@@ -393,6 +393,7 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     stopped part way keeps the trials done); :func:`robotd.goal_records.pool_goal_records` pools such files of
     runs made apart (other seeds, another day) into this same table."""
     from .goal_records import code_version
+    from .sweep import changed_params
 
     vision = landmarks == "vision"
     t0 = time.perf_counter()
@@ -400,8 +401,9 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
     place_cells: list[int] = []
     seed_list = list(range(seed, seed + seeds))
     workers = workers or os.cpu_count() or 1
+    changed = changed_params(params or ModelParams())  # (the model's options: only runs of one model pool)
     header = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "timeout_cycles": timeout,
-              "code": code_version()}
+              "params": changed, "code": code_version()}
     sink = open(records, "w", encoding="utf-8") if records else None  # noqa: SIM115 (closed below)
 
     def keep(s: int, cells: int, kind: str, mode: str, recs: list[dict]) -> None:
@@ -418,7 +420,8 @@ def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "o
         if sink is not None:
             sink.close()
     results: dict = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "trials": trials,
-                     "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "motivations": {}}
+                     "seeds": list(range(seed, seed + seeds)), "timeout_cycles": timeout, "params": changed,
+                     "motivations": {}}
     for kind, by_mode in runs.items():
         results["motivations"][kind] = {mode: summarise_trials(recs) for mode, recs in by_mode.items()}
     results["soft_vs_strict"] = _soft_vs_strict(results["motivations"])
@@ -639,6 +642,8 @@ def format_goals(res: dict) -> str:
                 f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"
                 + ("" if len(res.get("code_versions", [])) < 2 else
                    f" (made by {len(res['code_versions'])} versions of the code: {', '.join(res['code_versions'])})")),
+             *([f"model parameters changed from the defaults: "
+                f"{', '.join(f'{k} = {v}' for k, v in res['params'].items())}"] if res.get("params") else []),
              "random = the same learned agent with planning removed (a random walk that stops on the source"
              + ("; its path does not depend on what it sees: no frames are rendered for it)"
                 if res.get("landmarks") == "vision" else ")"),

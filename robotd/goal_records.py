@@ -46,7 +46,8 @@ def code_version(root=None) -> str:
     return h.hexdigest()[:12]
 
 
-RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles")  # what every pooled record shares
+RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles", "params")  # what pooled records share
+OPTIONAL: dict[str, dict] = {"params": {}}  # (records made before the model's options were recorded: the defaults')
 TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached", "path_over_geodesic",
                 "heading_errors", "collisions")
 
@@ -75,8 +76,9 @@ def _check_trial(rec: dict) -> None:
 
 def pool_goal_records(paths: list[str]) -> dict:
     """The :func:`robotd.experiments.goals` table of the trials in record files (``goals --records``) of runs made
-    apart: the same world, landmarks, exploration and timeout, any seeds, no trial twice. Success, the path
-    medians and IQRs and the heading error are those of the pooled trials (not averages of each run's)."""
+    apart: the same world, landmarks, model parameters, exploration and timeout, any seeds, no trial twice.
+    Success, the path medians and IQRs and the heading error are those of the pooled trials (not averages of each
+    run's)."""
     rows: list[tuple[tuple[int, str, str, int], tuple, dict]] = []
     where: dict[tuple[int, str, str, int], str] = {}
     for path in paths:
@@ -92,6 +94,7 @@ def pool_goal_records(paths: list[str]) -> dict:
         for n, line in lines:
             try:
                 rec = json.loads(line)
+                rec = {**OPTIONAL, **rec}
                 missing = [f for f in (*RECORD_KEYS, *TRIAL_FIELDS) if f not in rec]
                 if missing:
                     raise KeyError(", ".join(missing))
@@ -104,7 +107,8 @@ def pool_goal_records(paths: list[str]) -> dict:
                 what = ", ".join(f"{k} {a!r} vs {b!r}" for k, a, b in zip(RECORD_KEYS, shared, rows[0][1], strict=True)
                                  if a != b)
                 raise ValueError(f"{path}:{n}: a trial of another experiment than {where[rows[0][0]]}'s ({what}): "
-                                 "only runs of one world, landmarks, exploration and timeout pool")
+                                 "only runs of one world, landmarks, model parameters, exploration and timeout "
+                                 "pool")
             if key in where:
                 raise ValueError(f"{path}:{n}: seed {key[0]}, {key[1]} {key[2]}, start {key[3]} is already in "
                                  f"{where[key]}: the same run twice?")

@@ -78,6 +78,21 @@ def with_params(values: dict) -> ModelParams:
     return mp
 
 
+def changed_params(mp: ModelParams) -> dict:
+    """``{section.field: value}`` of ``mp``'s parameters that differ from the defaults (what :func:`with_params`
+    was given): the record of which model a run used."""
+    out: dict = {}
+    default = ModelParams()
+    for f in fields(mp):
+        sub, ref = getattr(mp, f.name), getattr(default, f.name)
+        if not hasattr(sub, "__dataclass_fields__"):
+            continue
+        for g in fields(sub):
+            if getattr(sub, g.name) != getattr(ref, g.name):
+                out[f"{f.name.rstrip('_')}.{g.name}"] = getattr(sub, g.name)
+    return dict(sorted(out.items()))
+
+
 @dataclass(frozen=True)
 class Job:
     experiment: str

@@ -290,6 +290,14 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     (tmp_path / "other.jsonl").write_text(json.dumps(other) + "\n")
     with pytest.raises(ValueError, match=r"other.jsonl:1: .*world 'two-rooms' vs 'one-room'"):
         pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "other.jsonl")])
+    assert json.loads(lines[0])["params"] == {}  # the defaults: nothing changed
+    optioned = json.loads(lines[0]) | {"params": {"motivation.source_cells": True}, "seed": 9}  # another model
+    (tmp_path / "optioned.jsonl").write_text(json.dumps(optioned) + "\n")
+    with pytest.raises(ValueError, match=r"optioned.jsonl:1: .*params \{'motivation.source_cells': True\} vs \{\}"):
+        pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "optioned.jsonl")])
+    older = {k: v for k, v in json.loads(lines[0]).items() if k != "params"} | {"seed": 9}  # kept before params
+    (tmp_path / "older.jsonl").write_text(json.dumps(older) + "\n")
+    assert pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "older.jsonl")])["seeds"] == [2, 9]
     (tmp_path / "cut.jsonl").write_text(lines[0][: len(lines[0]) // 2] + "\n")
     with pytest.raises(ValueError, match=r"cut.jsonl:1: not a goal trial record"):
         pool_goal_records([str(tmp_path / "cut.jsonl")])
@@ -313,6 +321,25 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "goals-pool", str(tmp_path / "nowhere.jsonl")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "nowhere.jsonl" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_goals_takes_the_model_s_options_by_name_and_records_them(tmp_path):
+    """``robotd experiment goals --param SECTION.FIELD=VALUE``: the run's model, said in its table and kept in
+    every record (so goals-pool refuses to mix it with the defaults'); a value its stage refuses, or several
+    values, are refused before the run."""
+    base = [sys.executable, "-m", "robotd", "experiment", "goals", "--landmarks", "abstract", "--cycles", "600",
+            "--trials", "1", "--timeout", "100", "--workers", "1"]
+    rec = tmp_path / "opt.jsonl"
+    r = subprocess.run([*base, "--param", "motivation.source_cells=true", "--param", "map.max_jump_m=2.5",
+                        "--records", str(rec)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "changed from the defaults: map.max_jump_m = 2.5, motivation.source_cells = True" in r.stdout
+    kept = [json.loads(ln) for ln in rec.read_text().splitlines()]
+    assert kept and all(k["params"] == {"map.max_jump_m": 2.5, "motivation.source_cells": True} for k in kept)
+    for bad, said in (("map.max_jump_m=-1", "map.max_jump_m=-1.0"), ("place.rt=0.9,0.95", "one value here"),
+                      ("motivation.nope=1", "has no 'nope'")):
+        r = subprocess.run([*base, "--param", bad], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 def test_the_random_walk_control_walks_the_same_without_frames():
