@@ -110,7 +110,8 @@ class Client:
 
 def test_foxglove_client_sees_the_map_pose_field_camera_and_commands_the_robot(live):
     d, bridge = live
-    assert wait_until(lambda: d.agent.places.count[0] >= 3, timeout=20)
+    # (a generous wait: on a loaded shared machine the loop ran at 5.5 Hz, 20 s were not always enough)
+    assert wait_until(lambda: d.agent.places.count[0] >= 3, timeout=60)
     with connect(f"ws://127.0.0.1:{bridge.port}", subprotocols=["foxglove.sdk.v1"], open_timeout=5) as ws:
         see_and_command(d, bridge, Client(ws))
 
