@@ -431,7 +431,8 @@ class MapParams:
     # too tight (166 cells against 144, 25 "look-alikes" at 1.5-2.1 m, all rightful). The look-alikes traced were 5 m
     # off. With source_cells (seed 1, 30,000 cycles), without -> with 2.5 m: two rooms 144 -> 145 cells, transitions
     # between places learned more than 2 m apart 2 of 553 (40 -> 4 -> 41, 5.1 m each) -> none of 563 (1.43 m at
-    # most); one room 64 cells with it (a transition's places 0.53 m apart, median; 1.37 m at most). Goals: README.
+    # most); one room 64 cells with it (a transition's places 0.53 m apart, median; 1.37 m at most). Goals: README
+    # (two rooms' protocol with source_cells and source_homing: see source_cells).
 
 
 @dataclass(frozen=True)
@@ -459,7 +460,9 @@ class MotivationParams:
     # source's place is the goal), and a cell learned on the source however it was recruited is one of them: traced
     # on seed 2 (two rooms), a way completed on the disc's edge into a place beside it (116 -> 68) carried the goal
     # back and forth between the two (soft drink 2.07; those links left out afterwards, 1.62). The figures above were
-    # measured before this. Off until the protocol (every world, 3 seeds) says more.
+    # measured before this. With it, source_homing and map.max_jump_m = 2.5, two rooms' protocol (30 starts x 3 seeds,
+    # vision): 540 of 540 reached, path/geodesic soft 1.12 / 1.21 / 1.36, strict 1.24 / 1.21 / 1.33 against the
+    # defaults' 1.14 / 1.53 / 1.72 and 1.19 / 1.52 / 1.40 (README). Off until one and four rooms are measured so.
     source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
@@ -467,7 +470,8 @@ class MotivationParams:
     # cells to another, out of the disc and back. Measured (two rooms, vision, seed 1, 30 starts, one map explored
     # with source_cells, trials without -> with; path/geodesic, last metre): soft drink 1.82 (1.7 m) -> 1.60 (0.8 m),
     # rest 1.45 -> 1.35, strict rest 1.87 (2.8 m, 28 of 30 reached) -> 1.43 (0.8 m, 30 of 30), drink 1.37 -> 1.43,
-    # eat unchanged; every last metre 0.7-0.9 m with it (0.75 m is the straight line). Off until the protocol.
+    # eat unchanged; every last metre 0.7-0.9 m with it (0.75 m is the straight line). The protocol in two rooms with
+    # source_cells and the gate: see source_cells. Off until one and four rooms are measured.
     homing_max_shift_deg: float = 45.0  # chosen: a landmark further than this from its learned azimuth is a
     # look-alike for homing; from 0.5 m (a place field from images) a landmark 1 m away shifts by at most ~30 deg
     homing_min_pairs: int = 3  # chosen: fewer shared landmarks than this give no direction (two leave it ambiguous)
