@@ -261,6 +261,16 @@ def test_learning_off_leaves_the_goal_links_as_they_are(explored):
     assert any(not np.array_equal(before[k], counted[k]) for k in before)
 
 
+def _view(*ks: int) -> tuple[np.ndarray, np.ndarray]:
+    """(L, theta) of views ``ks`` seen at once: view k shows landmark neurons 8k..8k+7 at azimuths 45 degrees
+    apart, turned 10k degrees."""
+    L, th = np.zeros(24), np.zeros(24)
+    for k in ks:
+        L[8 * k: 8 * k + 8] = 1.0
+        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+    return L, th
+
+
 def _views(agent, plan, turned=None):
     """Feed ``agent`` a sequence of (view, cycles, on_source): view k shows landmark neurons 8k..8k+7 at
     azimuths 45 degrees apart (three places nothing alike); the last decision of each, with the events of all
@@ -268,10 +278,7 @@ def _views(agent, plan, turned=None):
     much further round (the same place seen from a little way off)."""
     out, c = [], 0
     for step, (k, n, on_source) in enumerate(plan):
-        L = np.zeros(24)
-        L[8 * k: 8 * k + 8] = 1.0
-        th = np.zeros(24)
-        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+        L, th = _view(k)
         if turned and step in turned:
             th[8 * k: 8 * k + 2] += np.radians(turned[step])
         events = []
@@ -367,10 +374,7 @@ def test_with_source_cells_only_a_way_into_the_source_s_own_cell_is_linked():
     src, a, b = _views(agent, [(1, 10, "drink"), (0, 10, None), (2, 10, None)])
     assert agent.motivation.source_cells["drink"] == {src.place}
     # on the source's edge: B's view whole, the source's two landmarks 3 degrees round (its cell at RT, B's at 1)
-    L, th = np.zeros(24), np.zeros(24)
-    for k in (1, 2):
-        L[8 * k: 8 * k + 8] = 1.0
-        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
+    L, th = _view(1, 2)
     th[8:10] += np.radians(3.0)
     _views(agent, [(0, 10, None)])
     for c in range(500, 510):
@@ -380,41 +384,6 @@ def test_with_source_cells_only_a_way_into_the_source_s_own_cell_is_linked():
     (back,) = _views(agent, [(1, 10, "drink")])
     assert back.place == src.place
     assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(b.place, src.place)}
-
-
-def test_a_place_learned_on_a_source_by_the_look_alike_gate_is_one_of_the_source_s():
-    """With source_cells and the gate (MapParams.max_jump_m): the source's cell wins again 3 m from where it was
-    learned (the position drifted), so a new place is learned there, on the source: it is a cell of the source,
-    and the way into it is linked."""
-    from dataclasses import replace
-
-    from firmware_protocol.profiles import KOALA
-    from robotd.model.agent import Agent, BodyGeometry
-    from robotd.model.params import ModelParams
-
-    body = BodyGeometry.of(KOALA)
-    per_cycle = round(50.0 / body.mm_per_pulse)  # 5 cm a cycle
-    mp = ModelParams()
-    agent = Agent(body, replace(mp, map=replace(mp.map, max_jump_m=1.5),
-                                motivation=replace(mp.motivation, source_cells=True)))
-    L, th = np.zeros(24), np.zeros(24)
-    c = 0
-    for k, n, src in ((1, 3, "drink"), (0, 60, None), (1, 5, "drink")):
-        L[:], th[:] = 0.0, 0.0
-        L[8 * k: 8 * k + 8] = 1.0
-        th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
-        events = []
-        for _ in range(n):
-            d = agent.step(Observation(c, 0.0, (per_cycle * c,) * 2, [0] * 16, landmarks=(L, th), on_source=src))
-            events += d.events
-            c += 1
-        if k == 1 and n == 3:
-            first, b = d.place, -1
-        elif k == 0:
-            b = d.place
-    assert [e for e in events if "a new place here" in e] and d.place not in (first, b)
-    assert agent.motivation.source_cells["drink"] == {first, d.place}
-    assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(b, d.place)}
 
 
 def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explored):

@@ -9,18 +9,18 @@ from robotd.model.agent import Observation
 
 
 def _walk(agent, plan, pulses_per_cycle: int):
-    """Feed ``agent`` (view k, cycles) steps while the encoders advance ``pulses_per_cycle`` a cycle, heading
-    north; view k shows landmark neurons 8k..8k+7 (places nothing alike). The last decision of each step, with
-    the events of all its cycles."""
+    """Feed ``agent`` (view k, cycles[, the source it stands on]) steps while the encoders advance
+    ``pulses_per_cycle`` a cycle, heading north; view k shows landmark neurons 8k..8k+7 (places nothing alike).
+    The last decision of each step, with the events of all its cycles."""
     out, c = [], getattr(agent, "_test_cycle", 0)
-    for k, n in plan:
+    for k, n, *on in plan:
         L, th = np.zeros(40), np.zeros(40)
         L[8 * k: 8 * k + 8] = 1.0
         th[8 * k: 8 * k + 8] = np.radians(np.arange(8) * 45.0 + 10.0 * k)
         events = []
         for _ in range(n):
             enc = pulses_per_cycle * c
-            d = agent.step(Observation(c, 0.0, (enc, enc), [0] * 16, landmarks=(L, th)))
+            d = agent.step(Observation(c, 0.0, (enc, enc), [0] * 16, landmarks=(L, th), on_source=(on or [None])[0]))
             events += d.events
             c += 1
         d.events = events
@@ -101,3 +101,22 @@ def test_three_look_alikes_in_a_row_mean_the_position_was_wrong():
     assert [s.place for s in seen] == [a, a, a, e, d]
     events = [ev for s in seen for ev in s.events if "from where it was learned" in ev]
     assert len(events) == 3 and all("not entered" in ev for ev in events[:2]) and "the third" in events[2]
+
+
+def test_a_place_learned_on_a_source_by_the_gate_is_one_of_the_source_s():
+    """With MotivationParams.source_cells: the source's cell wins again 3 m from where it was learned (the position
+    drifted), so a new place is learned there, on the source: it is a cell of the source, and the way into it is
+    linked to the need."""
+    from firmware_protocol.profiles import KOALA
+    from robotd.model.agent import Agent, BodyGeometry
+    from robotd.model.params import ModelParams
+
+    body = BodyGeometry.of(KOALA)
+    per_cycle = round(50.0 / body.mm_per_pulse)  # 5 cm a cycle
+    mp = ModelParams()
+    agent = Agent(body, replace(mp, map=replace(mp.map, max_jump_m=1.5),
+                                motivation=replace(mp.motivation, source_cells=True)))
+    src, b, again = _walk(agent, [(1, 3, "drink"), (0, 60), (1, 5, "drink")], per_cycle)
+    assert [e for e in again.events if "a new place here" in e] and again.place not in (src.place, b.place)
+    assert agent.motivation.source_cells["drink"] == {src.place, again.place}
+    assert agent.motivation.goal_nodes["drink"] == {agent.transitions.lookup(b.place, again.place)}
