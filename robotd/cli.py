@@ -178,7 +178,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     daemon = Daemon(backend, name=cfg.robot.name, rate_hz=cfg.robot.rate_hz, state_dir=cfg.robot.state_dir,
                     save_every_s=cfg.robot.save_every_s, publish_every=cfg.zenoh.publish_every, seed=cfg.robot.seed,
                     recorder=recorder, joystick_timeout_s=cfg.robot.joystick_timeout_s,
-                    params=cfg.camera.model_params(cfg.compass.model_params()), mirror=cfg.camera.mirror())
+                    params=cfg.model_params(), mirror=cfg.camera.mirror())
     bus.map_provider = daemon.map_json
     daemon.bus = bus
     daemon.metrics = metrics
@@ -621,7 +621,10 @@ def cmd_photos(args: argparse.Namespace) -> int:
     photos = P.read_manifest(args.manifest)
     base = os.path.dirname(os.path.abspath(args.manifest))
     images = [P.read_image(p, base) for p in photos]
-    res = P.check(photos, images, params=cfg.compass.model_params(), mirror=cfg.camera.mirror(),
+    from .sweep import with_params
+
+    # the model as configured, less the camera's exposure (a photograph is a still)
+    res = P.check(photos, images, params=cfg.compass.model_params(with_params(cfg.model)), mirror=cfg.camera.mirror(),
                   frames=args.frames, orb=not args.no_orb, equirect=args.equirect)
     res["manifest"] = args.manifest
     if args.out:

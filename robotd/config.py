@@ -34,6 +34,10 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     listen = ""               # "127.0.0.1:9108": a Prometheus /metrics endpoint ("" = none; robotd[metrics])
     [ros2]                    # enabled = true: ROS 2 topics as rmw_zenoh's (robotd[ros2]); domain_id, namespace,
                               # distro = "jazzy" | "humble"; robotd then connects to the rmw_zenoh router on 7447
+    [model.motivation]        # the model's parameters other than their defaults, a [model.SECTION] table each
+    source_cells = true       # (the fields of robotd/model/params.py, as `experiment --param SECTION.FIELD=V`
+                              # takes them); the ones a table above sets (the compass's tolerance, search and
+                              # calibration, the camera's exposure) are refused here
 """
 
 from __future__ import annotations
@@ -93,10 +97,10 @@ class CompassConfig:
     # the compass's deviation curve learned from the camera (model.compass_calibration)
     calibrate: bool = CompassCalibrationParams.calibrate
 
-    def model_params(self) -> ModelParams:
-        """The model's parameters with this compass's tolerance and calibration (the daemon's and its
-        replay's)."""
-        mp = ModelParams()
+    def model_params(self, mp: ModelParams | None = None) -> ModelParams:
+        """``mp`` (default: the model's defaults) with this compass's tolerance and calibration (the daemon's
+        and its replay's)."""
+        mp = ModelParams() if mp is None else mp
         return replace(mp, place=replace(mp.place, compass_tolerance_deg=self.tolerance_deg,
                                          compass_search_deg=self.search_deg),
                        compass=replace(mp.compass, calibrate=self.calibrate))
@@ -184,6 +188,15 @@ class Config:
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     ros2: Ros2Config = field(default_factory=Ros2Config)
+    # {"section.field": value}: the model's parameters other than their defaults ([model.SECTION] tables)
+    model: dict = field(default_factory=dict)
+
+    def model_params(self) -> ModelParams:
+        """The model the daemon runs (and its replay): [model]'s parameters, the compass's tolerance, search
+        and calibration, and the camera's exposure."""
+        from .sweep import with_params
+
+        return self.camera.model_params(self.compass.model_params(with_params(self.model)))
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -199,31 +212,34 @@ def _section(origin: str, table: str, cls, data: dict):
     unknown = set(data) - set(known)
     if unknown:
         raise ConfigError(f"{origin}: [{table}] unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
-    values = {}
-    for key, value in data.items():
-        default = getattr(cls(), key)
-        where = f"{origin}: [{table}] {key} = {value!r}"
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ConfigError(f"{where}: must be true or false")
-        elif isinstance(default, int):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f"{where}: must be an integer")
-        elif isinstance(default, float):
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigError(f"{where}: must be a number")
-            value = float(value)
-        elif isinstance(default, str):
-            if not isinstance(value, str):
-                raise ConfigError(f"{where}: must be a string")
-        elif isinstance(default, tuple):
-            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-                raise ConfigError(f"{where}: must be a list of strings")
-            value = tuple(value)
-        elif isinstance(default, dict) and not isinstance(value, dict):
-            raise ConfigError(f"{where}: must be a table")
-        values[key] = value
+    values = {key: _typed(f"{origin}: [{table}] {key} = {value!r}", getattr(cls(), key), value)
+              for key, value in data.items()}
     return cls(**values)
+
+
+def _typed(where: str, default, value):
+    """``value`` as a key whose default is ``default`` takes it; a ConfigError beginning with ``where`` if it is
+    not of that type (a default of None, a limit of the model's that is off by default: a number)."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: must be true or false")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: must be an integer")
+    elif isinstance(default, float) or default is None:
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ConfigError(f"{where}: must be a number")
+        value = float(value)
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: must be a string")
+    elif isinstance(default, tuple):
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{where}: must be a list of strings")
+        value = tuple(value)
+    elif isinstance(default, dict) and not isinstance(value, dict):
+        raise ConfigError(f"{where}: must be a table")
+    return value
 
 
 def validate(cfg: Config, origin: str = "config") -> Config:
@@ -298,9 +314,9 @@ def _ros_name(name: str, namespace: bool = False) -> bool:
 def from_dict(d: dict, origin: str = "config") -> Config:
     tables = {"robot": RobotConfig, "base": BaseConfig, "compass": CompassConfig, "camera": CameraConfig,
               "zenoh": ZenohConfig, "metrics": MetricsConfig, "ros2": Ros2Config}
-    unknown = set(d) - set(tables)
+    unknown = set(d) - set(tables) - {"model"}
     if unknown:
-        raise ConfigError(f"{origin}: unknown table(s) {sorted(unknown)}; known: {sorted(tables)}")
+        raise ConfigError(f"{origin}: unknown table(s) {sorted(unknown)}; known: {sorted([*tables, 'model'])}")
     cam = d.get("camera")
     if isinstance(cam, dict) and "vision" in cam:  # robotd 0.1's key
         cam = dict(cam)
@@ -310,7 +326,47 @@ def from_dict(d: dict, origin: str = "config") -> Config:
         cam.setdefault("landmarks", "vision" if v else "abstract")
         d = dict(d, camera=cam)
     parts = {k: _section(origin, k, cls, d.get(k, {})) for k, cls in tables.items()}
-    return validate(Config(**parts), origin)
+    cfg = validate(Config(**parts, model=_model_table(origin, d.get("model", {}))), origin)
+    if cfg.model:  # each stage checks its own values: refused here by name, not by the daemon's traceback
+        from .sweep import check_params
+
+        try:
+            check_params([(k, [v]) for k, v in cfg.model.items()], cfg.camera.landmarks, f"{origin}: [model]")
+        except UsageError as e:
+            raise ConfigError(str(e)) from None
+    return cfg
+
+
+# the model's parameters that a table above sets: not a second time in [model]
+_MODEL_KEYS_SET_ABOVE = {"place.compass_tolerance_deg": "[compass] tolerance_deg",
+                         "place.compass_search_deg": "[compass] search_deg",
+                         "compass.calibrate": "[compass] calibrate", "vision.exposure_ms": "[camera] exposure_ms"}
+
+
+def _model_table(origin: str, data) -> dict:
+    """``[model.SECTION]`` tables -> ``{"section.field": value}``, each a parameter of robotd/model/params.py
+    with a value of its type (what ``experiment --param`` takes)."""
+    from .sweep import param_default
+
+    if not isinstance(data, dict):
+        raise ConfigError(f"{origin}: [model] must be a table of [model.SECTION] tables")
+    out = {}
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{origin}: [model] {section} = {table!r}: must be a table ([model.{section}] and "
+                              f"its fields, e.g. [model.motivation] source_cells = true)")
+        for name, value in table.items():
+            key, where = f"{section}.{name}", f"{origin}: [model.{section}] {name}"
+            if key in _MODEL_KEYS_SET_ABOVE:
+                raise ConfigError(f"{where}: set by {_MODEL_KEYS_SET_ABOVE[key]}, not here")
+            try:
+                default = param_default(key, where)
+            except UsageError as e:
+                raise ConfigError(str(e)) from None
+            if not isinstance(default, bool | int | float) and default is not None:
+                raise ConfigError(f"{where}: a {type(default).__name__} parameter: not set by the config")
+            out[key] = _typed(f"{where} = {value!r}", default, value)
+    return dict(sorted(out.items()))
 
 
 def load(path: str | Path | None) -> Config:

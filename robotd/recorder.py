@@ -177,6 +177,7 @@ def replay(path: str, progress=None) -> dict:
 
     from .config import CameraConfig, CompassConfig
     from .model.agent import BodyGeometry
+    from .sweep import with_params  # the model's parameters as recorded ([model]; none before it existed)
 
     if not os.path.isfile(path):
         raise RecordingError(f"{path}: no such recording")
@@ -204,7 +205,7 @@ def replay(path: str, progress=None) -> dict:
     camera = CameraConfig(**{k: cam[k] for k in CameraConfig.__dataclass_fields__
                              if (k.startswith("mirror_") or k == "exposure_ms") and k in cam})
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          params=camera.model_params(compass.model_params()),
+                          params=camera.model_params(compass.model_params(with_params(cfg.get("model", {})))),
                           joystick_timeout=Cycle.cycles_for(jt, rate), mirror=camera.mirror())
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:

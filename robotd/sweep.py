@@ -32,21 +32,27 @@ from .model.params import ModelParams
 EXPERIMENTS = ("table1", "recognition", "goals")
 
 
-def parse_param(text: str) -> tuple[str, list]:
-    """``section.field=v1,v2`` -> (``section.field``, [values of the field's type]); UsageError naming it."""
-    key, sep, values = text.partition("=")
-    section, dot, name = key.strip().partition(".")
-    if not sep or not dot or not values:
-        raise UsageError(f"--param {text!r}: expected section.field=value[,value...], e.g. place.rt=0.95,0.97")
+def param_default(key: str, where: str) -> object:
+    """The default of the model parameter ``section.field`` (``field`` is :class:`FieldParams`); a
+    UsageError beginning with ``where`` (the option or config key it came from) if there is none."""
+    section, _, name = key.partition(".")
     attr = "field_" if section == "field" else section
     mp = ModelParams()
     sub = getattr(mp, attr, None)
     if sub is None or not hasattr(sub, "__dataclass_fields__"):
         known = sorted(f.name.rstrip("_") for f in fields(mp) if hasattr(getattr(mp, f.name), "__dataclass_fields__"))
-        raise UsageError(f"--param {key}: no parameter section {section!r}; sections: {known}")
+        raise UsageError(f"{where}: no parameter section {section!r}; sections: {known}")
     if name not in sub.__dataclass_fields__:
-        raise UsageError(f"--param {key}: {section} has no {name!r}; fields: {sorted(sub.__dataclass_fields__)}")
-    default = getattr(sub, name)
+        raise UsageError(f"{where}: {section} has no {name!r}; fields: {sorted(sub.__dataclass_fields__)}")
+    return getattr(sub, name)
+
+
+def parse_param(text: str) -> tuple[str, list]:
+    """``section.field=v1,v2`` -> (``section.field``, [values of the field's type]); UsageError naming it."""
+    key, sep, values = text.partition("=")
+    if not sep or "." not in key or not values:
+        raise UsageError(f"--param {text!r}: expected section.field=value[,value...], e.g. place.rt=0.95,0.97")
+    default = param_default(key.strip(), f"--param {key}")
     out: list = []
     for v in values.split(","):
         v = v.strip()
@@ -120,7 +126,7 @@ def jobs(experiment: str, worlds: list[str], params: list[tuple[str, list]], see
             for w in worlds for combo in grid for s in range(seeds)]
 
 
-def check_params(params: list[tuple[str, list]], landmarks: str) -> None:
+def check_params(params: list[tuple[str, list]], landmarks: str, where: str = "--param") -> None:
     """Every combination of the values builds the model (each stage checks its own parameters): a bad value is
     refused by name before any job starts, not by a worker's traceback halfway through the sweep."""
     from firmware_protocol.profiles import KOALA
@@ -135,7 +141,7 @@ def check_params(params: list[tuple[str, list]], landmarks: str) -> None:
             Cycle.create(BodyGeometry.of(KOALA), seed=0, vision=landmarks == "vision", params=with_params(values))
         except ValueError as e:
             given = ", ".join(f"{k}={v}" for k, v in values.items())
-            raise UsageError(f"--param {given}: {e}") from None
+            raise UsageError(f"{where} {given}: {e}") from None
 
 
 def run_job(job: Job) -> dict:

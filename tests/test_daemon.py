@@ -62,6 +62,14 @@ def test_defaults_and_a_full_file(tmp_path):
         ("[compass]\ncalibrate = 1\n", r"\[compass\] calibrate = 1: must be true or false"),
         ("[zenoh]\nlisten = \"tcp/x\"\n", r"\[zenoh\] listen = 'tcp/x': must be a list of strings"),
         ("[robot\n", "not valid TOML"),
+        ("[model.plans]\nx = 1\n", r"\[model.plans\] x: no parameter section 'plans'"),
+        ("[model.place]\nrtt = 0.9\n", r"\[model.place\] rtt: place has no 'rtt'"),
+        ("[model.place]\nrt = \"high\"\n", r"\[model.place\] rt = 'high': must be a number"),
+        ("[model.motivation]\nsource_cells = 1\n", r"\[model.motivation\] source_cells = 1: must be true or false"),
+        ("[model.place]\ncompass_tolerance_deg = 5\n", r"compass_tolerance_deg: set by \[compass\] tolerance_deg"),
+        ("[model.vision]\nexposure_ms = 5\n", r"exposure_ms: set by \[camera\] exposure_ms"),
+        ("[model.place]\nrt = 1.5\n", r"\[model\] place.rt=1.5: .*must be in \(0, 1\]"),  # the stage's own check
+        ("[model]\nplace = 3\n", r"\[model\] place = 3: must be a table"),
     ],
 )
 def test_bad_config_names_the_key(tmp_path, text, match):
@@ -98,6 +106,21 @@ def test_the_compass_calibration_is_on_by_default_and_the_config_turns_it_off(tm
     p.write_text("[compass]\ncalibrate = false\n")
     cfg = C.load(p)
     assert not cfg.camera.model_params(cfg.compass.model_params()).compass.calibrate
+
+
+def test_the_model_table_reaches_the_daemons_model(tmp_path):
+    """[model.SECTION] sets the model's parameters the daemon runs, beside the tables that set some of them."""
+    p = tmp_path / "c.toml"
+    p.write_text("[compass]\ntolerance_deg = 4\n[model.motivation]\nsource_cells = true\n"
+                 "[model.map]\nmax_jump_m = 2.5\n[model.place]\nrecruit_after = 3\n")
+    cfg = C.load(p)
+    assert cfg.model == {"map.max_jump_m": 2.5, "motivation.source_cells": True, "place.recruit_after": 3}
+    mp = cfg.model_params()
+    assert mp.motivation.source_cells and mp.map.max_jump_m == 2.5 and mp.place.recruit_after == 3
+    assert mp.place.compass_tolerance_deg == 4.0
+    assert C.Config().model_params() == C.Config().camera.model_params(C.Config().compass.model_params())
+    d = Daemon(SimBackend("one-room", seed=0), rate_hz=20, seed=0, params=mp)
+    assert d.agent.params.motivation.source_cells and d.agent.params.place.recruit_after == 3
 
 
 def test_config_check_command(tmp_path):

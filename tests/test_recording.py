@@ -286,3 +286,24 @@ def test_a_replay_runs_the_recorded_compass_tolerance(tmp_path):
     d.shutdown()
     res = replay(str(path))
     assert res["cycles"] == 200 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
+
+
+def test_a_replay_runs_the_recorded_model_table(tmp_path):
+    """[model] parameters reach the daemon's model and its replay runs them from the recording's config
+    (place.recruit_after = 1 recruits more cells than the default 3: a replay without it would count fewer)."""
+    from robotd.config import Config
+
+    cfg = Config(model={"place.recruit_after": 1, "motivation.source_cells": True})
+    path = tmp_path / "model.mcap"
+    ft = FakeTime()
+    rec = Recorder(str(path), config=cfg.as_dict(), seed=3)
+    d = Daemon(SimBackend("one-room", seed=3, vision=True), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep,
+               recorder=rec, params=cfg.model_params())
+    assert d.agent.params.place.recruit_after == 1 and d.agent.params.motivation.source_cells
+    d.start()
+    for _ in range(200):
+        d.cycle()
+    d.shutdown()
+    res = replay(str(path))
+    assert res["cycles"] == 200 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
+    assert res["max_wheel_difference"] == 0.0
