@@ -29,6 +29,7 @@ import warnings
 from dataclasses import replace
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the robotd command runs numpy (robotd/cli.py)
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402

@@ -11,11 +11,19 @@ import sys
 import time
 from dataclasses import replace
 
-from firmware_protocol.profiles import PROFILES
+# One BLAS thread, set before numpy is first imported (robotd.config imports it, through the cycle): the model's
+# matrix products are small (32 snapshots x 1,024 against a few hundred landmark neurons), and OpenBLAS's
+# extra threads busy-wait against the loop, zenoh, the camera and the experiments' worker processes.
+# Measured (bench/model.py's model step, 5,000 cells, two other jobs on the 2 cores): 48 ms -> 16.5 ms a step,
+# perception 29 -> 11.6 ms. An explicit setting in the environment wins; workers inherit it.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from . import __version__
-from .config import BACKENDS, LANDMARK_MODES
-from .errors import RobotdError, UsageError
+from firmware_protocol.profiles import PROFILES  # noqa: E402
+
+from . import __version__  # noqa: E402
+from .config import BACKENDS, LANDMARK_MODES  # noqa: E402
+from .errors import RobotdError, UsageError  # noqa: E402
 
 
 def effective_config(args: argparse.Namespace):
@@ -1151,11 +1159,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    # One BLAS thread: the model's matrix products are small, and OpenBLAS's extra threads only spin
-    # against the loop, zenoh and the experiments' worker processes (measured: 15% faster, less CPU).
-    # Set before numpy is first imported; an explicit setting in the environment wins.
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
     try:
         return _main(argv)
     except BrokenPipeError:

@@ -1,10 +1,18 @@
-import time
+import os
 
-import pytest
-from hypothesis import HealthCheck, settings
+# numpy as the robotd command runs it (robotd/cli.py): one BLAS thread, set before numpy is first imported
+# (OpenBLAS's float32 products round differently on other thread counts: measured on random matrices; an
+# 8,000-cycle vision run came out the same either way, but a test process should not depend on the cores)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from sim_backend.body import WorldBody
-from sim_backend.firmware import Faults, KTeamFirmware, PtyFirmware
+import time  # noqa: E402
+
+import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+from sim_backend.body import WorldBody  # noqa: E402
+from sim_backend.firmware import Faults, KTeamFirmware, PtyFirmware  # noqa: E402
 
 # The machines are shared and noisy (the brief: no timed assertions in tests). Hypothesis's own timing checks are
 # such assertions: a 1.08 s pause while drawing one reply failed test_every_reply_round_trips_in_any_chunking

@@ -123,6 +123,27 @@ def test_the_model_table_reaches_the_daemons_model(tmp_path):
     assert d.agent.params.motivation.source_cells and d.agent.params.place.recruit_after == 3
 
 
+def test_the_command_loads_numpy_with_one_blas_thread():
+    """OPENBLAS_NUM_THREADS=1 is set before numpy is first imported by the command (its BLAS reads it once, when
+    it loads: set later, in main(), it was set for the workers only); a setting of the user's own wins."""
+    probe = ("import os, sys\n"
+             "seen = []\n"
+             "class Probe:\n"
+             "    def find_spec(self, name, path=None, target=None):\n"
+             "        if name == 'numpy' and not seen:\n"
+             "            seen.append(os.environ.get('OPENBLAS_NUM_THREADS'))\n"
+             "        return None\n"
+             "sys.meta_path.insert(0, Probe())\n"
+             "import robotd.cli\n"
+             "print(seen)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == "['1']"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
+                         env=dict(env, OPENBLAS_NUM_THREADS="2"))
+    assert out.stdout.strip() == "['2']"
+
+
 def test_config_check_command(tmp_path):
     p = tmp_path / "c.toml"
     p.write_text("[robot]\nname = \"r2\"\n")
