@@ -432,7 +432,7 @@ class MapParams:
     # off. With source_cells (seed 1, 30,000 cycles), without -> with 2.5 m: two rooms 144 -> 145 cells, transitions
     # between places learned more than 2 m apart 2 of 553 (40 -> 4 -> 41, 5.1 m each) -> none of 563 (1.43 m at
     # most); one room 64 cells with it (a transition's places 0.53 m apart, median; 1.37 m at most). Goals: README
-    # (two rooms' protocol with source_cells and source_homing: see source_cells).
+    # (the protocol with source_cells and source_homing in every world: see source_cells; off).
 
 
 @dataclass(frozen=True)
@@ -462,7 +462,11 @@ class MotivationParams:
     # back and forth between the two (soft drink 2.07; those links left out afterwards, 1.62). The figures above were
     # measured before this. With it, source_homing and map.max_jump_m = 2.5, two rooms' protocol (30 starts x 3 seeds,
     # vision): 540 of 540 reached, path/geodesic soft 1.12 / 1.21 / 1.36, strict 1.24 / 1.21 / 1.33 against the
-    # defaults' 1.14 / 1.53 / 1.72 and 1.19 / 1.52 / 1.40 (README). Off until one and four rooms are measured so.
+    # defaults' 1.14 / 1.53 / 1.72 and 1.19 / 1.52 / 1.40 (README). One room the same way: 540 of 540, soft 1.08 /
+    # 1.30 / 1.10, strict 1.18 / 1.28 / 1.12 (defaults 1.08 / 1.34 / 1.09, 1.19 / 1.30 / 1.11); four rooms: eat and
+    # rest shorter (soft 1.16 / 1.34, strict 1.23 / 1.33; defaults 1.39 / 1.40, 1.40 / 1.36), drink 84 / 83 of 90 at
+    # 1.57 / 1.60 (defaults 88 / 90 at 1.37 / 1.29). Met in one and two rooms, not in four: off (the defaults
+    # meet one and four rooms, not two).
     source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
@@ -471,7 +475,7 @@ class MotivationParams:
     # with source_cells, trials without -> with; path/geodesic, last metre): soft drink 1.82 (1.7 m) -> 1.60 (0.8 m),
     # rest 1.45 -> 1.35, strict rest 1.87 (2.8 m, 28 of 30 reached) -> 1.43 (0.8 m, 30 of 30), drink 1.37 -> 1.43,
     # eat unchanged; every last metre 0.7-0.9 m with it (0.75 m is the straight line). The protocol in two rooms with
-    # source_cells and the gate: see source_cells. Off until one and four rooms are measured.
+    # source_cells and the gate, and in one and four rooms: see source_cells. Off.
     homing_max_shift_deg: float = 45.0  # chosen: a landmark further than this from its learned azimuth is a
     # look-alike for homing; from 0.5 m (a place field from images) a landmark 1 m away shifts by at most ~30 deg
     homing_min_pairs: int = 3  # chosen: fewer shared landmarks than this give no direction (two leave it ambiguous)
