@@ -93,7 +93,7 @@ def probe(agent, world, seed: int, trials: int) -> dict:
     n = int(tr.count[0])
     source, target = tr.source[0, :n], tr.target[0, :n]
     spots = agent.poses.truth
-    w = m.weights(m._seen if m._seen is not None else 0.0)  # the links' values now (a read)
+    w = m.weights(m.last_cycle if m.last_cycle is not None else 0.0)  # the links' values now (a read)
     linked = sparse.csr_matrix((np.maximum(-np.log(w), 1e-12), (m.src, m.dst)), shape=(n, n))
     free = _free_chaining(source, target, len(spots), -np.log(agent.params.map.link_init))
     out: dict = {"place_cells": len(spots), "transitions": n, "links": int(m.n_links),

@@ -726,6 +726,20 @@ def test_the_map_keeps_its_own_time_when_the_cycle_count_starts_again():
     np.testing.assert_allclose(older.weights(0), w_then)  # its time resumes at the latest use's
 
 
+def test_the_maps_last_cycle_reads_the_links_as_they_are_now():
+    """``last_cycle``: the last cycle number the map was given, so that a reader (bench/routes.py) gets the
+    links' values now without moving the map's time on."""
+    m = CognitiveMap(MapParams(link_init=0.8, reinforce=0.5, decay=0.01, link_floor=0.5))
+    assert m.last_cycle is None
+    for c, node in enumerate([0, 1, 2, 0]):
+        m.use(node, t=10 * c)
+    assert m.last_cycle == 30.0
+    now = m.weights(m.last_cycle).copy()
+    m.reversed_costs(80)  # the robot plans 50 cycles on: the reader's "now" moves with it
+    assert m.last_cycle == 80.0
+    assert (m.weights(m.last_cycle) < now).all()
+
+
 def test_reversed_costs_follow_reinforcement_and_decay():
     m = CognitiveMap(MapParams(link_init=0.8, reinforce=0.5, decay=0.01, link_floor=0.5))
     for node in (0, 1, 2, 0, 1):

@@ -268,42 +268,38 @@ def test_an_unwritable_path_is_refused_at_start_in_one_line(tmp_path, option):
     assert r.returncode == 2 and option in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
+def _recorded_and_replayed(tmp_path, cfg, cycles: int = 200):
+    """A vision daemon run as ``cfg`` configures its model (Config.model_params: the daemon's own), recorded,
+    and its replay's result."""
+    path = tmp_path / "run.mcap"
+    ft = FakeTime()
+    rec = Recorder(str(path), config=cfg.as_dict(), seed=3)
+    d = Daemon(SimBackend("one-room", seed=3, vision=True), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep,
+               recorder=rec, params=cfg.model_params())
+    assert d.agent.vision is not None
+    d.start()
+    for _ in range(cycles):
+        d.cycle()
+    d.shutdown()
+    return d, replay(str(path))
+
+
 def test_a_replay_runs_the_recorded_compass_tolerance(tmp_path):
     """[compass] tolerance_deg reaches the place cells, and a replay runs the one the recording was made with
     (with another, the recorded decisions would not come out: checked by replaying with the default)."""
     from robotd.config import CompassConfig, Config
 
-    cfg = dataclasses.replace(Config(), compass=CompassConfig(tolerance_deg=0.0))
-    path = tmp_path / "tol.mcap"
-    ft = FakeTime()
-    rec = Recorder(str(path), config=cfg.as_dict(), seed=3)
-    d = Daemon(SimBackend("one-room", seed=3, vision=True), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep,
-               recorder=rec, params=cfg.compass.model_params())
-    assert d.agent.places.p.compass_tolerance_deg == 0.0 and d.agent.vision is not None
-    d.start()
-    for _ in range(200):
-        d.cycle()
-    d.shutdown()
-    res = replay(str(path))
+    d, res = _recorded_and_replayed(tmp_path, dataclasses.replace(Config(), compass=CompassConfig(tolerance_deg=0.0)))
+    assert d.agent.places.p.compass_tolerance_deg == 0.0
     assert res["cycles"] == 200 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
 
 
 def test_a_replay_runs_the_recorded_model_table(tmp_path):
     """[model] parameters reach the daemon's model and its replay runs them from the recording's config
-    (place.recruit_after = 1 recruits more cells than the default 3: a replay without it would count fewer)."""
+    (place.recruit_after = 1 recruits more cells than the default 3: a replay without it counted 4 against 7)."""
     from robotd.config import Config
 
-    cfg = Config(model={"place.recruit_after": 1, "motivation.source_cells": True})
-    path = tmp_path / "model.mcap"
-    ft = FakeTime()
-    rec = Recorder(str(path), config=cfg.as_dict(), seed=3)
-    d = Daemon(SimBackend("one-room", seed=3, vision=True), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep,
-               recorder=rec, params=cfg.model_params())
+    d, res = _recorded_and_replayed(tmp_path, Config(model={"place.recruit_after": 1, "motivation.source_cells": True}))
     assert d.agent.params.place.recruit_after == 1 and d.agent.params.motivation.source_cells
-    d.start()
-    for _ in range(200):
-        d.cycle()
-    d.shutdown()
-    res = replay(str(path))
     assert res["cycles"] == 200 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
     assert res["max_wheel_difference"] == 0.0

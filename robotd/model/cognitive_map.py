@@ -60,6 +60,12 @@ class CognitiveMap:
         return self._clock + (max(cycle - self._seen, 0.0) if self._seen is not None else 0.0)
 
     @property
+    def last_cycle(self) -> float | None:
+        """The last cycle number the map was given (None: none yet): ``weights(last_cycle)`` reads the links'
+        values as they are now."""
+        return self._seen
+
+    @property
     def n_links(self) -> int:
         return len(self.src)
 
