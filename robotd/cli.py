@@ -15,7 +15,8 @@ from dataclasses import replace
 # matrix products are small (32 snapshots x 1,024 against a few hundred landmark neurons), and OpenBLAS's
 # extra threads busy-wait against the loop, zenoh, the camera and the experiments' worker processes.
 # Measured (bench/model.py's model step, 5,000 cells, two other jobs on the 2 cores): 48 ms -> 16.5 ms a step,
-# perception 29 -> 11.6 ms. An explicit setting in the environment wins; workers inherit it.
+# perception 29 -> 11.6 ms; on the machine alone 5.51 -> 5.14 ms. An explicit setting in the environment wins;
+# worker processes inherit it. (Set in main(), as it was until 2026-12-25, it came after numpy had loaded.)
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
