@@ -168,6 +168,23 @@ def recorded_vision(meta: dict) -> bool:
     return bool(camera["vision"] or (backend != "sim" and camera["source"]))
 
 
+def _recorded_model(path: str, cfg: dict):
+    """The model parameters the recorded daemon ran with ([model]; none before it existed), or a RecordingError
+    naming one this robotd does not have (a recording of another version: it cannot be replayed as it ran)."""
+    from .errors import UsageError
+    from .sweep import param_default, with_params
+
+    model = cfg.get("model", {})
+    if not isinstance(model, dict):
+        raise RecordingError(f"{path}: the recorded [model] is {model!r}, not a table of parameters")
+    for key in model:
+        try:
+            param_default(key, f"{path}: the recorded [model] {key}")
+        except UsageError as e:
+            raise RecordingError(f"{e}: recorded by another robotd version, it cannot be replayed as it ran") from None
+    return with_params(model)
+
+
 def replay(path: str, progress=None) -> dict:
     """Run a fresh kernel (:mod:`robotd.cycle`) on the recorded inputs; raise Divergence at the first
     different wheel command."""
@@ -177,7 +194,6 @@ def replay(path: str, progress=None) -> dict:
 
     from .config import CameraConfig, CompassConfig
     from .model.agent import BodyGeometry
-    from .sweep import with_params  # the model's parameters as recorded ([model]; none before it existed)
 
     if not os.path.isfile(path):
         raise RecordingError(f"{path}: no such recording")
@@ -205,7 +221,7 @@ def replay(path: str, progress=None) -> dict:
     camera = CameraConfig(**{k: cam[k] for k in CameraConfig.__dataclass_fields__
                              if (k.startswith("mirror_") or k == "exposure_ms") and k in cam})
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          params=camera.model_params(compass.model_params(with_params(cfg.get("model", {})))),
+                          params=camera.model_params(compass.model_params(_recorded_model(path, cfg))),
                           joystick_timeout=Cycle.cycles_for(jt, rate), mirror=camera.mirror())
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:

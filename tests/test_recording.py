@@ -11,6 +11,7 @@ from mcap.reader import make_reader
 
 from drivers.recording import read_messages
 from robotd.backends import SimBackend
+from robotd.errors import RecordingError
 from robotd.loop import Daemon
 from robotd.messages import Command, DecisionView
 from robotd.recorder import Divergence, Recorder, recover, replay
@@ -303,3 +304,22 @@ def test_a_replay_runs_the_recorded_model_table(tmp_path):
     assert d.agent.params.place.recruit_after == 1 and d.agent.params.motivation.source_cells
     assert res["cycles"] == 200 and res["summary"]["place_cells"] == d.agent.summary()["place_cells"]
     assert res["max_wheel_difference"] == 0.0
+
+
+def test_a_recording_whose_model_names_a_parameter_this_robotd_lacks_is_refused_by_name(tmp_path):
+    """A recording of another robotd version whose [model] holds a parameter this one does not have: a
+    RecordingError naming it (not a traceback from deep in the parameters' dataclasses)."""
+    from robotd.config import Config
+
+    cfg = Config().as_dict()
+    cfg["model"] = {"place.rt_of_tomorrow": 0.9}
+    path = tmp_path / "other.mcap"
+    ft = FakeTime()
+    rec = Recorder(str(path), config=cfg, seed=3)
+    d = Daemon(SimBackend("one-room", seed=3), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep, recorder=rec)
+    d.start()
+    for _ in range(3):
+        d.cycle()
+    d.shutdown()
+    with pytest.raises(RecordingError, match=r"recorded \[model\] place.rt_of_tomorrow: place has no 'rt_of_tomorrow'"):
+        replay(str(path))
