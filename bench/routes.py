@@ -14,7 +14,8 @@ what the places alone would allow. Their gap is what links the robot never made 
 A start's places: the learned spots within 0.5 m that the start sees (no wall between), or the nearest it
 sees; among their transitions, the one with the cheapest chain (the planner's choice, up to recognition).
 
-    python bench/routes.py [--world W ...] [--seeds 1] [--cycles 30000,50000] [--landmarks vision] [--json]
+    python bench/routes.py [--world W ...] [--seeds 1] [--cycles 30000,50000] [--landmarks vision]
+        [--param SECTION.FIELD=VALUE ...] [--json]
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from scipy import sparse  # noqa: E402
 from scipy.sparse import csgraph  # noqa: E402
 
 from robotd.experiments import SimRun, _lookup, _trial_specs  # noqa: E402
-from robotd.model.params import ModelParams  # noqa: E402
+from robotd.sweep import changed_params, parse_param, with_params  # noqa: E402
 
 NEAR_M = 0.5  # a start's places: learned within this of it (the places it would recognise: Fig. 2's field)
 
@@ -122,15 +123,25 @@ def main() -> None:
     ap.add_argument("--cycles", default="30000,50000", help="exploration cycles at which to probe, ascending")
     ap.add_argument("--trials", type=int, default=30, help="starts per need (the goals experiment's)")
     ap.add_argument("--landmarks", choices=("vision", "abstract"), default="vision")
+    ap.add_argument("--param", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="a model parameter other than its default, as the goals experiment's --param (repeatable)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    params = {}
+    for text in args.param:
+        key, values = parse_param(text)
+        if len(values) != 1:
+            ap.error(f"--param {text!r}: one value (a sweep is robotd experiment sweep's)")
+        params[key] = values[0]
+    mp = with_params(params)
     marks = sorted(int(c) for c in args.cycles.split(","))
-    res: dict = {"landmarks": args.landmarks, "trials": args.trials, "near_m": NEAR_M, "runs": []}
+    res: dict = {"landmarks": args.landmarks, "trials": args.trials, "near_m": NEAR_M,
+                 "params": changed_params(mp), "runs": []}
     t0 = time.perf_counter()
     for world in args.world:
         for seed in range(args.seed, args.seed + args.seeds):
             # as the goals experiment explores (robotd.experiments._explored): the same rig, seed, 5,000-cycle steps
-            run = SimRun(world, seed=seed, params=ModelParams(), vision=args.landmarks == "vision")
+            run = SimRun(world, seed=seed, params=mp, vision=args.landmarks == "vision")
             done = 0
             for mark in marks:
                 while done < mark:
