@@ -153,6 +153,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from .bus import Bus
     from .loop import Daemon
+    from .sweep import changed_params
 
     cfg = effective_config(args)
     # Where the daemon writes is checked before anything starts: a map that cannot be saved would
@@ -232,6 +233,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"robotd {cfg.robot.name}: {what} ({daemon.kernel.landmarks} landmarks); "
               f"zenoh {', '.join(cfg.zenoh.listen)}; "
               f"keys robot/{cfg.robot.name}/{{state,cmd,map,events,camera,model}}", flush=True)
+        changed = changed_params(cfg.model_params())  # (from [model], [compass] or [camera]: what runs)
+        if changed:
+            print(f"robotd {cfg.robot.name}: model parameters other than the defaults: "
+                  + ", ".join(f"{k} = {v}" for k, v in changed.items()), flush=True)
         stats = daemon.run(duration_s=args.duration)
     finally:
         bus.close()

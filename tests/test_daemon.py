@@ -123,6 +123,24 @@ def test_the_model_table_reaches_the_daemons_model(tmp_path):
     assert d.agent.params.motivation.source_cells and d.agent.params.place.recruit_after == 3
 
 
+def test_the_daemon_says_at_start_which_model_parameters_are_not_the_defaults(tmp_path):
+    """A user who set a model option sees it in the start lines (from [model] or from [compass]), and a run with
+    the defaults prints no such line."""
+    p = tmp_path / "c.toml"
+    p.write_text("[compass]\ntolerance_deg = 4\n[model.place]\nrecruit_after = 5\n")
+
+    def run(*extra):
+        return subprocess.run([sys.executable, "-m", "robotd", "run", "--duration", "0.5", "--no-status",
+                               "--landmarks", "abstract", "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", *extra],
+                              capture_output=True, text=True, timeout=60, check=True,
+                              env=dict(os.environ, PYTHONPATH=os.getcwd())).stdout
+
+    lines = [ln for ln in run("--config", str(p)).splitlines() if "other than the defaults" in ln]
+    assert len(lines) == 1 and "place.compass_tolerance_deg = 4.0" in lines[0], lines
+    assert "place.recruit_after = 5" in lines[0]
+    assert "other than the defaults" not in run()
+
+
 def test_the_command_loads_numpy_with_one_blas_thread():
     """OPENBLAS_NUM_THREADS=1 is set before numpy is first imported by the command (its BLAS reads it once, when
     it loads: set later, in main(), it was set for the workers only); a setting of the user's own wins."""
