@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from scipy import sparse  # noqa: E402
 from scipy.sparse import csgraph  # noqa: E402
 
+from robotd.errors import UsageError  # noqa: E402
 from robotd.experiments import SimRun, _lookup, _trial_specs  # noqa: E402
 from robotd.sweep import changed_params, parse_param, with_params  # noqa: E402
 
@@ -129,7 +130,10 @@ def main() -> None:
     args = ap.parse_args()
     params = {}
     for text in args.param:
-        key, values = parse_param(text)
+        try:
+            key, values = parse_param(text)
+        except UsageError as e:
+            ap.error(str(e))
         if len(values) != 1:
             ap.error(f"--param {text!r}: one value (a sweep is robotd experiment sweep's)")
         params[key] = values[0]
