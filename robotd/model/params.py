@@ -466,7 +466,10 @@ class MotivationParams:
     # 1.30 / 1.10, strict 1.18 / 1.28 / 1.12 (defaults 1.08 / 1.34 / 1.09, 1.19 / 1.30 / 1.11); four rooms: eat and
     # rest shorter (soft 1.16 / 1.34, strict 1.23 / 1.33; defaults 1.39 / 1.40, 1.40 / 1.36), drink 84 / 83 of 90 at
     # 1.57 / 1.60 (defaults 88 / 90 at 1.37 / 1.29). Met in one and two rooms, not in four: off (the defaults
-    # meet one and four rooms, not two).
+    # meet one and four rooms, not two). After the paper's 50,000 exploration cycles (section 4: "high enough to be
+    # sure that the animat has learned a complete cognitive map"; README, 2026-12-25), the three together: four rooms
+    # soft 90 / 86 / 89, strict 90 / 89 / 88 of 90 at 1.13 / 1.18 / 1.26 and 1.18 / 1.24 / 1.27; two rooms 540 of 540 at
+    # 1.11 / 1.16 / 1.12 and 1.17 / 1.18 / 1.08; one room, two seeds of three, met. Off until one room's third seed.
     source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
