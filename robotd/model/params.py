@@ -469,7 +469,8 @@ class MotivationParams:
     # meet one and four rooms, not two). After the paper's 50,000 exploration cycles (section 4: "high enough to be
     # sure that the animat has learned a complete cognitive map"; README, 2026-12-25), the three together: four rooms
     # soft 90 / 86 / 89, strict 90 / 89 / 88 of 90 at 1.13 / 1.18 / 1.26 and 1.18 / 1.24 / 1.27; two rooms 540 of 540 at
-    # 1.11 / 1.16 / 1.12 and 1.17 / 1.18 / 1.08; one room, two seeds of three, met. Off until one room's third seed.
+    # 1.11 / 1.16 / 1.12 and 1.17 / 1.18 / 1.08; one room 540 of 540 at
+    # 1.09 / 1.11 / 1.06 and 1.22 / 1.19 / 1.12: met in every world. Still off: turning it on is the next step.
     source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
