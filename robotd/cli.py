@@ -1063,17 +1063,18 @@ def build_parser() -> argparse.ArgumentParser:
     go = exp_sub.add_parser("goals", help="goal reaching after exploration: soft vs strict competition, beside a "
                                           "random-walk control")
     go.add_argument("--world", default="one-room")
-    go.add_argument("--cycles", type=_at_least(0), default=30_000,
-                    help="exploration cycles before the trials (0: a robot that never explored)")
-    go.add_argument("--trials", type=_at_least(1), default=10, help="random starts per motivation")
+    go.add_argument("--cycles", type=_at_least(0), default=50_000,
+                    help="exploration cycles before the trials (section 4's 50,000; 0: a robot that never explored)")
+    go.add_argument("--trials", type=_at_least(1), default=30, help="random starts per motivation")
     go.add_argument("--seed", type=_at_least(0), default=1)
-    go.add_argument("--seeds", type=_at_least(1), default=1,
-                    help="repeat exploration and trials for this many seeds (from --seed), pooled")
+    go.add_argument("--seeds", type=_at_least(1), default=3,
+                    help="repeat exploration and trials for this many seeds (from --seed), pooled "
+                         "(the defaults are #11's protocol: 30 starts x 3 seeds; an hour or more a world on 2 cores)")
     go.add_argument("--timeout", type=_at_least(1), default=3000, help="cycles a trial may take")
     go.add_argument("--workers", type=_at_least(1), default=None,
                     help="processes: the seeds' explorations, then each need and mode's trials (default: one per core)")
     go.add_argument("--param", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                    help="a model parameter other than its default, e.g. motivation.source_cells=true (repeatable; "
+                    help="a model parameter other than its default, e.g. motivation.source_cells=false (repeatable; "
                          "the run's records and table say which)")
     go.add_argument("--records", default=None, metavar="FILE.jsonl",
                     help="write every trial as a JSON line (as each need and mode ends), for goals-pool")

@@ -35,7 +35,7 @@ the file; ``robotd config check FILE`` prints the effective configuration.
     [ros2]                    # enabled = true: ROS 2 topics as rmw_zenoh's (robotd[ros2]); domain_id, namespace,
                               # distro = "jazzy" | "humble"; robotd then connects to the rmw_zenoh router on 7447
     [model.motivation]        # the model's parameters other than their defaults, a [model.SECTION] table each
-    source_cells = true       # (the fields of robotd/model/params.py, as `experiment --param SECTION.FIELD=V`
+    source_cells = false      # (the fields of robotd/model/params.py, as `experiment --param SECTION.FIELD=V`
                               # takes them); the ones a table above sets (the compass's tolerance, search and
                               # calibration, the camera's exposure) are refused here
 """

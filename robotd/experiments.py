@@ -373,9 +373,9 @@ def _best_direction(grid, cell, x, y) -> float | None:
 MODES = ("soft", "strict", "random")  # the paper's two competitions, and the control with planning removed
 
 
-def goals(cycles: int = 30_000, trials: int = 10, seed: int = 1, world: str = "one-room",
+def goals(cycles: int = 50_000, trials: int = 30, seed: int = 1, world: str = "one-room",
           timeout: int = 3000, out=sys.stderr, params: ModelParams | None = None, landmarks: str = "vision",
-          seeds: int = 1, workers: int | None = None, records: str | None = None) -> dict:
+          seeds: int = 3, workers: int | None = None, records: str | None = None) -> dict:
     """Explore, then for each motivation reach its source from random starts: soft competition, strict
     competition, and a random-walk control (the same learned agent, planning removed: it explores until it
     happens on the source, where it stops like the others). ``seeds`` repeats the whole (exploration and

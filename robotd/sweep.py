@@ -175,7 +175,7 @@ def run_job(job: Job) -> dict:
         from .experiments import goals
 
         figures = goal_figures(goals(job.cycles, job.trials, job.seed, job.world, out=io.StringIO(), params=mp,
-                                     landmarks=job.landmarks, workers=1))  # a sweep's job is one process
+                                     landmarks=job.landmarks, seeds=1, workers=1))  # a sweep's job is one process
     else:
         raise UsageError(f"--experiment {job.experiment!r}: one of {EXPERIMENTS}")
     return {"job": job.name, "experiment": job.experiment, "world": job.world, "params": dict(job.params),

@@ -111,16 +111,16 @@ def test_the_compass_calibration_is_on_by_default_and_the_config_turns_it_off(tm
 def test_the_model_table_reaches_the_daemons_model(tmp_path):
     """[model.SECTION] sets the model's parameters the daemon runs, beside the tables that set some of them."""
     p = tmp_path / "c.toml"
-    p.write_text("[compass]\ntolerance_deg = 4\n[model.motivation]\nsource_cells = true\n"
-                 "[model.map]\nmax_jump_m = 2.5\n[model.place]\nrecruit_after = 3\n")
+    p.write_text("[compass]\ntolerance_deg = 4\n[model.motivation]\nsource_cells = false\n"
+                 "[model.map]\nmax_jump_m = 1.5\n[model.place]\nrecruit_after = 3\n")
     cfg = C.load(p)
-    assert cfg.model == {"map.max_jump_m": 2.5, "motivation.source_cells": True, "place.recruit_after": 3}
+    assert cfg.model == {"map.max_jump_m": 1.5, "motivation.source_cells": False, "place.recruit_after": 3}
     mp = cfg.model_params()
-    assert mp.motivation.source_cells and mp.map.max_jump_m == 2.5 and mp.place.recruit_after == 3
+    assert not mp.motivation.source_cells and mp.map.max_jump_m == 1.5 and mp.place.recruit_after == 3
     assert mp.place.compass_tolerance_deg == 4.0
     assert C.Config().model_params() == C.Config().camera.model_params(C.Config().compass.model_params())
     d = Daemon(SimBackend("one-room", seed=0), rate_hz=20, seed=0, params=mp)
-    assert d.agent.params.motivation.source_cells and d.agent.params.place.recruit_after == 3
+    assert not d.agent.params.motivation.source_cells and d.agent.params.place.recruit_after == 3
 
 
 def test_the_daemon_says_at_start_which_model_parameters_are_not_the_defaults(tmp_path):

@@ -245,7 +245,7 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
 
     small = {"cycles": 1000, "trials": 2, "timeout": 150, "landmarks": "abstract", "workers": 1}
     both = goals(**small, seeds=2, records=str(tmp_path / "both.jsonl"))
-    alone = goals(**small, seed=2, records=str(tmp_path / "s2.jsonl"))
+    alone = goals(**small, seed=2, seeds=1, records=str(tmp_path / "s2.jsonl"))
     lines = (tmp_path / "both.jsonl").read_text().splitlines()
     assert len(lines) == 2 * 2 * 3 * 3  # seeds x starts x needs x modes, one line a trial
     (tmp_path / "s1.jsonl").write_text("\n".join(ln for ln in lines if json.loads(ln)["seed"] == 1) + "\n")
@@ -291,9 +291,9 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     with pytest.raises(ValueError, match=r"other.jsonl:1: .*world 'two-rooms' vs 'one-room'"):
         pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "other.jsonl")])
     assert json.loads(lines[0])["params"] == {}  # the defaults: nothing changed
-    optioned = json.loads(lines[0]) | {"params": {"motivation.source_cells": True}, "seed": 9}  # another model
+    optioned = json.loads(lines[0]) | {"params": {"motivation.source_cells": False}, "seed": 9}  # another model
     (tmp_path / "optioned.jsonl").write_text(json.dumps(optioned) + "\n")
-    with pytest.raises(ValueError, match=r"optioned.jsonl:1: .*params \{'motivation.source_cells': True\} vs \{\}"):
+    with pytest.raises(ValueError, match=r"optioned.jsonl:1: .*params \{'motivation.source_cells': False\} vs \{\}"):
         pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "optioned.jsonl")])
     older = {k: v for k, v in json.loads(lines[0]).items() if k != "params"} | {"seed": 9}  # kept before params
     (tmp_path / "older.jsonl").write_text(json.dumps(older) + "\n")
@@ -330,12 +330,12 @@ def test_goals_takes_the_model_s_options_by_name_and_records_them(tmp_path):
     base = [sys.executable, "-m", "robotd", "experiment", "goals", "--landmarks", "abstract", "--cycles", "600",
             "--trials", "1", "--timeout", "100", "--workers", "1"]
     rec = tmp_path / "opt.jsonl"
-    r = subprocess.run([*base, "--param", "motivation.source_cells=true", "--param", "map.max_jump_m=2.5",
+    r = subprocess.run([*base, "--param", "motivation.source_cells=false", "--param", "map.max_jump_m=1.5",
                         "--records", str(rec)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    assert "changed from the defaults: map.max_jump_m = 2.5, motivation.source_cells = True" in r.stdout
+    assert "changed from the defaults: map.max_jump_m = 1.5, motivation.source_cells = False" in r.stdout
     kept = [json.loads(ln) for ln in rec.read_text().splitlines()]
-    assert kept and all(k["params"] == {"map.max_jump_m": 2.5, "motivation.source_cells": True} for k in kept)
+    assert kept and all(k["params"] == {"map.max_jump_m": 1.5, "motivation.source_cells": False} for k in kept)
     for bad, said in (("map.max_jump_m=-1", "map.max_jump_m=-1.0"), ("place.rt=0.9,0.95", "one value here"),
                       ("motivation.nope=1", "has no 'nope'")):
         r = subprocess.run([*base, "--param", bad], capture_output=True, text=True, timeout=60)

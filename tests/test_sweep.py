@@ -34,7 +34,7 @@ def test_parameters_are_read_as_their_fields_type_and_refused_by_name():
     assert S.parse_param("place.recruit_after=1,3") == ("place.recruit_after", [1, 3])
     assert S.with_params({"place.rt": 0.95, "field.tau": 7.0}).place.rt == 0.95
     # what a run records of its model: the values given, and nothing at its default
-    given = {"field.tau": 7.0, "motivation.source_cells": True, "place.rt": 0.95}
+    given = {"field.tau": 7.0, "motivation.source_cells": False, "place.rt": 0.95}
     assert S.changed_params(S.with_params(given)) == given and S.changed_params(S.with_params({})) == {}
     assert S.changed_params(S.with_params({"place.rt": S.ModelParams().place.rt})) == {}
     for bad, says in (("place.rt", "section.field=value"), ("plac.rt=1", "no parameter section"),

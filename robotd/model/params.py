@@ -423,16 +423,16 @@ class MapParams:
     decay: float = 1e-5  # chosen: per cycle, an unused link relaxes towards link_floor (lazily, exactly)
     link_floor: float = 0.5
     max_neighbours: int = 16  # the N of the M x N transition store (grows if a place ever needs more)
-    max_jump_m: float = 0.0  # 0: off (measured on one seed). A place that wins farther than this from where it was
-    # learned, by the movement integrated since the last place entered (look_alike_gate.py), is a look-alike: not
-    # entered, and while learning a new place is learned there instead. 2.5 m when on: twice the largest distance
-    # measured for a place rightly entered (two rooms, vision, seed 1, the gate watching only: 1.28 m, 99 % within
-    # 1.06 m; a place field from images is ~0.5 m and the robot enters it anywhere on its edge); 1.5 m was measured
-    # too tight (166 cells against 144, 25 "look-alikes" at 1.5-2.1 m, all rightful). The look-alikes traced were 5 m
-    # off. With source_cells (seed 1, 30,000 cycles), without -> with 2.5 m: two rooms 144 -> 145 cells, transitions
-    # between places learned more than 2 m apart 2 of 553 (40 -> 4 -> 41, 5.1 m each) -> none of 563 (1.43 m at
-    # most); one room 64 cells with it (a transition's places 0.53 m apart, median; 1.37 m at most). Goals: README
-    # (the protocol with source_cells and source_homing in every world: see source_cells; off).
+    max_jump_m: float = 2.5  # on (0: off; measured with source_cells). A place that wins farther than this from where
+    # it was learned, by the movement integrated since the last place entered (look_alike_gate.py), is a look-alike: not
+    # entered, and while learning a new place is learned there instead. 2.5 m: twice the largest distance measured for a
+    # place rightly entered (two rooms, vision, seed 1, the gate watching only: 1.28 m, 99 % within 1.06 m; a place
+    # field from images is ~0.5 m and the robot enters it anywhere on its edge); 1.5 m was measured too tight (166 cells
+    # against 144, 25 "look-alikes" at 1.5-2.1 m, all rightful). The look-alikes traced were 5 m off. With source_cells
+    # (seed 1, 30,000 cycles), without -> with 2.5 m: two rooms 144 -> 145 cells, transitions between places learned
+    # more than 2 m apart 2 of 553 (40 -> 4 -> 41, 5.1 m each) -> none of 563 (1.43 m at most); one room 64 cells with
+    # it (a transition's places 0.53 m apart, median; 1.37 m at most). Goals: README (the protocol with source_cells and
+    # source_homing in every world: see source_cells; on with them).
 
 
 @dataclass(frozen=True)
@@ -442,7 +442,7 @@ class MotivationParams:
     rise: float = 0.05  # chosen: satisfaction gained per cycle on the matching source
     threshold: float = 0.3  # chosen: below this the motivation triggers and its source becomes the goal
     sated: float = 0.95  # chosen: goal-directed behaviour ends when the need is this satisfied
-    source_cells: bool = False  # measured on one seed, off: a source gets a place cell of its own, learned from the
+    source_cells: bool = True  # measured, on: a source gets a place cell of its own, learned from the
     # view on it the first time the robot stands on it and no cell learned on it is at RT (section 5: "the robot has to
     # reach a place allowing to satisfy this need. Hence this place becomes the goal to reach"). Without it the source,
     # a disc of 0.25 m, lies somewhere in a place learned wherever the robot happened to recruit one (from images ~0.5 m
@@ -470,8 +470,9 @@ class MotivationParams:
     # sure that the animat has learned a complete cognitive map"; README, 2026-12-25), the three together: four rooms
     # soft 90 / 86 / 89, strict 90 / 89 / 88 of 90 at 1.13 / 1.18 / 1.26 and 1.18 / 1.24 / 1.27; two rooms 540 of 540 at
     # 1.11 / 1.16 / 1.12 and 1.17 / 1.18 / 1.08; one room 540 of 540 at
-    # 1.09 / 1.11 / 1.06 and 1.22 / 1.19 / 1.12: met in every world. Still off: turning it on is the next step.
-    source_homing: bool = False  # (with source_cells) in a cell learned on the active need's source, the robot homes
+    # 1.09 / 1.11 / 1.06 and 1.22 / 1.19 / 1.12: met in every world, so on (with source_homing and the gate) since
+    # 2026-12-25; the goals experiment explores 50,000 cycles by default for the same reason.
+    source_homing: bool = True  # (with source_cells) in a cell learned on the active need's source, the robot homes
     # on that cell's view (homing.py: the landmarks' azimuths then and now) instead of following a transition out of
     # it: section 5 makes the source's place the goal and leaves open how the disc is found inside it. Traced without
     # it (README, "A place of its own for each source"): strict follows a linked transition from one of the source's
@@ -479,7 +480,7 @@ class MotivationParams:
     # with source_cells, trials without -> with; path/geodesic, last metre): soft drink 1.82 (1.7 m) -> 1.60 (0.8 m),
     # rest 1.45 -> 1.35, strict rest 1.87 (2.8 m, 28 of 30 reached) -> 1.43 (0.8 m, 30 of 30), drink 1.37 -> 1.43,
     # eat unchanged; every last metre 0.7-0.9 m with it (0.75 m is the straight line). The protocol in two rooms with
-    # source_cells and the gate, and in one and four rooms: see source_cells. Off.
+    # source_cells and the gate, and in one and four rooms: see source_cells. On.
     homing_max_shift_deg: float = 45.0  # chosen: a landmark further than this from its learned azimuth is a
     # look-alike for homing; from 0.5 m (a place field from images) a landmark 1 m away shifts by at most ~30 deg
     homing_min_pairs: int = 3  # chosen: fewer shared landmarks than this give no direction (two leave it ambiguous)
