@@ -184,7 +184,10 @@ class Daemon:
             self.recorder.tap(self.backend.base.link)  # raw serial TX/RX, for the replay:// mock
         what = self.backend.connect(on_retry=self._start_retry)
         if self.recorder is not None:
-            self.recorder.run_started(self.kernel.landmarks, getattr(self.backend, "PROBE_CYCLES", 0))
+            from .sweep import all_params  # (every parameter: a replay runs this model after a default changes)
+
+            self.recorder.run_started(self.kernel.landmarks, getattr(self.backend, "PROBE_CYCLES", 0),
+                                      all_params(self.kernel.agent.params))
         self.event("started", backend=what, landmarks=self.kernel.landmarks)
         link_s = getattr(self.backend, "link_s_per_cycle", 0.0)
         if link_s > 0.8 * self.period:  # the line alone needs (almost) the whole period: say so now, and why

@@ -72,10 +72,14 @@ class Recorder:
                                          "schema_version": M.SCHEMA_VERSION,
                                          "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
 
-    def run_started(self, landmarks: str, link_probe_cycles: int = 0) -> None:
-        """What the daemon runs (written at its start): replay builds the same model from it, and sends the
-        same start-up requests (``link_probe_cycles`` timed cycles after the handshake)."""
-        self.log.add_metadata("robotd.run", {"landmarks": landmarks, "link_probe_cycles": str(link_probe_cycles)})
+    def run_started(self, landmarks: str, link_probe_cycles: int = 0, model_params: dict | None = None) -> None:
+        """What the daemon runs (written at its start): replay builds the same model from it (``model_params``:
+        every parameter, :func:`robotd.sweep.all_params`), and sends the same start-up requests
+        (``link_probe_cycles`` timed cycles after the handshake)."""
+        run: dict[str, object] = {"landmarks": landmarks, "link_probe_cycles": str(link_probe_cycles)}
+        if model_params is not None:
+            run["model_params"] = json.dumps(model_params)
+        self.log.add_metadata("robotd.run", run)
 
     def tap(self, link) -> None:
         record_link(link, self.log)
@@ -168,21 +172,35 @@ def recorded_vision(meta: dict) -> bool:
     return bool(camera["vision"] or (backend != "sim" and camera["source"]))
 
 
-def _recorded_model(path: str, cfg: dict):
-    """The model parameters the recorded daemon ran with ([model]; none before it existed), or a RecordingError
-    naming one this robotd does not have (a recording of another version: it cannot be replayed as it ran)."""
+# The defaults a recording that does not keep its whole model (made before 2026-12-25) ran with, where they
+# have changed since: the three options #11's goals met with, off until then (robotd/model/params.py).
+FORMER_DEFAULTS = {"map.max_jump_m": 0.0, "motivation.source_cells": False, "motivation.source_homing": False}
+
+
+def _recorded_model(path: str, cfg: dict, meta: dict | None = None):
+    """The model parameters the recorded daemon ran with: every one of them where the recording keeps them
+    (``model_params``), else its [model] table (none before it existed) over the defaults of its time
+    (FORMER_DEFAULTS); a RecordingError naming one this robotd does not have (a recording of another version:
+    it cannot be replayed as it ran)."""
     from .errors import UsageError
     from .sweep import param_default, with_params
 
-    model = cfg.get("model", {})
+    meta = meta or {}
+    if "model_params" in meta:
+        try:
+            model, what = json.loads(meta["model_params"]), "model parameters"
+        except ValueError as e:
+            raise RecordingError(f"{path}: the recorded model parameters are not JSON ({e})") from None
+    else:
+        model, what = cfg.get("model", {}), "[model]"
     if not isinstance(model, dict):
-        raise RecordingError(f"{path}: the recorded [model] is {model!r}, not a table of parameters")
+        raise RecordingError(f"{path}: the recorded {what} is {model!r}, not a table of parameters")
     for key in model:
         try:
-            param_default(key, f"{path}: the recorded [model] {key}")
+            param_default(key, f"{path}: the recorded {what} {key}")
         except UsageError as e:
             raise RecordingError(f"{e}: recorded by another robotd version, it cannot be replayed as it ran") from None
-    return with_params(model)
+    return with_params(model if "model_params" in meta else {**FORMER_DEFAULTS, **model})
 
 
 def replay(path: str, progress=None) -> dict:
@@ -221,7 +239,7 @@ def replay(path: str, progress=None) -> dict:
     camera = CameraConfig(**{k: cam[k] for k in CameraConfig.__dataclass_fields__
                              if (k.startswith("mirror_") or k == "exposure_ms") and k in cam})
     kernel = Cycle.create(BodyGeometry.of(prof), seed=meta["seed"], vision=recorded_vision(meta),
-                          params=camera.model_params(compass.model_params(_recorded_model(path, cfg))),
+                          params=camera.model_params(compass.model_params(_recorded_model(path, cfg, meta))),
                           joystick_timeout=Cycle.cycles_for(jt, rate), mirror=camera.mirror())
     if model is not None:
         with tempfile.NamedTemporaryFile(suffix=".npz") as tmp:

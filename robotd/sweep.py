@@ -80,23 +80,32 @@ def with_params(values: dict) -> ModelParams:
     for key, v in values.items():
         section, name = key.split(".")
         attr = "field_" if section == "field" else section
+        if isinstance(getattr(getattr(mp, attr), name), tuple) and isinstance(v, list):
+            v = tuple(v)  # (a tuple field read back from JSON)
         mp = replace(mp, **{attr: replace(getattr(mp, attr), **{name: v})})
     return mp
+
+
+def _flat(mp: ModelParams) -> dict:
+    out: dict = {}
+    for f in fields(mp):
+        sub = getattr(mp, f.name)
+        if hasattr(sub, "__dataclass_fields__"):
+            out.update({f"{f.name.rstrip('_')}.{g.name}": getattr(sub, g.name) for g in fields(sub)})
+    return out
 
 
 def changed_params(mp: ModelParams) -> dict:
     """``{section.field: value}`` of ``mp``'s parameters that differ from the defaults (what :func:`with_params`
     was given): the record of which model a run used."""
-    out: dict = {}
-    default = ModelParams()
-    for f in fields(mp):
-        sub, ref = getattr(mp, f.name), getattr(default, f.name)
-        if not hasattr(sub, "__dataclass_fields__"):
-            continue
-        for g in fields(sub):
-            if getattr(sub, g.name) != getattr(ref, g.name):
-                out[f"{f.name.rstrip('_')}.{g.name}"] = getattr(sub, g.name)
-    return dict(sorted(out.items()))
+    default = _flat(ModelParams())
+    return dict(sorted((k, v) for k, v in _flat(mp).items() if v != default[k]))
+
+
+def all_params(mp: ModelParams) -> dict:
+    """Every parameter of ``mp`` as ``{section.field: value}`` (tuples as lists, for JSON; :func:`with_params`
+    takes it back): what a recording keeps, so a replay runs the model it ran even after a default changes."""
+    return dict(sorted((k, list(v) if isinstance(v, tuple) else v) for k, v in _flat(mp).items()))
 
 
 @dataclass(frozen=True)

@@ -311,11 +311,15 @@ def test_a_recording_whose_model_names_a_parameter_this_robotd_lacks_is_refused_
     RecordingError naming it (not a traceback from deep in the parameters' dataclasses)."""
     from robotd.config import Config
 
+    class KeepingTheTableOnly(Recorder):  # (as robotd wrote recordings before they kept every parameter)
+        def run_started(self, landmarks, link_probe_cycles=0, model_params=None):
+            super().run_started(landmarks, link_probe_cycles)
+
     cfg = Config().as_dict()
     cfg["model"] = {"place.rt_of_tomorrow": 0.9}
     path = tmp_path / "other.mcap"
     ft = FakeTime()
-    rec = Recorder(str(path), config=cfg, seed=3)
+    rec = KeepingTheTableOnly(str(path), config=cfg, seed=3)
     d = Daemon(SimBackend("one-room", seed=3), rate_hz=20, seed=3, clock=ft.clock, sleep=ft.sleep, recorder=rec)
     d.start()
     for _ in range(3):
@@ -323,3 +327,30 @@ def test_a_recording_whose_model_names_a_parameter_this_robotd_lacks_is_refused_
     d.shutdown()
     with pytest.raises(RecordingError, match=r"recorded \[model\] place.rt_of_tomorrow: place has no 'rt_of_tomorrow'"):
         replay(str(path))
+
+
+def test_a_recording_keeps_every_model_parameter_and_one_made_before_runs_the_defaults_of_its_time(tmp_path):
+    """The daemon's recording keeps its whole model (a replay runs it after a default changes); a recording that
+    keeps only its [model] table (made before 2026-12-25) is replayed with the defaults it ran with then
+    (recorder.FORMER_DEFAULTS), under what its table set; a damaged parameter list is refused by name."""
+    from robotd.config import Config
+    from robotd.model.params import ModelParams
+    from robotd.recorder import FORMER_DEFAULTS, _metadata_and_attachment, _recorded_model
+    from robotd.sweep import all_params, with_params
+
+    path = tmp_path / "run.mcap"
+    d = record_sim(path, 20)
+    meta, _ = _metadata_and_attachment(str(path))
+    assert __import__("json").loads(meta["model_params"]) == all_params(d.agent.params)
+    assert _recorded_model(str(path), meta["config"], meta) == d.agent.params
+    assert replay(str(path))["cycles"] == 20
+    cfg = Config().as_dict()
+    before = _recorded_model("old.mcap", cfg, {})  # (the options on today were off then)
+    assert before == with_params(FORMER_DEFAULTS) and before != ModelParams()
+    assert not before.motivation.source_cells and before.map.max_jump_m == 0.0
+    cfg["model"] = {"motivation.source_cells": True}
+    assert _recorded_model("old.mcap", cfg, {}).motivation.source_cells
+    with pytest.raises(RecordingError, match=r"old.mcap: the recorded model parameters are not JSON"):
+        _recorded_model("old.mcap", cfg, {"model_params": "{cut"})
+    with pytest.raises(RecordingError, match=r"the recorded model parameters place.nope: place has no 'nope'"):
+        _recorded_model("old.mcap", cfg, {"model_params": '{"place.nope": 1}'})
