@@ -146,7 +146,7 @@ def _job(args):
         if cycle % 10_000 == 0:
             print(f"  {world} ({args[1]} animats): {cycle}/{args[2]} cycles", file=sys.stderr, flush=True)
 
-    return explore_world(*args[:6], progress=progress, curve_every=args[6])
+    return explore_world(*args[:6], progress=progress, curve_every=args[6], params=args[7])
 
 
 _COST = {"four-rooms": 3, "two-rooms": 2, "one-room": 1}  # rough relative run times: longest first
@@ -159,7 +159,8 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
     """Table 1: ``animats`` robots a world explore for ``cycles`` (the agent's own random exploration, through
     the daemon's cycle kernel); nbp, nbt and their ratio per world (mean and std over the animats) beside the
     paper's. With ``curve_every``, the same every that many cycles (``curve``: the convergence of the ratio)."""
-    place = replace((params or ModelParams()).place, rt=rt)
+    mp = params or ModelParams()  # (every parameter reaches the animats, not only the place cells')
+    place = replace(mp.place, rt=rt)
     workers = workers or min(len(worlds), os.cpu_count() or 1)
     t0 = time.perf_counter()
     results: dict[str, dict] = {}
@@ -167,14 +168,14 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
     # better than three (the largest world alone would otherwise set the wall-clock time).
     split = 2 if workers > 1 and animats >= 4 else 1
     chunks = [animats // split + (1 if i < animats % split else 0) for i in range(split)]
-    jobs = [(w, n, cycles, place, seed + 100 * i + j, run, curve_every)
+    jobs = [(w, n, cycles, place, seed + 100 * i + j, run, curve_every, mp)
             for i, w in enumerate(worlds) for j, n in enumerate(chunks)]
     jobs.sort(key=lambda j: -_COST.get(j[0], 2) * j[1])
     parts: dict[str, list[dict]] = {w: [] for w in worlds}
     if workers == 1:
         for j in jobs:
             parts[j[0]].append(explore_world(*j[:6], progress=lambda w, c: print(f"  {w}: {c}/{cycles}", file=out),
-                                             curve_every=curve_every))
+                                             curve_every=curve_every, params=mp))
     else:
         with local_pool(workers) as pool:
             futures = [pool.submit(_job, j) for j in jobs]

@@ -30,6 +30,23 @@ def test_table1_is_reproducible_for_a_seed():
     assert a["worlds"]["one-room"]["nbt"] == b["worlds"]["one-room"]["nbt"]
 
 
+def test_table1_runs_the_model_it_is_given_whole_in_one_process_or_several():
+    """Every parameter given reaches the animats (not only the place cells'): the agent's own exploration speed
+    changes the counts, and the table's animats are explore_world's with those parameters (a sweep's job)."""
+    from robotd.experiments import explore_world
+    from robotd.sweep import with_params
+
+    fast = with_params({"field.speed": 0.5})
+    small = {"animats": 2, "cycles": 600, "worlds": ("one-room",), "seed": 4, "run": ABSTRACT}
+    base, quick = table1(workers=1, **small), table1(workers=1, params=fast, **small)
+    assert quick["worlds"]["one-room"]["nbp"] != base["worlds"]["one-room"]["nbp"]
+    pooled = table1(workers=2, params=fast, **small)["worlds"]["one-room"]
+    keys = ("nbp", "nbt", "nbp_std")
+    assert [pooled[k] for k in keys] == [quick["worlds"]["one-room"][k] for k in keys]
+    job = explore_world("one-room", 2, 600, fast.place, 4, run=ABSTRACT, params=fast)  # (rt: the default's)
+    assert quick["worlds"]["one-room"]["nbp"] == pytest.approx(float(np.mean(job["nbp"])))
+
+
 def test_experiment_cli_table1_json_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1", "--animats", "2", "--cycles", "200",
                         "--workers", "1", "--json", "--landmarks", "abstract"], capture_output=True, text=True,
