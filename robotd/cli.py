@@ -788,8 +788,12 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"table1: --curve-every {args.curve_every} is more than --cycles {args.cycles}: "
                              "the curve would have no point")
         every = args.curve_every if args.curve else 0
+        if any(p.partition("=")[0].strip() == "place.rt" for p in args.param):
+            raise UsageError("table1: --param place.rt: the threshold is --rt (several: --rt 0.95,0.97,0.98)")
+        mp = _model_options(args.param, args.landmarks)
         results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed, workers=args.workers,
-                             run=ex.ExplorationRun(landmarks=args.landmarks), curve_every=every) for rt in args.rt]
+                             run=ex.ExplorationRun(landmarks=args.landmarks), curve_every=every, params=mp)
+                   for rt in args.rt]
         if args.out:
             base, ext = os.path.splitext(args.out)
             for r in results:
@@ -829,7 +833,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         noise = R.Perturbation.parse(args.noise)
         noise.check_mode(args.landmarks)
         res = R.recognition(world=args.world, landmarks=args.landmarks, cycles=args.cycles, seed=args.seed,
-                            noise=noise, poses=args.poses,
+                            noise=noise, poses=args.poses, params=_model_options(args.param, args.landmarks),
                             progress=lambda c, n: print(f"  {c}/{args.cycles} cycles: {n} place cells",
                                                         file=sys.stderr, flush=True))
         print(json.dumps(res, default=float) if args.json else R.format_recognition(res))
@@ -1158,6 +1162,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=_at_least(1), default=None, help="local processes (default: one per core)")
     sw.add_argument("--json", action="store_true", help="print the summary as JSON")
     sw.set_defaults(func=cmd_sweep)
+    for sp in (t1, rc):
+        sp.add_argument("--param", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                        help="a model parameter other than its default, e.g. map.max_jump_m=0 (repeatable; "
+                             "the output says which)")
     for sp in (t1, go, fg, rc, pf, lt, lk, sw):
         sp.add_argument("--landmarks", default="vision", choices=list(LANDMARK_MODES),
                         help="vision (default: rendered camera frames through the vision stage) or abstract "

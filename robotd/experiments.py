@@ -209,8 +209,11 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
                                "ratio_std": float((nbt / nbp).std())})
             rows[w]["curve"] = points
     ratios = [rows[w]["ratio"] for w in worlds]
+    from .sweep import changed_params
+
+    given = changed_params(replace(mp, place=replace(mp.place, rt=ModelParams().place.rt)))  # (rt: its own key)
     return {"animats": animats, "cycles": cycles, "rt": rt, "seed": seed, "workers": workers,
-            "run": run.__dict__,
+            "run": run.__dict__, "params": given,
             # the place-cell rule the animats ran (abstract landmarks: their window and the paper's frame rule)
             "place": (place.for_abstract_landmarks() if run.landmarks == "abstract" else place).__dict__,
             "worlds": rows,
@@ -221,6 +224,8 @@ def format_table1(res: dict) -> str:
     lines = [f"Table 1 ({res['run']['landmarks']} landmarks) — {res['animats']} animats x {res['cycles']} cycles, "
              f"RT = {res['rt']}, "
              f"{res['seconds']:.1f} s on {res['workers']} process(es)",
+             *([f"model parameters changed from the defaults: "
+                f"{', '.join(f'{k} = {v}' for k, v in res['params'].items())}"] if res.get("params") else []),
              f"{'world':<11} {'nbp (std)':>16} {'paper':>8} {'nbt (std)':>18} {'paper':>8} "
              f"{'ratio (std)':>14} {'paper':>6} {'vs paper':>9}"]
     for w, r in res["worlds"].items():

@@ -312,8 +312,11 @@ def recognition(world: str = "one-room", landmarks: str = "vision", cycles: int 
     rig, traj, half = explore(world, vision, cycles, seed, noise, params, progress)
     agent = rig.kernels[0].agent
     n = int(agent.places.count[0])
+    from .sweep import changed_params
+
     out = {"world": world, "landmarks": landmarks, "cycles": cycles, "seed": seed, "noise": asdict(noise),
-           "place_cells": n, "transitions": int(agent.transitions.count[0]),
+           "params": changed_params(params or ModelParams()), "place_cells": n,
+           "transitions": int(agent.transitions.count[0]),
            "landmark_neurons": agent.vision.n if agent.vision is not None else agent.abstract.n}
     out.update(saturation(np.asarray(rig.recruited_at), traj, half, rig.sim.world.free_cells(0.05)))
     out.update(measure(rig, traj, seed, poses=poses))
@@ -334,6 +337,8 @@ def format_recognition(r: dict) -> str:
     d = r["p_by_distance_cm"]
     lines = [f"recognition in {r['world']} ({r['landmarks']} landmarks), {r['cycles']} exploration cycles, "
              f"seed {r['seed']}, {r['seconds']:.0f} s",
+             *([f"  model parameters changed from the defaults: "
+                f"{', '.join(f'{k} = {v}' for k, v in r['params'].items())}"] if r.get("params") else []),
              f"  place cells {r['place_cells']} "
              f"({100 * r['second_half_recruited']:.1f}% recruited in the second half), "
              f"transitions {r['transitions']}, landmark neurons {r['landmark_neurons']}",

@@ -47,6 +47,31 @@ def test_table1_runs_the_model_it_is_given_whole_in_one_process_or_several():
     assert quick["worlds"]["one-room"]["nbp"] == pytest.approx(float(np.mean(job["nbp"])))
 
 
+def test_table1_and_recognition_take_the_model_s_options_by_name_and_say_them():
+    """``--param SECTION.FIELD=VALUE`` on table1 and recognition: the run's model, in the table's header and in
+    its JSON (a run with the defaults names none); place.rt is table1's --rt, and a bad one is refused."""
+    base = [sys.executable, "-m", "robotd", "experiment"]
+    small = ["--landmarks", "abstract", "--cycles", "300"]
+    r = subprocess.run([*base, "table1", *small, "--animats", "1", "--workers", "1", "--param", "field.speed=0.5"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "model parameters changed from the defaults: field.speed = 0.5" in r.stdout, r.stderr
+    plain = subprocess.run([*base, "table1", *small, "--animats", "1", "--workers", "1", "--json"],
+                           capture_output=True, text=True, timeout=120)
+    fast = subprocess.run([*base, "table1", *small, "--animats", "1", "--workers", "1", "--json",
+                           "--param", "field.speed=0.5"], capture_output=True, text=True, timeout=120)
+    a, b = json.loads(plain.stdout), json.loads(fast.stdout)
+    assert a["params"] == {} and b["params"] == {"field.speed": 0.5}
+    assert a["worlds"]["one-room"]["nbp"] != b["worlds"]["one-room"]["nbp"]  # (the animats ran it)
+    r = subprocess.run([*base, "recognition", *small, "--poses", "4", "--json", "--param", "map.max_jump_m=0"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["params"] == {"map.max_jump_m": 0.0}
+    for sub, bad, said in (("table1", "place.rt=0.95", "the threshold is --rt"),
+                           ("recognition", "map.nope=1", "has no 'nope'")):
+        r = subprocess.run([*base, sub, *small, "--param", bad], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
 def test_experiment_cli_table1_json_and_figures(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1", "--animats", "2", "--cycles", "200",
                         "--workers", "1", "--json", "--landmarks", "abstract"], capture_output=True, text=True,
