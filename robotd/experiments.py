@@ -399,7 +399,7 @@ def goals(cycles: int = 50_000, trials: int = 30, seed: int = 1, world: str = "o
     stopped part way keeps the trials done); :func:`robotd.goal_records.pool_goal_records` pools such files of
     runs made apart (other seeds, another day) into this same table."""
     from .goal_records import code_version
-    from .sweep import changed_params
+    from .sweep import changed_params, model_fingerprint
 
     vision = landmarks == "vision"
     t0 = time.perf_counter()
@@ -409,7 +409,7 @@ def goals(cycles: int = 50_000, trials: int = 30, seed: int = 1, world: str = "o
     workers = workers or os.cpu_count() or 1
     changed = changed_params(params or ModelParams())  # (the model's options: only runs of one model pool)
     header = {"world": world, "landmarks": landmarks, "exploration_cycles": cycles, "timeout_cycles": timeout,
-              "params": changed, "code": code_version()}
+              "params": changed, "model": model_fingerprint(params or ModelParams()), "code": code_version()}
     sink = open(records, "w", encoding="utf-8") if records else None  # noqa: SIM115 (closed below)
 
     def keep(s: int, cells: int, kind: str, mode: str, recs: list[dict]) -> None:

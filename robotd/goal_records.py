@@ -48,6 +48,35 @@ def code_version(root=None) -> str:
 
 RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles", "params")  # what pooled records share
 OPTIONAL: dict[str, dict] = {"params": {}}  # (records made before the model's options were recorded: the defaults')
+
+
+def record_model(rec: dict) -> str:
+    """The fingerprint of the model a record's run used (:func:`robotd.sweep.model_fingerprint`): kept in records
+    since 2026-12-25; before, their ``params`` (changed from the defaults of that day) over the defaults of before
+    (sweep.FORMER_DEFAULTS), so a kept run of the options then and a run of today's defaults are one model."""
+    if "model" in rec:
+        return str(rec["model"])
+    from .sweep import FORMER_DEFAULTS, model_fingerprint, with_params
+
+    params = rec.get("params", {})
+    try:
+        return model_fingerprint(with_params({**FORMER_DEFAULTS, **params}))
+    except (AttributeError, TypeError, ValueError):  # (a parameter this robotd does not have: a model of its own)
+        return "params " + json.dumps(params, sort_keys=True, default=str)
+
+
+def record_params(rec: dict) -> dict:
+    """A record's model parameters changed from today's defaults (its ``params`` name those changed from the
+    defaults of its day: before 2026-12-25, :data:`robotd.sweep.FORMER_DEFAULTS`)."""
+    params = rec.get("params", {})
+    if "model" in rec:
+        return params
+    from .sweep import FORMER_DEFAULTS, changed_params, with_params
+
+    try:
+        return changed_params(with_params({**FORMER_DEFAULTS, **params}))
+    except (AttributeError, TypeError, ValueError):
+        return params
 TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached", "path_over_geodesic",
                 "heading_errors", "collisions")
 
@@ -99,13 +128,15 @@ def pool_goal_records(paths: list[str]) -> dict:
                 if missing:
                     raise KeyError(", ".join(missing))
                 key = (int(rec["seed"]), str(rec["motivation"]), str(rec["mode"]), int(rec["start"]))
-                shared = tuple(rec[k] for k in RECORD_KEYS)
+                shared = (*(rec[k] for k in RECORD_KEYS if k != "params"), record_model(rec))
                 _check_trial(rec)
             except (ValueError, KeyError, TypeError) as e:
                 raise ValueError(f"{path}:{n}: not a goal trial record ({type(e).__name__}: {e})") from None
             if rows and shared != rows[0][1]:
-                what = ", ".join(f"{k} {a!r} vs {b!r}" for k, a, b in zip(RECORD_KEYS, shared, rows[0][1], strict=True)
-                                 if a != b)
+                what = ", ".join(f"{k} {a!r} vs {b!r}" for k, a, b in zip(
+                    RECORD_KEYS, (*shared[:-1], record_params(rec)), (*rows[0][1][:-1], record_params(rows[0][2])),
+                    strict=True)
+                    if a != b) or f"model {shared[-1]} vs {rows[0][1][-1]}"
                 raise ValueError(f"{path}:{n}: a trial of another experiment than {where[rows[0][0]]}'s ({what}): "
                                  "only runs of one world, landmarks, model parameters, exploration and timeout "
                                  "pool")
@@ -123,7 +154,8 @@ def pool_goal_records(paths: list[str]) -> dict:
                              f"in {where[(s, kind, mode, rec['start'])]}: not one run (another version of the model?)")
     starts = {(k[0], k[1], k[2]) for k in where}
     per = [sum(1 for k in where if k[:3] == sk) for sk in starts]
-    res: dict = dict(zip(RECORD_KEYS, rows[0][1], strict=True))
+    res: dict = {k: rows[0][2][k] for k in RECORD_KEYS}
+    res["params"], res["model"] = record_params(rows[0][2]), rows[0][1][-1]  # (changed from today's defaults)
     res.update({"trials": max(per), "seeds": sorted(cells), "motivations": {}, "pooled_from": list(paths)})
     from .experiments import _soft_vs_strict, summarise_trials
 

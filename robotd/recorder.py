@@ -39,6 +39,7 @@ from . import messages as M
 from .cycle import Cycle, Readings
 from .errors import RecordingError
 from .messages import Command
+from .sweep import FORMER_DEFAULTS  # (what a recording without its whole model ran with: _recorded_model)
 
 COMPRESSED_IMAGE = {
     "type": "object", "title": "foxglove.CompressedImage",
@@ -172,9 +173,6 @@ def recorded_vision(meta: dict) -> bool:
     return bool(camera["vision"] or (backend != "sim" and camera["source"]))
 
 
-# The defaults a recording that does not keep its whole model (made before 2026-12-25) ran with, where they
-# have changed since: the three options #11's goals met with, off until then (robotd/model/params.py).
-FORMER_DEFAULTS = {"map.max_jump_m": 0.0, "motivation.source_cells": False, "motivation.source_homing": False}
 
 
 def _recorded_model(path: str, cfg: dict, meta: dict | None = None):

@@ -102,6 +102,19 @@ def changed_params(mp: ModelParams) -> dict:
     return dict(sorted((k, v) for k, v in _flat(mp).items() if v != default[k]))
 
 
+# The defaults of before 2026-12-25 where they have changed since: the three options #11's goals met with, off until
+# then (robotd/model/params.py). A recording or goal record that does not keep its whole model was made with these.
+FORMER_DEFAULTS = {"map.max_jump_m": 0.0, "motivation.source_cells": False, "motivation.source_homing": False}
+
+
+def model_fingerprint(mp: ModelParams) -> str:
+    """Twelve hex digits naming every parameter of ``mp`` (:func:`all_params`): two runs of one model share it
+    whatever the defaults were on the day each was made."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(all_params(mp), sort_keys=True).encode()).hexdigest()[:12]
+
+
 def all_params(mp: ModelParams) -> dict:
     """Every parameter of ``mp`` as ``{section.field: value}`` (tuples as lists, for JSON; :func:`with_params`
     takes it back): what a recording keeps, so a replay runs the model it ran even after a default changes."""

@@ -333,13 +333,34 @@ def test_goal_records_of_runs_made_apart_pool_into_one_table(tmp_path):
     with pytest.raises(ValueError, match=r"other.jsonl:1: .*world 'two-rooms' vs 'one-room'"):
         pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "other.jsonl")])
     assert json.loads(lines[0])["params"] == {}  # the defaults: nothing changed
-    optioned = json.loads(lines[0]) | {"params": {"motivation.source_cells": False}, "seed": 9}  # another model
+    from robotd.sweep import model_fingerprint, with_params
+
+    assert json.loads(lines[0])["model"] == model_fingerprint(with_params({}))  # (every record names its model)
+    optioned = json.loads(lines[0]) | {"params": {"motivation.source_cells": False}, "seed": 9,  # another model
+                                       "model": model_fingerprint(with_params({"motivation.source_cells": False}))}
     (tmp_path / "optioned.jsonl").write_text(json.dumps(optioned) + "\n")
     with pytest.raises(ValueError, match=r"optioned.jsonl:1: .*params \{'motivation.source_cells': False\} vs \{\}"):
         pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "optioned.jsonl")])
-    older = {k: v for k, v in json.loads(lines[0]).items() if k != "params"} | {"seed": 9}  # kept before params
+    # a record kept before records named their whole model (no "model"): its params are over the defaults of
+    # before 2026-12-25, so a run of the three options then is today's default model, and one of the defaults then
+    # is another
+    then = {k: v for k, v in json.loads(lines[0]).items() if k != "model"}
+    options = then | {"seed": 9, "params": {"map.max_jump_m": 2.5, "motivation.source_cells": True,
+                                           "motivation.source_homing": True}}
+    (tmp_path / "options-then.jsonl").write_text(json.dumps(options) + "\n")
+    assert pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "options-then.jsonl")])["seeds"] == [2, 9]
+    from robotd.sweep import FORMER_DEFAULTS  # the table names what differs from today's defaults
+
+    assert pool_goal_records([str(tmp_path / "options-then.jsonl")])["params"] == {}
+    (tmp_path / "defaults-then.jsonl").write_text(json.dumps(then | {"seed": 9}) + "\n")
+    said = r"params \{'map.max_jump_m': 0.0, 'motivation.source_cells': False, 'motivation.source_homing': False\}"
+    with pytest.raises(ValueError, match=r"defaults-then.jsonl:1: .*" + said + r" vs \{\}"):
+        pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "defaults-then.jsonl")])
+    older = {k: v for k, v in then.items() if k != "params"} | {"seed": 8}  # kept before params: the defaults then
     (tmp_path / "older.jsonl").write_text(json.dumps(older) + "\n")
-    assert pool_goal_records([str(tmp_path / "s2.jsonl"), str(tmp_path / "older.jsonl")])["seeds"] == [2, 9]
+    both_then = [str(tmp_path / "defaults-then.jsonl"), str(tmp_path / "older.jsonl")]
+    assert pool_goal_records(both_then)["seeds"] == [8, 9]
+    assert pool_goal_records(both_then)["params"] == FORMER_DEFAULTS
     (tmp_path / "cut.jsonl").write_text(lines[0][: len(lines[0]) // 2] + "\n")
     with pytest.raises(ValueError, match=r"cut.jsonl:1: not a goal trial record"):
         pool_goal_records([str(tmp_path / "cut.jsonl")])
