@@ -48,6 +48,8 @@ def code_version(root=None) -> str:
 
 RECORD_KEYS = ("world", "landmarks", "exploration_cycles", "timeout_cycles", "params")  # what pooled records share
 OPTIONAL: dict[str, dict] = {"params": {}}  # (records made before the model's options were recorded: the defaults')
+TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached", "path_over_geodesic",
+                "heading_errors", "collisions")
 
 
 def record_model(rec: dict) -> str:
@@ -77,8 +79,6 @@ def record_params(rec: dict) -> dict:
         return changed_params(with_params({**FORMER_DEFAULTS, **params}))
     except (AttributeError, TypeError, ValueError):
         return params
-TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached", "path_over_geodesic",
-                "heading_errors", "collisions")
 
 
 def _check_trial(rec: dict) -> None:

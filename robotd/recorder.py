@@ -173,8 +173,6 @@ def recorded_vision(meta: dict) -> bool:
     return bool(camera["vision"] or (backend != "sim" and camera["source"]))
 
 
-
-
 def _recorded_model(path: str, cfg: dict, meta: dict | None = None):
     """The model parameters the recorded daemon ran with: every one of them where the recording keeps them
     (``model_params``), else its [model] table (none before it existed) over the defaults of its time
