@@ -332,7 +332,7 @@ def test_a_recording_whose_model_names_a_parameter_this_robotd_lacks_is_refused_
 def test_a_recording_keeps_every_model_parameter_and_one_made_before_runs_the_defaults_of_its_time(tmp_path):
     """The daemon's recording keeps its whole model (a replay runs it after a default changes); a recording that
     keeps only its [model] table (made before 2026-12-25) is replayed with the defaults it ran with then
-    (recorder.FORMER_DEFAULTS), under what its table set; a damaged parameter list is refused by name."""
+    (sweep.FORMER_DEFAULTS), under what its table set; a damaged parameter list is refused by name."""
     from robotd.config import Config
     from robotd.model.params import ModelParams
     from robotd.recorder import FORMER_DEFAULTS, _metadata_and_attachment, _recorded_model
