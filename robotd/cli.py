@@ -788,7 +788,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"table1: --curve-every {args.curve_every} is more than --cycles {args.cycles}: "
                              "the curve would have no point")
         every = args.curve_every if args.curve else 0
-        if any(p.partition("=")[0].strip() == "place.rt" for p in args.param):
+        from .sweep import parse_param
+
+        if any(parse_param(p)[0] == "place.rt" for p in args.param):
             raise UsageError("table1: --param place.rt: the threshold is --rt (several: --rt 0.95,0.97,0.98)")
         mp = _model_options(args.param, args.landmarks)
         results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed, workers=args.workers,

@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .model.params import ModelParams, PlaceParams
+from .sweep import changed_line
 
 PAPER_TABLE1 = {  # Table 1: nbp (std), nbt (std), ratio (std)
     "one-room": (133.8, 2.85, 735.8, 19.80, 5.49, 0.06),
@@ -224,8 +225,7 @@ def format_table1(res: dict) -> str:
     lines = [f"Table 1 ({res['run']['landmarks']} landmarks) — {res['animats']} animats x {res['cycles']} cycles, "
              f"RT = {res['rt']}, "
              f"{res['seconds']:.1f} s on {res['workers']} process(es)",
-             *([f"model parameters changed from the defaults: "
-                f"{', '.join(f'{k} = {v}' for k, v in res['params'].items())}"] if res.get("params") else []),
+             *changed_line(res.get("params", {})),
              f"{'world':<11} {'nbp (std)':>16} {'paper':>8} {'nbt (std)':>18} {'paper':>8} "
              f"{'ratio (std)':>14} {'paper':>6} {'vs paper':>9}"]
     for w, r in res["worlds"].items():
@@ -648,8 +648,7 @@ def format_goals(res: dict) -> str:
                 f"pooled from {len(res.get('pooled_from', []))} record file(s), seeds {', '.join(map(str, seeds))}"
                 + ("" if len(res.get("code_versions", [])) < 2 else
                    f" (made by {len(res['code_versions'])} versions of the code: {', '.join(res['code_versions'])})")),
-             *([f"model parameters changed from the defaults: "
-                f"{', '.join(f'{k} = {v}' for k, v in res['params'].items())}"] if res.get("params") else []),
+             *changed_line(res.get("params", {})),
              "random = the same learned agent with planning removed (a random walk that stops on the source"
              + ("; its path does not depend on what it sees: no frames are rendered for it)"
                 if res.get("landmarks") == "vision" else ")"),

@@ -52,33 +52,37 @@ TRIAL_FIELDS = ("seed", "place_cells", "motivation", "mode", "start", "reached",
                 "heading_errors", "collisions")
 
 
+def _model_then(rec: dict):
+    """The model of a record without ``model`` (kept before 2026-12-25): its ``params`` over the defaults of its
+    day (:func:`robotd.sweep.params_then`); None when it names a parameter this robotd does not have."""
+    from .sweep import params_then
+
+    try:
+        return params_then(rec.get("params", {}))
+    except (AttributeError, TypeError, ValueError):
+        return None
+
+
 def record_model(rec: dict) -> str:
-    """The fingerprint of the model a record's run used (:func:`robotd.sweep.model_fingerprint`): kept in records
-    since 2026-12-25; before, their ``params`` (changed from the defaults of that day) over the defaults of before
-    (sweep.FORMER_DEFAULTS), so a kept run of the options then and a run of today's defaults are one model."""
+    """The fingerprint of the model a record's run used (:func:`robotd.sweep.model_fingerprint`; kept in records
+    since 2026-12-25): a kept run of the three options then and a run of today's defaults are one model."""
+    from .sweep import model_fingerprint
+
     if "model" in rec:
         return str(rec["model"])
-    from .sweep import FORMER_DEFAULTS, model_fingerprint, with_params
-
-    params = rec.get("params", {})
-    try:
-        return model_fingerprint(with_params({**FORMER_DEFAULTS, **params}))
-    except (AttributeError, TypeError, ValueError):  # (a parameter this robotd does not have: a model of its own)
-        return "params " + json.dumps(params, sort_keys=True, default=str)
+    mp = _model_then(rec)
+    if mp is None:  # (a model of its own)
+        return "params " + json.dumps(rec.get("params", {}), sort_keys=True, default=str)
+    return model_fingerprint(mp)
 
 
 def record_params(rec: dict) -> dict:
-    """A record's model parameters changed from today's defaults (its ``params`` name those changed from the
-    defaults of its day: before 2026-12-25, :data:`robotd.sweep.FORMER_DEFAULTS`)."""
-    params = rec.get("params", {})
-    if "model" in rec:
-        return params
-    from .sweep import FORMER_DEFAULTS, changed_params, with_params
+    """A record's model parameters changed from today's defaults (a record kept before 2026-12-25 names those
+    changed from the defaults of its day)."""
+    from .sweep import changed_params
 
-    try:
-        return changed_params(with_params({**FORMER_DEFAULTS, **params}))
-    except (AttributeError, TypeError, ValueError):
-        return params
+    mp = None if "model" in rec else _model_then(rec)
+    return rec.get("params", {}) if mp is None else changed_params(mp)
 
 
 def _check_trial(rec: dict) -> None:

@@ -37,6 +37,7 @@ import numpy as np
 from .model.agent import Observation
 from .model.params import ModelParams
 from .model.places import best_guess
+from .sweep import changed_line
 
 
 @dataclass(frozen=True)
@@ -337,8 +338,7 @@ def format_recognition(r: dict) -> str:
     d = r["p_by_distance_cm"]
     lines = [f"recognition in {r['world']} ({r['landmarks']} landmarks), {r['cycles']} exploration cycles, "
              f"seed {r['seed']}, {r['seconds']:.0f} s",
-             *([f"  model parameters changed from the defaults: "
-                f"{', '.join(f'{k} = {v}' for k, v in r['params'].items())}"] if r.get("params") else []),
+             *changed_line(r.get("params", {}), "  "),
              f"  place cells {r['place_cells']} "
              f"({100 * r['second_half_recruited']:.1f}% recruited in the second half), "
              f"transitions {r['transitions']}, landmark neurons {r['landmark_neurons']}",

@@ -39,7 +39,6 @@ from . import messages as M
 from .cycle import Cycle, Readings
 from .errors import RecordingError
 from .messages import Command
-from .sweep import FORMER_DEFAULTS  # (what a recording without its whole model ran with: _recorded_model)
 
 COMPRESSED_IMAGE = {
     "type": "object", "title": "foxglove.CompressedImage",
@@ -176,10 +175,10 @@ def recorded_vision(meta: dict) -> bool:
 def _recorded_model(path: str, cfg: dict, meta: dict | None = None):
     """The model parameters the recorded daemon ran with: every one of them where the recording keeps them
     (``model_params``), else its [model] table (none before it existed) over the defaults of its time
-    (FORMER_DEFAULTS); a RecordingError naming one this robotd does not have (a recording of another version:
+    (sweep.FORMER_DEFAULTS); a RecordingError naming one this robotd does not have (a recording of another version:
     it cannot be replayed as it ran)."""
     from .errors import UsageError
-    from .sweep import param_default, with_params
+    from .sweep import param_default, params_then, with_params
 
     meta = meta or {}
     if "model_params" in meta:
@@ -196,7 +195,7 @@ def _recorded_model(path: str, cfg: dict, meta: dict | None = None):
             param_default(key, f"{path}: the recorded {what} {key}")
         except UsageError as e:
             raise RecordingError(f"{e}: recorded by another robotd version, it cannot be replayed as it ran") from None
-    return with_params(model if "model_params" in meta else {**FORMER_DEFAULTS, **model})
+    return with_params(model) if "model_params" in meta else params_then(model)
 
 
 def replay(path: str, progress=None) -> dict:

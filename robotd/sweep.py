@@ -107,6 +107,19 @@ def changed_params(mp: ModelParams) -> dict:
 FORMER_DEFAULTS = {"map.max_jump_m": 0.0, "motivation.source_cells": False, "motivation.source_homing": False}
 
 
+def params_then(values: dict) -> ModelParams:
+    """The model of a record or recording made before 2026-12-25, which keeps only the parameters changed from the
+    defaults of its day (``values``): those over FORMER_DEFAULTS."""
+    return with_params({**FORMER_DEFAULTS, **values})
+
+
+def changed_line(params: dict, indent: str = "") -> list[str]:
+    """The table header's line naming the parameters a run changed from the defaults (none: no line)."""
+    if not params:
+        return []
+    return [f"{indent}model parameters changed from the defaults: {', '.join(f'{k} = {v}' for k, v in params.items())}"]
+
+
 def model_fingerprint(mp: ModelParams) -> str:
     """Twelve hex digits naming every parameter of ``mp`` (:func:`all_params`): two runs of one model share it
     whatever the defaults were on the day each was made."""

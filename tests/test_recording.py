@@ -335,8 +335,8 @@ def test_a_recording_keeps_every_model_parameter_and_one_made_before_runs_the_de
     (sweep.FORMER_DEFAULTS), under what its table set; a damaged parameter list is refused by name."""
     from robotd.config import Config
     from robotd.model.params import ModelParams
-    from robotd.recorder import FORMER_DEFAULTS, _metadata_and_attachment, _recorded_model
-    from robotd.sweep import all_params, with_params
+    from robotd.recorder import _metadata_and_attachment, _recorded_model
+    from robotd.sweep import FORMER_DEFAULTS, all_params, with_params
 
     path = tmp_path / "run.mcap"
     d = record_sim(path, 20)
