@@ -8,7 +8,8 @@
   graph (goal <= 1.2x) vs the literal iterative diffusion;
 - the neural field: one control cycle (settle_steps updates) of 360 neurons;
 - the whole model step in vision mode (perception + place cells + transitions + field) with 5,000 place cells
-  (goal: <= 5 ms median);
+  (goal: <= 5 ms median), with the ~180 landmark neurons of 500 frames and with the 4,096 of the cap (a map of
+  5,000 cells learns that many: each snapshot is matched against every neuron);
 - place recognition on textured panoramas (the simulator's photo style): one place cell learned per reference
   panorama, queries from other positions and headings; peer: an ORB matcher (500 features, Hamming ratio test,
   the reference with most good matches) on the same images (goal: at least as accurate, >= 10x faster).
@@ -37,7 +38,7 @@ from common import OrbPeer, best_cell  # noqa: E402
 from scipy.sparse import csgraph  # noqa: E402
 
 from robotd.model.field import NeuralField  # noqa: E402
-from robotd.model.params import PlaceParams  # noqa: E402
+from robotd.model.params import PlaceParams, VisionParams  # noqa: E402
 from robotd.model.places import PlaceCells  # noqa: E402
 from robotd.model.planner import diffuse_literal, goal_activity  # noqa: E402
 from robotd.model.vision import LandmarkVision  # noqa: E402
@@ -181,7 +182,7 @@ def bench_field(repeats: int) -> dict:
     return {"neurons": f.p.n, "updates_per_cycle": f.p.settle_steps, "cycle_us": 1e6 * cycle}
 
 
-def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
+def bench_model_step(repeats: int, n_cells: int = 5000, vocabulary: int = 0) -> dict:
     """Agent.step on camera frames, learning off, with ``n_cells`` place cells: 500 learned from frames at
     random spots and headings of one room (the compass reading the frame's heading, as the simulator's), the rest
     places elsewhere, copies of those with their landmark identities shuffled (the same sparsity and azimuths,
@@ -190,7 +191,14 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
     azimuths turned: a compass erring at random, which the search beyond the compass tolerance,
     PlaceParams.compass_search_deg, turned back for most frames: 3.6 ms for the place cells against 1.35 with
     the search off. 5,000 cells all learned from frames of the one room, 7 cm apart, every view near hundreds of
-    them: 6.4 / 5.3 ms.) The place cells' time is also given with that search off."""
+    them: 6.4 / 5.3 ms.) The place cells' time is also given with that search off.
+
+    ``vocabulary``: landmark neurons beyond those the 500 frames teach (~180), up to this many: the prototypes
+    of the places elsewhere, each a learned prototype with its 1,024 components shuffled (a binarised view's
+    statistics, no view of this room), and the places elsewhere drawing their landmarks from all of them. A map
+    of 5,000 cells has that many: the four rooms learn 973 neurons with their 283 cells in 50,000 cycles, and a
+    space of 5,000 cells would reach the cap, ``VisionParams.max_landmarks``. Every snapshot is matched against
+    every neuron (section 2's competition), so perception grows with the vocabulary, not with the cells."""
     from firmware_protocol.profiles import KOALA
     from robotd.model.agent import Agent, BodyGeometry, Observation
 
@@ -209,9 +217,17 @@ def bench_model_step(repeats: int, n_cells: int = 5000) -> dict:
         agent.places.learn_cell(*view)
     pc = agent.places
     n = agent.vision.n
+    vocab = max(n, vocabulary)
+    if vocab > n:
+        st = agent.vision.state()
+        src = st["prototypes"][rng.integers(n, size=vocab - n)]
+        extra = np.take_along_axis(src, rng.random(src.shape).argsort(axis=1), axis=1)  # shuffled components
+        agent.vision.load_state({**st, "prototypes": np.vstack([st["prototypes"], extra]),
+                                 "uses": np.concatenate([st["uses"], np.ones(vocab - n, np.int64)])})
+        pc.grow_landmarks(vocab)
     while pc.count[0] < n_cells:
         k = int(rng.integers(500))
-        ids = rng.permutation(n)
+        ids = rng.permutation(n) if vocab == n else rng.choice(vocab, n, replace=False)
         L, th = np.zeros(pc.n_landmarks), np.zeros(pc.n_landmarks)
         L[ids], th[ids] = pc.omega[0, k, :n].astype(float), pc.theta[0, k, :n]
         pc.learn_cell(L, th)
@@ -321,7 +337,9 @@ def main() -> int:
                       f"OpenCV {cv2.__version__}, numpy {np.__version__}",
            "perception": bench_perception(a.repeats), "place_cells": bench_places(a.repeats),
            "planning": bench_planning(a.repeats), "field": bench_field(a.repeats),
-           "model_step": bench_model_step(a.repeats), "recognition": bench_recognition(a.repeats)}
+           "model_step": bench_model_step(a.repeats),
+           "model_step_full_vocabulary": bench_model_step(a.repeats, vocabulary=VisionParams().max_landmarks),
+           "recognition": bench_recognition(a.repeats)}
     if a.json:
         print(json.dumps(res))
         return 0
@@ -349,6 +367,10 @@ def main() -> int:
     print(f"    place cells over its {ms['views']} frames: {ms['place_cells_all_views_ms']:.2f} ms a frame, "
           f"{ms['views_turned']} read turned; the search beyond the compass "
           f"tolerance off: {ms['place_cells_all_views_no_search_ms']:.2f} ms")
+    mv = res["model_step_full_vocabulary"]
+    print(f"    with {mv['landmark_neurons']} landmark neurons (the cap; a map of 5,000 cells learns that many): "
+          f"{mv['step_ms_median']:6.2f} ms median; perception {mv['perception_ms']:.2f} ms, place cells "
+          f"{mv['place_cells_all_views_ms']:.2f} ms a frame")
     print(f"  place recognition, {rc['references']} reference panoramas, {rc['queries']} queries 5-25 cm away, "
           f"random headings:")
     print(f"    ours: {100 * rc['ours_accuracy']:5.1f}% right, {rc['ours_ms']:6.2f} ms a query")
