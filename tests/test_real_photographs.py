@@ -17,12 +17,11 @@ import zlib
 import cv2
 import numpy as np
 import pytest
+import skimage.data as skimage_data  # (a dependency: the simulator's textures are its photographs)
+import skimage.io as skimage_io
 
 from robotd.model.places import PlaceCells
 from robotd.model.vision import LandmarkVision
-
-skimage_io = pytest.importorskip("skimage.io")
-skimage_data = pytest.importorskip("skimage.data")
 
 WIDTH, HEIGHT = 1500, 240  # the unwrapped panorama a photograph check passes
 ELSEWHERE = ("coffee.png", "chelsea.png", "astronaut.png", "rocket.jpg")
