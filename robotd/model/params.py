@@ -37,7 +37,12 @@ class MirrorParams:
 class VisionParams:
     pano_width: int = 1500  # section 2: a 1500 x 240 panorama unwrapped from the 640 x 480 image
     pano_height: int = 240
-    n_focal: int = 32  # section 2: 32 (landmark, azimuth) pairs per panorama
+    n_focal: int = 32  # section 2: 32 (landmark, azimuth) pairs per panorama. Section 2 also calls the number a
+    # balance between robustness and speed ("taking a greater number is enough to guarantee the robustness"):
+    # measured with 64 (recognition --cycles 10000, one room, seed 1; 32 -> 64, 2026-12-25): 54 -> 75 cells, the
+    # same winner at two headings 75 -> 79.5 %, recognised 100 -> 98 %, P 50 cm away 0.925 -> 0.865 (smaller
+    # fields), the person in view (--noise occluder=1) 107 -> 132 cells, x1.98 -> x1.76 of the clean run: no
+    # nearer the goal (x1.5), more cells. Kept at the paper's 32
     snapshot: int = 32  # 32 x 32 local views, log-polar
     dog_sigma: tuple[float, float] = (3.0, 6.0)  # chosen: curvature points of the low-resolution gradient image,
     # in full-resolution pixels with sub-pixel peaks (at half resolution focal points sat on a 2-pixel grid, so a
