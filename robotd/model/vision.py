@@ -114,32 +114,16 @@ class LandmarkVision:
         fine = cv2.sepFilter2D(grad, cv2.CV_32F, self._fine_kernel, self._fine_kernel)
         small = cv2.pyrDown(g)  # its 5-tap kernel is a Gaussian of sigma ~1.1 (full-resolution pixels)
         wide = _blur(small, math.sqrt(max(s2 * s2 - 1.1 ** 2, 0.25)) / 2)
-        dog = fine
-        dog -= cv2.resize(wide, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_LINEAR)
-        # A peak is the maximum of its k x k square (peaks are min_separation apart), looked for only where a
-        # snapshot fits (rows half .. height - half) and outside the padding (which repeats the other end):
-        # the dilation reads that band and the k // 2 pixels around it, the same maxima as over the whole
-        # image at a fraction of the pixels
-        k = 2 * p.min_separation_px - 1
-        half, reach, (h, wp) = p.snapshot // 2, k // 2, grad.shape
-        w = wp - 2 * self._pad
-        r0, c0 = max(0, half - reach), max(0, self._pad - reach)  # the band, and the inner part's place in it
-        band = dog[r0: min(h, h - half + reach), c0: min(wp, self._pad + w + reach)]
-        if getattr(self, "_peak_kernel", np.zeros((0, 0))).shape[0] != k:
-            self._peak_kernel = np.ones((k, k), np.uint8)
-        ir, ic = (slice(half - r0, h - half - r0), slice(self._pad - c0, self._pad + w - c0))
-        inner = band[ir, ic]
-        # (OpenCV's comparisons and its scan for non-zero pixels, row by row as np.flatnonzero: the same points
-        # in the same order, at half numpy's time on these strided views)
-        peaks = cv2.compare(inner, cv2.dilate(band, self._peak_kernel)[ir, ic], cv2.CMP_GE)
-        cv2.bitwise_and(peaks, cv2.compare(inner, 0.0, cv2.CMP_GT), dst=peaks)
-        if exclude is not None and exclude.shape == (h, w):
-            keep = self._kept[:, self._pad: self._pad + w] if exclude is getattr(self, "_excluded", None) else \
-                cv2.bitwise_not(exclude.view(np.uint8) * np.uint8(255))
-            cv2.bitwise_and(peaks, keep[half: h - half], dst=peaks)
-        found = cv2.findNonZero(peaks)
-        found = np.zeros((0, 2), np.intp) if found is None else found.reshape(-1, 2).astype(np.intp)
-        rows, cols = found[:, 1] + half, found[:, 0] + self._pad  # (in the padded gradient image)
+        dog = fine - cv2.resize(wide, (g.shape[1], g.shape[0]), interpolation=cv2.INTER_LINEAR)
+        k = 2 * p.min_separation_px - 1  # a peak is the maximum of its k x k square: peaks are min_separation apart
+        peaks = (dog >= cv2.dilate(dog, np.ones((k, k), np.uint8))) & (dog > 0)
+        half = p.snapshot // 2
+        peaks[:half], peaks[-half:] = False, False  # a snapshot needs room above and below
+        w = grad.shape[1] - 2 * self._pad
+        peaks[:, : self._pad], peaks[:, self._pad + w:] = False, False  # the padding repeats the other end
+        if exclude is not None and exclude.shape == (grad.shape[0], w):
+            peaks[:, self._pad: self._pad + w] &= ~exclude
+        rows, cols = np.divmod(np.flatnonzero(peaks), peaks.shape[1])  # (flat indices: ten times np.nonzero's speed)
         resp = dog[rows, cols]
         rank: np.ndarray = resp
         if p.contrast_norm_px > 0 and len(resp):
