@@ -639,7 +639,7 @@ def cmd_photos(args: argparse.Namespace) -> int:
 
     # the model as configured, less the camera's exposure (a photograph is a still)
     res = P.check(photos, images, params=cfg.compass.model_params(with_params(cfg.model)), mirror=cfg.camera.mirror(),
-                  frames=args.frames, orb=not args.no_orb, equirect=args.equirect)
+                  frames=args.frames, orb=not args.no_orb, equirect=args.equirect, mirrored=args.mirrored)
     res["manifest"] = args.manifest
     if args.out:
         if not args.out.lower().endswith(".png"):
@@ -1018,6 +1018,8 @@ def build_parser() -> argparse.ArgumentParser:
     ph.add_argument("--equirect", action="store_true", help="the images are full 360 x 180 equirectangular ones "
                                                             "(a 360-degree camera's export): the band from 25 "
                                                             "degrees above to 35 below the horizon is cut out")
+    ph.add_argument("--mirrored", action="store_true", help="the panoramas run counter-clockwise (left to right is "
+                                                            "a turn to the left): flipped before the check")
     ph.add_argument("--no-orb", action="store_true", help="without the ORB matcher beside (faster)")
     ph.add_argument("-v", "--verbose", action="store_true", help="one line a query")
     ph.add_argument("--out", default=None, metavar="PLAN.png", help="also draw the check: references, queries "

@@ -169,9 +169,13 @@ def _grey(img: np.ndarray) -> np.ndarray:
 
 
 def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | None = None,
-          mirror: MirrorParams | None = None, frames: bool = False, orb: bool = True, equirect: bool = False) -> dict:
+          mirror: MirrorParams | None = None, frames: bool = False, orb: bool = True, equirect: bool = False,
+          mirrored: bool = False) -> dict:
     """One place cell per reference, then every query answered: per query and in all (see the module).
-    ``equirect``: the images are full equirectangular ones, cut to the panorama's band first (``equirect_band``)."""
+    ``equirect``: the images are full equirectangular ones, cut to the panorama's band first (``equirect_band``).
+    ``mirrored``: the panoramas run counter-clockwise (left to right is a turn to the left, as some unwrapping
+    tools write them; frames are unwrapped first): each is flipped left to right before the check. The model's
+    columns run clockwise, so a mirrored set's azimuths disagree by twice the turn between two photographs."""
     if frames and equirect:
         raise UsageError("photos: images are circular camera frames or equirectangular ones, not both")
     if equirect:
@@ -184,6 +188,14 @@ def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | N
         images = cut
     mp = params or ModelParams()
     vision = LandmarkVision(mp.vision, mirror)
+    if mirrored:
+        flipped = []
+        for p, im in zip(photos, images, strict=True):
+            try:
+                flipped.append(np.ascontiguousarray((vision.unwrap(im) if frames else im)[:, ::-1]))
+            except ValueError as e:
+                raise UsageError(f"line {p.line}: {p.path}: {e}") from None
+        images, frames = flipped, False
     refs = [(p, im) for p, im in zip(photos, images, strict=True) if p.role == "ref"]
     queries = [(p, im) for p, im in zip(photos, images, strict=True) if p.role == "query"]
     cells = PlaceCells(0, mp.place)

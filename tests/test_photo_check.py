@@ -177,3 +177,31 @@ def test_a_file_that_is_no_image_or_too_small_is_named(tmp_path, capsys):
     _write(m, [["b.png", 0, 0, 0, "ref"], ["c.png", 1, 0, 0, "ref"], ["c.png", 1, 0, 0, "query"]])
     code, _, err = _run(["photos", str(m)], capsys)
     assert code == 2 and "line 2" in err and "too small" in err
+
+
+def test_mirrored_panoramas_are_flipped_back_and_read_as_they_are_lose_the_places(tmp_path, capsys):
+    """Panoramas whose columns run counter-clockwise (left to right a turn to the left, as some unwrapping tools
+    write them): read as they are, two photographs' azimuths disagree by twice the turn between them and the
+    places are lost; with --mirrored they are flipped back first and recognised as the panoramas as rendered."""
+    manifest, truth = _shoot(tmp_path, develop=lambda img: np.ascontiguousarray(img[:, ::-1]))
+    code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb"], capsys)
+    assert code == 0
+    as_they_are = json.loads(out)["summary"]
+    code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb", "--mirrored"], capsys)
+    assert code == 0
+    flipped = json.loads(out)
+    assert flipped["summary"]["right"] >= 5 / 6 and flipped["summary"]["at_rt"] >= 5 / 6
+    assert {r["file"]: r["nearest_ref"] for r in flipped["rows"]} == truth
+    assert as_they_are["at_rt"] <= 2 / 6 < flipped["summary"]["at_rt"]
+
+
+def test_mirrored_circular_frames_are_unwrapped_then_flipped(tmp_path, capsys):
+    manifest, _ = _shoot(tmp_path, frames=True, develop=lambda img: np.ascontiguousarray(img[:, ::-1]))
+    code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb", "--frames"], capsys)
+    assert code == 0
+    as_they_are = json.loads(out)["summary"]
+    code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb", "--frames", "--mirrored"], capsys)
+    assert code == 0
+    flipped = json.loads(out)["summary"]
+    assert flipped["right"] >= 5 / 6 and flipped["at_rt"] >= 5 / 6
+    assert as_they_are["at_rt"] <= 2 / 6
