@@ -107,6 +107,44 @@ def test_bad_model_files_get_clear_errors_and_change_nothing(explored, tmp_path)
         assert agent.summary() == before
 
 
+def test_a_model_file_of_format_1_with_dense_place_matrices_loads_as_its_pairs(explored, tmp_path):
+    """Format 2 keeps the place cells as their learned (cell, landmark, azimuth) pairs; a file of format 1 (the
+    dense cell x landmark matrices) loads to the same cells, and both give the same decisions."""
+    import json
+
+    new = tmp_path / "new.npz"
+    explored.agent.save(new)
+    header, arrays = read(new)
+    assert header["version"] == 2 and "places/omega" not in arrays
+    pc = explored.agent.places
+    k, nl = int(pc.count[0]), pc.n_landmarks
+    assert arrays["places/shape"].tolist() == [k, nl]
+    assert len(arrays["places/pair_cell"]) == int(pc.omega[0, :k].sum()) < k * nl
+    dense = {"places/omega": pc.omega[0, :k].copy(), "places/theta": pc.theta[0, :k].copy(),
+             "places/length": pc.length[0, :k].copy()}
+    old_arrays = {n: v for n, v in arrays.items() if not n.startswith("places/")} | dense
+    old = tmp_path / "old.npz"
+    np.savez(old, header=np.frombuffer(json.dumps(header | {"version": 1, "arrays": sorted(old_arrays)}).encode(),
+                                       np.uint8), **old_arrays)
+    a, b = SimRun("one-room", seed=2).agent, SimRun("one-room", seed=2).agent
+    a.load(new)
+    b.load(old)
+    assert np.array_equal(a.places.omega[0, :k], b.places.omega[0, :k])
+    assert np.array_equal(a.places.theta[0, :k], b.places.theta[0, :k])
+    obs = record_observations(SimRun("one-room", seed=6), 200)
+    assert decisions(a, obs) == decisions(b, obs)
+    # pairs that do not fit the cells they declare are refused by name, the agent left as it was
+    bad = tmp_path / "bad.npz"
+    cells = arrays["places/pair_cell"].copy()
+    cells[0] = k + 5
+    np.savez(bad, header=np.frombuffer(json.dumps(header).encode(), np.uint8),
+             **(arrays | {"places/pair_cell": cells}))
+    before = a.summary()
+    with pytest.raises(ModelFileError, match="inconsistent model file .*a pair outside"):
+        a.load(bad)
+    assert a.summary() == before
+
+
 def test_joystick_and_stop_modes(explored):
     agent = explored.agent
     obs = explored.observation()

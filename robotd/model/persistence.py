@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import RobotdError
 
 FORMAT = "robotd-model"
-VERSION = 1
+VERSION = 2  # 2: the place cells as their learned (cell, landmark, azimuth) pairs; 1 (still read): dense matrices
 
 
 class ModelFileError(RobotdError, ValueError):

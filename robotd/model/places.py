@@ -565,15 +565,40 @@ class PlaceCells:
 
     # -- persistence ------------------------------------------------------------------------------
     def state(self, b: int = 0) -> dict[str, np.ndarray]:
+        """Agent ``b``'s cells as their learned (cell, landmark, azimuth) pairs and l_k. A cell holds a few
+        dozen of the landmark neurons (a 5,000-cell map with 4,096 neurons uses 0.8 % of the dense matrices:
+        119 MB of model file, saved in the control loop, against ~2 MB of pairs)."""
         k = int(self.count[b])
-        return {"omega": self.omega[b, :k].copy(), "theta": self.theta[b, :k].copy(),
-                "length": self.length[b, :k].copy()}
+        j, c = np.nonzero(self._w[b, :, :k])  # landmark-major: by landmark, then cell
+        return {"pair_cell": c.astype(np.int32), "pair_landmark": j.astype(np.int32),
+                "pair_theta": self._t[b, j, c].copy(), "length": self.length[b, :k].copy(),
+                "shape": np.array([k, self.n_landmarks], np.int64)}
 
     def load_state(self, st: dict[str, np.ndarray], b: int = 0) -> None:
-        k, nl = st["omega"].shape
+        """The cells of a ``state()``, or of the dense ``omega``/``theta`` matrices files of format 1 hold;
+        a ValueError names what does not fit."""
+        if "omega" in st:  # (format 1: the (cell, landmark) matrices themselves)
+            k, nl = st["omega"].shape
+            cells, lms = np.nonzero(st["omega"])
+            theta = np.asarray(st["theta"], np.float32)[cells, lms]
+        else:
+            shape = np.asarray(st["shape"]).reshape(-1)
+            if len(shape) != 2 or shape.min() < 0:
+                raise ValueError(f"places/shape is {shape.tolist()}, not [cells, landmarks]")
+            k, nl = int(shape[0]), int(shape[1])
+            cells, lms = np.asarray(st["pair_cell"], np.int64), np.asarray(st["pair_landmark"], np.int64)
+            theta = np.asarray(st["pair_theta"], np.float32)
+            if not len(cells) == len(lms) == len(theta):
+                raise ValueError(f"places: {len(cells)} pair cells, {len(lms)} landmarks, {len(theta)} azimuths")
+            if len(cells) and not (cells.min() >= 0 and cells.max() < k and lms.min() >= 0 and lms.max() < nl):
+                raise ValueError(f"places: a pair outside the {k} cells x {nl} landmarks it declares")
+        if len(st["length"]) != k:
+            raise ValueError(f"places/length holds {len(st['length'])} cells, the pairs {k}")
         cap = max(self.capacity, 1 << max(k, 1).bit_length())
         self._alloc(cap, max(nl, self.n_landmarks))
-        self.omega[b, :k, :nl], self.theta[b, :k, :nl], self.length[b, :k] = st["omega"], st["theta"], st["length"]
+        self._w[b], self._t[b] = False, 0.0
+        self._w[b, lms, cells], self._t[b, lms, cells] = True, theta
+        self.length[b, :k], self.length[b, k:] = st["length"], np.inf
         self.count[b] = k
         self.unrecognised[b], self.current[b] = 0, -1
         self.challenger[b], self.challenges[b] = -1, 0
