@@ -18,7 +18,9 @@ the model, and returns.
 The disk can fail under the daemon (full, a file size limit, an I/O error): a
 recording that cannot be written stops, with an event and a log line saying
 why, and control goes on; a map save that fails keeps the last saved map, is
-reported and retried every ``SAVE_RETRY_S``.
+reported and retried every ``SAVE_RETRY_S``. The periodic save copies the model at the end of a cycle and
+writes it from a thread while the loop waits for the next cycle's deadline; the next cycle starts once it is
+written (the model does not step while it is), so the write costs the loop only what the wait does not cover.
 """
 
 from __future__ import annotations
@@ -118,6 +120,7 @@ class Daemon:
         self.recorder = recorder
         self._pending: list[Command] = []
         self.save_failures = 0  # consecutive failed map saves (0: the last save worked)
+        self._writing: tuple[threading.Thread, dict] | None = None  # a periodic save being written (_start_save)
         self.diagnostics = Diagnostics()
         self.metrics: Metrics | None = None  # the [metrics] endpoint, given each cycle's state
         self.ros2: Any = None  # a robotd.ros2.Ros2Node with [ros2] enabled: the state as ROS 2 topics
@@ -208,17 +211,59 @@ class Daemon:
     def save(self) -> str | None:
         """Save the learned map (atomically: a failed save leaves the last one as it was). Returns the path,
         or None if there is nowhere to save or the save failed (reported as ``model_save_failed``)."""
+        self._finish_save()  # (a periodic save under way is written first: one writer at a time)
         if not self.model_path:
             return None
         try:
             os.makedirs(self.state_dir, exist_ok=True)
             self.agent.save(self.model_path)
         except OSError as e:
-            self.save_failures += 1
-            kept = self.model_path if os.path.isfile(self.model_path) else None  # the last saved map, untouched
-            self.event("model_save_failed", path=self.model_path, reason=str(e), attempt=self.save_failures,
-                       kept=kept, retry_in_s=min(SAVE_RETRY_S, self.save_every_s))
+            self._save_failed(e)
             return None
+        return self._saved()
+
+    def _start_save(self) -> None:
+        """The periodic save: the model copied now (``persistence.snapshot``), written by a thread while the loop
+        waits for the next deadline; ``_finish_save`` joins it before the next cycle."""
+        from .model.persistence import snapshot, write
+
+        header, arrays = snapshot(self.agent)
+        path, outcome = self.model_path, {}
+
+        def work() -> None:
+            try:
+                os.makedirs(self.state_dir, exist_ok=True)
+                write(path, header, arrays)
+            except BaseException as e:  # (reported, or raised, by the loop's thread in _finish_save)
+                outcome["error"] = e
+
+        writer = threading.Thread(target=work, name="robotd-save", daemon=True)
+        writer.start()
+        self._writing = (writer, outcome)
+
+    def _finish_save(self) -> str | None | bool:
+        """The periodic save under way, once written: its path, None if it failed (reported), False if none."""
+        if self._writing is None:
+            return False
+        writer, outcome = self._writing
+        writer.join()
+        self._writing = None
+        error = outcome.get("error")
+        if error is None:
+            return self._saved()
+        if isinstance(error, OSError):
+            self._save_failed(error)
+            return None
+        raise error
+
+    def _save_failed(self, e: OSError) -> None:
+        """Reported; the last saved map is left as it was, and the save is tried again (SAVE_RETRY_S)."""
+        self.save_failures += 1
+        kept = self.model_path if os.path.isfile(self.model_path) else None  # the last saved map, untouched
+        self.event("model_save_failed", path=self.model_path, reason=str(e), attempt=self.save_failures,
+                   kept=kept, retry_in_s=min(SAVE_RETRY_S, self.save_every_s))
+
+    def _saved(self) -> str:
         if self.save_failures:
             self.event("model_saved", path=self.model_path, after_failures=self.save_failures)
         else:
@@ -240,7 +285,7 @@ class Daemon:
     # -- the loop ---------------------------------------------------------------------------------------
     def run(self, duration_s: float | None = None, max_cycles: int | None = None) -> LoopStats:
         t0 = self.clock()
-        next_save = t0 + self.save_every_s
+        next_save, saving_from = t0 + self.save_every_s, t0
         k = 0
         try:
             while not self._stop.is_set():
@@ -251,6 +296,11 @@ class Daemon:
                     if self._stop.is_set():
                         break
                     now = self.clock()
+                if self._writing is not None:  # the periodic save, written while the loop waited
+                    saved = self._finish_save()
+                    next_save = saving_from + self.save_every_s if saved else \
+                        self.clock() + min(SAVE_RETRY_S, self.save_every_s)
+                    now = self.clock()
                 lateness = now - due
                 self.cycle(lateness)
                 k += 1
@@ -260,9 +310,9 @@ class Daemon:
                     self.stats.overruns += 1
                     k += behind + 1
                 self._rate(end, behind >= 0)
-                if self.model_path and end >= next_save:
-                    saved = self.save()
-                    next_save = end + (self.save_every_s if saved else min(SAVE_RETRY_S, self.save_every_s))
+                if self.model_path and end >= next_save and self._writing is None:
+                    self._start_save()
+                    saving_from, next_save = end, math.inf  # (set again once it is written)
                 if duration_s is not None and end - t0 >= duration_s:
                     break
                 if max_cycles is not None and self.stats.cycles >= max_cycles:

@@ -260,6 +260,51 @@ def test_a_failed_map_save_keeps_the_last_map_is_reported_and_retried(tmp_path):
     assert not list(tmp_path.glob(".model-*.tmp"))  # no temporary files left by the failed saves
 
 
+def test_the_periodic_save_is_written_while_the_loop_waits_and_holds_the_model_of_its_cycle(tmp_path, monkeypatch):
+    """The file is written by a thread while the loop sleeps to its next deadline: the write below cannot finish
+    until the loop sleeps (it waits for that); the next cycle starts only once it is written, and the file holds
+    the model as it was after the cycle it was taken at."""
+    import threading
+
+    from robotd.model import persistence
+
+    ft, waiting, overlapped, taken, written = FakeTime(), threading.Event(), [], [], []
+    real_write, real_snapshot = persistence.write, persistence.snapshot
+
+    def write(path, header, arrays):
+        if threading.current_thread() is not threading.main_thread():  # (the save at shutdown is the loop's own)
+            overlapped.append(waiting.wait(timeout=5.0))  # False: the loop did not sleep while this was written
+            waiting.clear()
+        real_write(path, header, arrays)
+        written.append(persistence.read(path)[1]["places/shape"][0])
+
+    def snapshot(agent, extra=None):
+        taken.append(int(agent.places.count[0]))
+        return real_snapshot(agent, extra)
+
+    def sleep(dt):
+        waiting.set()
+        ft.sleep(dt)
+
+    monkeypatch.setattr(persistence, "write", write)
+    monkeypatch.setattr(persistence, "snapshot", snapshot)
+    d = Daemon(SimBackend("one-room", seed=3, vision=False), rate_hz=20, clock=ft.clock, sleep=sleep,
+               state_dir=str(tmp_path), save_every_s=1.0)
+    d.start()
+    counts = []
+    d.on_cycle = lambda state: counts.append((state["cycle"], d._writing is not None))
+    d.run(max_cycles=95)
+    # 95 cycles at 20 Hz: periodic saves after 1, 2, 3 and 4 s, each written during a wait, then the shutdown's
+    assert len(overlapped) == 4 and all(overlapped)
+    assert not any(busy for _, busy in counts)  # no cycle ran with a save being written
+    saved = [e for e in d.events if e["event"] == "model_saved"]
+    assert len(saved) == 5 and [e["cycle"] for e in saved] == sorted(e["cycle"] for e in saved)
+    header, _ = persistence.read(tmp_path / "model.npz")
+    assert header["summary"]["place_cells"] == int(d.agent.places.count[0]) == taken[-1]  # the last, at shutdown
+    assert written == taken and len(set(taken)) > 1  # each file: the cells of the cycle it was taken after
+    assert not list(tmp_path.glob(".model-*.tmp"))
+
+
 @pytest.mark.parametrize("option", ["--state-dir", "--record"])
 def test_an_unwritable_path_is_refused_at_start_in_one_line(tmp_path, option):
     target = "/proc/robotd-nope" if option == "--state-dir" else "/proc/robotd-nope/run.mcap"

@@ -47,13 +47,24 @@ def _arrays(agent) -> dict[str, np.ndarray]:
     return out
 
 
-def save(agent, path: str | os.PathLike, extra: dict | None = None) -> None:
-    path = os.fspath(path)
-    arrays = _arrays(agent)
+def snapshot(agent, extra: dict | None = None) -> tuple[dict, dict[str, np.ndarray]]:
+    """The header and arrays :func:`write` writes, copied out of ``agent``: the agent may go on learning while
+    they are written (the daemon writes them between two cycles, ``robotd.loop``)."""
+    arrays = {k: np.array(v, copy=True) for k, v in _arrays(agent).items()}
     header = {
         "format": FORMAT, "version": VERSION, "params": agent.params.as_dict(),
         "summary": agent.summary(), "arrays": sorted(arrays), "extra": extra or {},
     }
+    return header, arrays
+
+
+def save(agent, path: str | os.PathLike, extra: dict | None = None) -> None:
+    write(path, *snapshot(agent, extra))
+
+
+def write(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> None:
+    """A :func:`snapshot` to ``path``, atomically (a temporary file, fsync'ed, renamed over it)."""
+    path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".model-", suffix=".npz.tmp", dir=directory)
     try:
