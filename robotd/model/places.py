@@ -567,7 +567,7 @@ class PlaceCells:
     def state(self, b: int = 0) -> dict[str, np.ndarray]:
         """Agent ``b``'s cells as their learned (cell, landmark, azimuth) pairs and l_k. A cell holds a few
         dozen of the landmark neurons (a 5,000-cell map with 4,096 neurons uses 0.8 % of the dense matrices:
-        119 MB of model file, saved in the control loop, against ~2 MB of pairs)."""
+        ~100 MB of them in a model file against ~2 MB of pairs)."""
         k = int(self.count[b])
         j, c = np.nonzero(self._w[b, :, :k])  # landmark-major: by landmark, then cell
         return {"pair_cell": c.astype(np.int32), "pair_landmark": j.astype(np.int32),
