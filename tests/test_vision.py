@@ -262,3 +262,29 @@ def test_a_photograph_read_as_floats_or_16_bits_gives_the_landmarks_of_its_8_bit
         assert v.n > 10, name
     for name, (L, th) in got.items():
         assert np.array_equal(L, got["uint8"][0]) and np.allclose(th, got["uint8"][1]), name
+
+
+@pytest.mark.parametrize("width", [2250, 3000, 4000])
+def test_a_panorama_wider_than_the_papers_is_read_at_the_papers_resolution(width):
+    """The stage's sizes are pixels of the 1500-column panorama (angles): a wider panorama of the same place (a
+    finer camera) is resampled to it, and the cell learned from the paper's resolution is that place's there too.
+    (Read at its own resolution, as before, the same queries' own cells at 3000 columns read 0.21-0.92, below RT.)"""
+    import cv2
+
+    from robotd.model.places import PlaceCells
+
+    cam = PanoramicCamera(World.load("one-room"), seed=5)
+    spots = [(1.0, 1.0, 0.0), (3.0, 1.2, 0.3), (2.0, 3.0, 0.6), (1.2, 3.1, 0.9)]
+    v = LandmarkVision()
+    cells = PlaceCells(0)
+    for k, (x, y, th) in enumerate(spots):
+        L, t = v.process(cam.panorama(x, y, th, frame=k), 0.0, learn=True, is_panorama=True)
+        cells.grow_landmarks(v.n)
+        cells.learn_cell(L, t)
+    for k, (x, y, th) in enumerate(spots):
+        wide = cv2.resize(cam.panorama(x, y, th, frame=100 + k), (width, round(240 * width / 1500)),
+                          interpolation=cv2.INTER_LINEAR)
+        act = cells.activity(*v.process(wide, 0.0, learn=False, is_panorama=True))
+        assert int(np.argmax(act)) == k and act[k] >= cells.p.rt, (width, k, act)
+    with pytest.raises(ValueError, match=r"a panorama of 6000x100 \(1500x25 at the stage's 1500 columns\) is too"):
+        v.process(np.zeros((100, 6000), np.uint8), 0.0, is_panorama=True)

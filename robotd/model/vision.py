@@ -233,11 +233,16 @@ class LandmarkVision:
                 is_panorama: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """A camera frame (or a panorama) and the compass heading -> (L, theta) per landmark neuron."""
         frame = as_8bit(frame)
-        pano = frame if is_panorama else self.unwrap(frame)
-        if pano.shape[0] < self.p.snapshot + 3 or pano.shape[1] < 2 * self.p.snapshot:
-            raise ValueError(f"vision: a panorama of {pano.shape[1]}x{pano.shape[0]} is too small for "
+        pano = as_grey(frame if is_panorama else self.unwrap(frame))
+        given = pano.shape
+        small = given[0] < self.p.snapshot + 3 or given[1] < 2 * self.p.snapshot
+        if is_panorama and not small and given[1] > self.p.pano_width:
+            pano = to_width(pano, self.p.pano_width)
+        if small or pano.shape[0] < self.p.snapshot + 3:
+            also = f" ({pano.shape[1]}x{pano.shape[0]} at the stage's {self.p.pano_width} columns)" \
+                if pano.shape != given else ""
+            raise ValueError(f"vision: a panorama of {given[1]}x{given[0]}{also} is too small for "
                              f"{self.p.snapshot}-pixel snapshots")
-        pano = as_grey(pano)
         grad = self.gradient(pano)
         exclude = None
         if self.p.fixed_structure:
@@ -327,6 +332,21 @@ def as_8bit(img) -> np.ndarray:
             return (a >> 8).astype(np.uint8)
         raise ValueError(f"vision: {what} has values in [{lo}, {hi}]; 8-bit ([0, 255]) or uint16 values expected")
     raise ValueError(f"vision: {what}: grey or BGR pixels as uint8 (or floats, uint16) expected")
+
+
+def to_width(pano: np.ndarray, width: int) -> np.ndarray:
+    """A full panorama wider than the stage's resampled to ``width`` columns, its rows by the same factor (square
+    pixels kept), area-averaged.
+
+    The stage's sizes (the DoG's sigmas, the snapshots' 32 pixels, the focal points' separation) are pixels of
+    the paper's 1500-column panorama: angles, 0.24 degrees a column. A wider panorama is a finer angular
+    resolution, where the same 32-pixel snapshot covers less of the scene: the photograph check (bench/compass.py
+    with the panoramas scaled, one room, 20-40 cm from the references) fell from 68.75 % to 56.25 % at twice the
+    paper's (3000 x 480), and is 68.75 % again resampled. A narrower one is left as it is: enlarging adds no
+    detail (at two thirds, 1000 x 160: 71.25 % as it is, 63.75 % enlarged to 1500; 80 queries, ~5 points of
+    standard error)."""
+    h, w = pano.shape[:2]
+    return cv2.resize(pano, (width, max(1, round(h * width / w))), interpolation=cv2.INTER_AREA)
 
 
 def as_grey(img: np.ndarray) -> np.ndarray:
