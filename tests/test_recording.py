@@ -280,6 +280,7 @@ def test_the_periodic_save_is_written_while_the_loop_waits_and_holds_the_model_o
 
     def snapshot(agent, extra=None):
         taken.append(int(agent.places.count[0]))
+        waiting.clear()  # (the write below must see a wait that comes after this)
         return real_snapshot(agent, extra)
 
     def sleep(dt):
