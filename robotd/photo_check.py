@@ -44,6 +44,7 @@ DISTANCE_BINS_M = (0.0, 0.25, 0.5, 1.0, math.inf)
 # (sim_backend.camera.MirrorGeometry) and so every figure of the project, 60 degrees over the paper's 240 rows
 BAND_DEG = (25.0, -35.0)
 PANORAMA = (1500, 240)  # section 2: width x height
+MIRROR_HINT_BELOW = 0.2  # with fewer queries than this at RT, `robotd photos` reads them flipped too (mirror_hint)
 
 
 @dataclass(frozen=True)
@@ -288,6 +289,11 @@ def format_check(res: dict, verbose: bool = False) -> str:
     lines.append(f"  (right: the most active cell is the reference nearest the query; gross: the one taken is more "
                  f"than {res['gross_m']:g} m from it; {s['views_turned']} views read beyond the compass tolerance "
                  f"and turned back)")
+    hint = res.get("mirror_hint")
+    if hint:
+        lines.append(f"  read flipped left to right, {100 * hint['at_rt_flipped']:.0f}% of the queries are at RT (as "
+                     f"given {100 * hint['at_rt_as_given']:.0f}%): do the panoramas' columns run counter-clockwise? "
+                     "Try --mirrored")
     return "\n".join(lines)
 
 

@@ -78,6 +78,7 @@ def test_each_place_is_recognised_again_from_its_photographs_at_another_heading(
     assert res["summary"]["right"] == pytest.approx(np.mean([r["right"] for r in rows.values()]))
     assert "orb_right" in res["summary"] and all("orb_taken" in r for r in rows.values())
     assert res["by_distance"][0]["from_m"] == 0.0 and res["by_distance"][0]["queries"] == 6
+    assert "mirror_hint" not in res  # (recognised as given: not read flipped)
 
 
 def test_the_plan_is_drawn_where_asked_and_only_as_png(tmp_path, capsys):
@@ -100,6 +101,7 @@ def test_the_check_reads_the_compass_a_reading_far_off_loses_the_places(tmp_path
     res = json.loads(out)
     assert res["summary"]["at_rt"] <= 1 / 6
     assert "orb_right" not in res["summary"]
+    assert "mirror_hint" not in res  # (read flipped, they are no better: no hint to flip them)
 
 
 def _equirect(pano, height: int = 750):
@@ -187,9 +189,14 @@ def test_mirrored_panoramas_are_flipped_back_and_read_as_they_are_lose_the_place
     code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb"], capsys)
     assert code == 0
     as_they_are = json.loads(out)["summary"]
+    # so few at RT, the check reads them flipped too, and says what that gives
+    assert json.loads(out)["mirror_hint"] == {"at_rt_as_given": as_they_are["at_rt"], "at_rt_flipped": 1.0}
+    code, out, _ = _run(["photos", str(manifest), "--no-orb"], capsys)
+    assert "Try --mirrored" in out and "read flipped left to right, 100% of the queries are at RT" in out
     code, out, _ = _run(["photos", str(manifest), "--json", "--no-orb", "--mirrored"], capsys)
     assert code == 0
     flipped = json.loads(out)
+    assert "mirror_hint" not in flipped
     assert flipped["summary"]["right"] >= 5 / 6 and flipped["summary"]["at_rt"] >= 5 / 6
     assert {r["file"]: r["nearest_ref"] for r in flipped["rows"]} == truth
     assert as_they_are["at_rt"] <= 2 / 6 < flipped["summary"]["at_rt"]
