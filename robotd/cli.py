@@ -642,17 +642,6 @@ def cmd_photos(args: argparse.Namespace) -> int:
     res = P.check(photos, images, params=params, mirror=cfg.camera.mirror(), frames=args.frames, orb=not args.no_orb,
                   equirect=args.equirect, mirrored=args.mirrored)
     res["manifest"] = args.manifest
-    if not args.mirrored and res["queries"] and res["summary"]["at_rt"] < P.MIRROR_HINT_BELOW:
-        # few queries recognised: panoramas unwrapped the other way round look exactly like this (their azimuths
-        # disagree by twice the turn between two photographs); the check read flipped says whether they are. Only
-        # the queries at RT about as their compass reads them count (turned back by the search by at most twice
-        # the tolerance: a random offset lands within 16 degrees 1 time in 11, within the search's 45 1 in 4)
-        flip = P.check(photos, images, params=params, mirror=cfg.camera.mirror(), frames=args.frames, orb=False,
-                       equirect=args.equirect, mirrored=True)
-        near = 2.0 * flip["compass_tolerance_deg"]
-        flipped = sum(r["at_rt"] and abs(r["view_turned_deg"]) <= near for r in flip["rows"]) / len(flip["rows"])
-        if flipped >= 0.5 and flipped >= 2 * res["summary"]["at_rt"]:
-            res["mirror_hint"] = {"at_rt_as_given": res["summary"]["at_rt"], "at_rt_flipped": flipped}
     if args.out:
         if not args.out.lower().endswith(".png"):
             raise UsageError(f"--out {args.out}: the plan is written as PNG: give a name ending in .png")

@@ -176,7 +176,10 @@ def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | N
     ``equirect``: the images are full equirectangular ones, cut to the panorama's band first (``equirect_band``).
     ``mirrored``: the panoramas run counter-clockwise (left to right is a turn to the left, as some unwrapping
     tools write them; frames are unwrapped first): each is flipped left to right before the check. The model's
-    columns run clockwise, so a mirrored set's azimuths disagree by twice the turn between two photographs."""
+    columns run clockwise, so a mirrored set's azimuths disagree by twice the turn between two photographs. A
+    check with under ``MIRROR_HINT_BELOW`` of its queries at RT is also read flipped, and ``mirror_hint`` says so
+    when half or more are then at RT with the view turned by at most twice the compass tolerance
+    (``at_rt_flipped``: that share)."""
     if frames and equirect:
         raise UsageError("photos: images are circular camera frames or equirectangular ones, not both")
     if equirect:
@@ -231,11 +234,22 @@ def check(photos: list[Photo], images: list[np.ndarray], params: ModelParams | N
             row["orb_taken"], row["orb_right"] = refs[o][0].path, o == near
             row["orb_taken_from_right_m"] = float(np.hypot(*(where[o] - where[near])))
         rows.append(row)
-    return {"references": len(refs), "queries": len(queries), "landmark_neurons": vision.n, "rt": rt,
-            "reference_xy": {p.path: [p.x, p.y] for p, _ in refs},
-            "compass_tolerance_deg": cells.p.compass_tolerance_deg, "compass_search_deg": cells.p.compass_search_deg,
-            "gross_m": GROSS_M, "summary": summarise(rows, orb), "by_distance": by_distance(rows, orb),
-            "rows": rows}
+    summary = summarise(rows, orb)
+    res: dict = {"references": len(refs), "queries": len(queries), "landmark_neurons": vision.n, "rt": rt,
+           "reference_xy": {p.path: [p.x, p.y] for p, _ in refs},
+           "compass_tolerance_deg": cells.p.compass_tolerance_deg, "compass_search_deg": cells.p.compass_search_deg,
+           "gross_m": GROSS_M, "summary": summary, "by_distance": by_distance(rows, orb), "rows": rows}
+    if not mirrored and rows and summary["at_rt"] < MIRROR_HINT_BELOW:
+        # few queries recognised: panoramas unwrapped the other way round look exactly like this (their azimuths
+        # disagree by twice the turn between two photographs); read flipped, the check says whether they are. Only
+        # the queries at RT about as their compass reads them count (turned back by the search by at most twice
+        # the tolerance: a random offset lands within 16 degrees 1 time in 11, within the search's 45 1 in 4)
+        flip = check(photos, images, params, mirror, frames, orb=False, equirect=False, mirrored=True)["rows"]
+        within = 2.0 * cells.p.compass_tolerance_deg
+        share = sum(bool(r["at_rt"] and abs(r["view_turned_deg"]) <= within) for r in flip) / len(flip)
+        if share >= 0.5 and share >= 2 * summary["at_rt"]:
+            res["mirror_hint"] = {"at_rt_as_given": summary["at_rt"], "at_rt_flipped": share}
+    return res
 
 
 def summarise(rows: list[dict], orb: bool = True) -> dict:
