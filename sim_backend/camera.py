@@ -246,21 +246,29 @@ class PanoramicCamera:
         below = rows[fr] + 0.5 > bottom[None, :]  # (and under the wall's partly covered foot)
         cos_a, sin_a = np.cos(angles).astype(np.float32), np.sin(angles).astype(np.float32)
         r = r_row[:, None]
-        floor = textures.sample(self._floor_photo, lev[:, None], (x + r * cos_a[None, :]) * TEXELS_PER_M,
-                                (y + r * sin_a[None, :]) * TEXELS_PER_M)
+        floor = textures.sample(self._floor_photo, lev[:, None], _times(x + r * cos_a[None, :], TEXELS_PER_M),
+                                _times(y + r * sin_a[None, :], TEXELS_PER_M))
         sub = pano[fr[0]:]  # the floor rows are the last ones (a view into pano)
-        np.copyto(sub, 75.0 + 0.3 * (floor - 128.0), where=below)  # a dark, low-contrast floor (lino, not gravel)
+        np.copyto(sub, cv2.LUT(floor, _FLOOR_LEVEL), where=below)  # a dark, low-contrast floor (lino, not gravel)
         # walls: only their pixels are textured; a pixel the wall's top or foot crosses is covered in part
         # (anti-aliased: a real pixel integrates the light over its area, so a sub-pixel move of an edge
         # changes it by a fraction instead of switching it)
-        wall = (rows + 0.5 > top[None, :]) & (rows - 0.5 < bottom[None, :]) & hit[None, :]
-        cover = np.clip(np.minimum(rows + 0.5, bottom[None, :]) - np.maximum(rows - 0.5, top[None, :]), 0.0, 1.0)
-        z = self.hc + d[None, :] * self._tan_e[:, None]  # height on the wall seen by each pixel
+        cover = np.minimum(rows + 0.5, bottom[None, :])
+        cover -= np.maximum(rows - 0.5, top[None, :])
+        wall = cover > 0  # (the pixel's top below the wall's top, its foot above the wall's foot)
+        wall &= hit[None, :]
+        np.clip(cover, 0.0, 1.0, out=cover)
+        z = _plus(d[None, :] * self._tan_e[:, None], self.hc)  # height on the wall seen by each pixel
         along = u * w.segment_length[sg]
         lev_w = textures.level_for(d * self._pixel_angle * TEXELS_PER_M)
+        v = _times(np.subtract(w.wall_height, z, out=z), TEXELS_PER_M)  # down the wall's photograph
         tex = textures.sample(self._wall_photo[sg][None, :], lev_w[None, :],
-                              (along * TEXELS_PER_M + self._wall_u0[sg])[None, :], (w.wall_height - z) * TEXELS_PER_M)
-        np.copyto(pano, pano + cover * (tex * (light * self._wall_shade[sg])[None, :] - pano), where=wall)
+                              (along * TEXELS_PER_M + self._wall_u0[sg])[None, :], v)
+        lit = tex * (light * self._wall_shade[sg])[None, :]
+        lit -= pano
+        lit *= cover
+        lit += pano
+        np.copyto(pano, lit, where=wall)
         self._draw_posts(pano, x, y, theta, d, light, frame)
         if self.lamp is not None:
             pano *= (1.0 + self.lamp[1] * np.cos(angles - self.lamp[0])).astype(np.float32)[None, :]
@@ -324,37 +332,49 @@ class PanoramicCamera:
             return
         centre = np.mod(theta - bearing[idx], 2 * np.pi) / (2 * np.pi) * gw  # (L,)
         half = np.arcsin(np.minimum(1.0, self.post_radius / dist[idx])) / (2 * np.pi) * gw
-        cols = np.arange(gw)
-        off = np.abs(_signed_columns(cols[None, :], centre[:, None], gw))  # (L, W)
+        # Only the columns near each post can show it: (post, column) pairs over each post's window, the
+        # column's distance from the post's centre and the share of its pixel the post covers, as on the whole
+        # (posts x columns) grid but without it (a post spans a few columns of 1,500; half a post's width is
+        # under a quarter turn, as it is further than its radius, so a window never wraps onto itself)
+        reach = np.ceil(np.maximum(half, 0.5) + 2.0).astype(np.int64)  # (a column to spare)
+        width = 2 * reach + 1
+        post = np.repeat(np.arange(len(idx)), width)
+        step = np.arange(len(post)) - np.repeat(np.cumsum(width) - width, width)
+        col = np.mod(np.floor(centre).astype(np.int64)[post] - reach[post] + step, gw)
+        off = np.abs(_signed_columns(col, centre[post], gw))
         if light is None:  # flat style: a post covers whole columns (the geometry tests count its pixels)
-            overlap = (off <= np.maximum(half[:, None], 0.5)).astype(np.float32)
+            overlap = (off <= np.maximum(half[post], 0.5)).astype(np.float32)
         else:  # photo: the fraction of each column's pixel the post covers (anti-aliased, as the walls)
-            overlap = np.maximum(0.0, np.minimum(off + 0.5, half[:, None]) - np.maximum(off - 0.5, -half[:, None]))
-        covers = overlap > 0
-        dmat = np.where(covers, dist[idx][:, None], np.inf)
-        nearest = np.argmin(dmat, axis=0)
-        post_d = dmat[nearest, cols]
-        shown = np.nonzero(post_d < wall_d)[0]
+            overlap = np.maximum(0.0, np.minimum(off + 0.5, half[post]) - np.maximum(off - 0.5, -half[post]))
+        covers = np.nonzero(overlap > 0)[0]
+        # each column shows the nearest post covering it (the first of equals, as an argmin over the posts would)
+        order = covers[np.lexsort((post[covers], dist[idx][post[covers]], col[covers]))]
+        cols_hit, first = np.unique(col[order], return_index=True)
+        pick = order[first]  # the (post, column) pair each covered column shows
+        near_d = dist[idx][post[pick]]
+        front = near_d < wall_d[cols_hit]
+        shown, pick = cols_hit[front], pick[front]
         if not len(shown):
             return
-        pd = post_d[shown].astype(np.float32)
+        nearest_post = post[pick]
+        pd = near_d[front].astype(np.float32)
         z = self.hc + pd[None, :] * self._tan_e[:, None]  # height seen by each row, (H, n)
         inside = (z >= 0) & (z <= self.post_height)
-        lm = idx[nearest[shown]]
+        lm = idx[nearest_post]
         if light is not None:  # photo: the post's top and foot cover their pixels in part too
             top = self._row_of(np.arctan2(self.post_height - self.hc, pd))[None, :]
             foot = self._row_of(np.arctan2(-self.hc, pd))[None, :]
             rr = self._rows[:, None]
             cover = np.clip(np.minimum(rr + 0.5, foot) - np.maximum(rr - 0.5, top), 0.0, 1.0)
-            cover *= overlap[nearest[shown], shown][None, :]
+            cover *= overlap[pick][None, :]
             inside = cover > 0
         if light is None:  # flat style: grey bands
             band = np.clip((z / self._band_h).astype(np.int32), 0, self._post_pattern.shape[1] - 1)
             tex = w.landmark_texture[lm] % len(self._post_pattern)
             values = self._post_pattern[tex[None, :], band]
         else:  # photo style: a photograph wrapped round the post
-            k = nearest[shown]
-            signed = _signed_columns(cols[shown], centre[k], gw)
+            k = nearest_post
+            signed = _signed_columns(shown, centre[k], gw)
             across = np.clip(signed / np.maximum(half[k], 0.5), -1.0, 1.0)
             uu = (np.arcsin(across) + math.pi / 2) * self.post_radius * TEXELS_PER_M + 61.0 * lm
             lev = textures.level_for(pd * self._pixel_angle * TEXELS_PER_M)[None, :]
@@ -423,6 +443,21 @@ class PanoramicCamera:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
         noise = None if self._noise is None else self._noise[frame % len(self._noise)]
         return cv2.cvtColor(self._expose(img, frame, noise), cv2.COLOR_GRAY2BGR)
+
+
+# the floor's grey level for each texel value of its photograph: 75 + 0.3 (texel - 128), a dark, low-contrast floor
+_FLOOR_LEVEL = (75.0 + 0.3 * (np.arange(256) - 128.0)).astype(np.float32)
+
+
+def _plus(a: np.ndarray, b) -> np.ndarray:
+    """``a + b`` into ``a`` (a new array the caller owns): whole-panorama maps without a temporary each."""
+    a += b
+    return a
+
+
+def _times(a: np.ndarray, b) -> np.ndarray:
+    a *= b
+    return a
 
 
 def _signed_columns(cols, centre, width: int):

@@ -90,18 +90,33 @@ _SCALE = (1.0 / (1 << np.arange(LEVELS))).astype(np.float32)  # level-0 texels -
 _N = (SIZE >> np.arange(LEVELS)).astype(np.float32)  # texels a side of each level
 
 
+def _wrapped(u, scale: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``u * scale - 0.5`` wrapped into [0, n) as ``x - n * floor(x / n)`` (float32, a new array)."""
+    x = np.asarray(u, np.float32) * scale
+    x -= np.float32(0.5)
+    q = x / n
+    np.floor(q, out=q)
+    q *= n
+    if q.shape == x.shape:
+        x -= q
+        return x
+    return x - q
+
+
 def sample(photo, level, u, v) -> np.ndarray:
     """Texels of ``photo`` at mip ``level`` and level-0 texel coordinates (u across, v down), tiled,
     interpolated bilinearly (uint8). All arguments broadcast together."""
     level, photo = np.asarray(level, np.intp), np.asarray(photo, np.intp)
     scale, n = _SCALE[level], _N[level]
     # texel centres at the integers of the level; a coordinate wrapped into [0, n) (its neighbour at n is
-    # the tile's padded copy of texel 0)
-    x = np.asarray(u, np.float32) * scale - np.float32(0.5)
-    y = np.asarray(v, np.float32) * scale - np.float32(0.5)
-    x -= n * np.floor(x / n)
-    y -= n * np.floor(y / n)
-    y += ((photo * LEVELS + level) * TILE).astype(np.float32)
+    # the tile's padded copy of texel 0). (Computed in place: the maps are whole panoramas.)
+    x = _wrapped(u, scale, n)
+    y = _wrapped(v, scale, n)
+    offset = ((photo * LEVELS + level) * TILE).astype(np.float32)
+    if np.broadcast_shapes(y.shape, offset.shape) == y.shape:
+        y += offset
+    else:
+        y = y + offset
     x, y = np.broadcast_arrays(x, y)
     if x.ndim == 2 and max(x.shape) < 32767:  # a grid of samples: its own maps (the same values per sample)
         return cv2.remap(atlas(), np.ascontiguousarray(x), np.ascontiguousarray(y), cv2.INTER_LINEAR,
