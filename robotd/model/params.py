@@ -101,6 +101,11 @@ class VisionParams:
     # (x1.93; as it is x2.18). The photograph check (bench/compass.py, 20-40 cm, compass exact / 8 degrees off):
     # 68.75 / 72.5 / 77.5 % against 68.75 / 67.5 / 85 in one / two / four rooms, 66.25 / 71.25 / 76.25 against 62.5
     # / 67.5 / 81.25: no better on the whole. Not taken.
+    # Tried (2026-12-25, scratch): the margin's outer edge graded (activity falling from 1 to 0 over its last 0.02 /
+    # 0.05; P normalised by the found landmarks' summed activity), since a neuron at the edge flickers in and out
+    # between two frames of one pose (16 % of the points found again have another neuron set, with 0.6 % of their
+    # bits changed). One room, 10,000 cycles, seed 1, 200 poses: 54 -> 65 / 78 cells (less activity reaches the
+    # quorum), the same winner at two headings 78 -> 80 / 81 % (n.s.), at one heading twice 82 -> 83 / 83 %. Not taken.
     max_landmarks: int = 4096
     exposure_ms: float = 0.0  # the camera's exposure time ([camera] exposure_ms); 0: not known, every frame is
     # taken as a still one. A frame is exposed while the robot moves, and a turn at w rad/s smears it along the
