@@ -12,8 +12,9 @@ learning off, the learned model is asked about poses it was not given:
 - ``recognised``: the fraction of random poses (random position not on the path, random heading)
   where some cell reaches RT; ``same_winner``: the fraction where two random headings at the same
   spot give the same winner (``places.compete``: Eq. 1 decides among the cells at RT; beside it,
-  ``same_most_active``, the most active cell's); the control: how far from the query the winning cell was learned
-  (``winner_learned_m_median``, ``winner_learned_within_50cm``) beside a cell taken at random
+  ``same_most_active``, the most active cell's, and ``same_winner_one_heading``, the same heading seen again
+  in another frame: what the camera's noise alone leaves of it); the control: how far from the query the
+  winning cell was learned (``winner_learned_m_median``, ``winner_learned_within_50cm``) beside a cell taken at random
   (``chance_learned_m_median``): a recognition by a look-alike far away is no recognition;
 - ``place_cells`` and ``second_half_recruited`` (the fraction of the cells recruited in the second
   half of the exploration: saturation); its control, ``second_half_on_covered_ground``: those of them
@@ -252,8 +253,11 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
     recognised, same, same_most, near, near_most, chance = [], [], [], [], [], []
     cells_xy = np.asarray(getattr(rig, "recruited_at", []), float).reshape(-1, 2)
     n_cells = int(probe.agent.places.count[0])
+    first_views = []
     for x, y in pts:
-        w1, m1, p1 = probe.winner(x, y, rng.uniform(-math.pi, math.pi))
+        th1 = rng.uniform(-math.pi, math.pi)
+        w1, m1, p1 = probe.winner(x, y, th1)
+        first_views.append((x, y, th1, w1))
         w2, m2, _ = probe.winner(x, y, rng.uniform(-math.pi, math.pi))
         recognised.append(p1 >= rt)
         same.append(w1 >= 0 and w1 == w2)
@@ -289,10 +293,13 @@ def measure(rig, traj: np.ndarray, seed: int, poses: int = 200, spots: int = 20)
                         np.array([[xx, yy]]))[0]:
                     dist[d].append(P(xx, yy, rng.uniform(-math.pi, math.pi)))
                     break
+    # the control of the same winner: the first heading seen again, another frame of the same view (the camera's
+    # noise alone); asked last, so every figure above comes from the same frames as without it
+    again = [w1 >= 0 and probe.winner(x, y, th1)[0] == w1 for x, y, th1, w1 in first_views]
     rotation = np.array(rot36 + rot100)
     return {
         "recognised": float(np.mean(recognised)), "same_winner": float(np.mean(same)),
-        "same_most_active": float(np.mean(same_most)),
+        "same_most_active": float(np.mean(same_most)), "same_winner_one_heading": float(np.mean(again)),
         "winner_learned_m_median": float(np.median(near)) if near else None,
         "winner_learned_within_50cm": float(np.mean(np.array(near) <= 0.5)) if near else None,
         "most_active_learned_within_50cm": float(np.mean(np.array(near_most) <= 0.5)) if near_most else None,
@@ -348,7 +355,8 @@ def format_recognition(r: dict) -> str:
              f"{_f(r.get('coverage_end'), '.0%')} at the end",
              f"  recognised {100 * r['recognised']:.1f}% of {r['poses']} new poses, same winner at two headings "
              f"{100 * r['same_winner']:.1f}% (control, the most active cell: "
-             f"{_f(r.get('same_most_active'), '.1%')})",
+             f"{_f(r.get('same_most_active'), '.1%')}; at one heading, a second frame: "
+             f"{_f(r.get('same_winner_one_heading'), '.1%')})",
              f"  control: the winning cell was learned {_f(r['winner_learned_m_median'], '.2f')} m away (median; "
              f"{_f(r['winner_learned_within_50cm'], '.0%')} within 50 cm), a cell taken at random "
              f"{_f(r['chance_learned_m_median'], '.2f')} m",

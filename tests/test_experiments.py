@@ -168,6 +168,8 @@ def test_recognition_experiment_cli_reports_every_figure():
     assert res["winner_learned_m_median"] < 0.5 * res["chance_learned_m_median"]
     # abstract landmarks: the most active cell is the winner (place.abstract_eq1_competition), so both agree
     assert res["same_most_active"] == res["same_winner"]
+    # abstract landmarks carry no camera noise: a second look from the same heading gives the same winner
+    assert res["same_winner_one_heading"] == 1.0
 
 
 def test_a_relocated_robot_links_nothing_to_where_it_was():
