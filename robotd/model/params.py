@@ -105,7 +105,9 @@ class VisionParams:
     # 0.05; P normalised by the found landmarks' summed activity), since a neuron at the edge flickers in and out
     # between two frames of one pose (16 % of the points found again have another neuron set, with 0.6 % of their
     # bits changed). One room, 10,000 cycles, seed 1, 200 poses: 54 -> 65 / 78 cells (less activity reaches the
-    # quorum), the same winner at two headings 78 -> 80 / 81 % (n.s.), at one heading twice 82 -> 83 / 83 %. Not taken.
+    # quorum), the same winner at two headings 78 -> 80 / 81 % (n.s.), at one heading twice 82 -> 83 / 83 %. Not taken
+    # (as the graded match of the README's "It is the frame, not the heading" before it; 40-64 focal points at
+    # recall only, tried again on that map, 77 / 79 / 77 / 73 % for 32 / 40 / 48 / 64, as there)
     max_landmarks: int = 4096
     exposure_ms: float = 0.0  # the camera's exposure time ([camera] exposure_ms); 0: not known, every frame is
     # taken as a still one. A frame is exposed while the robot moves, and a turn at w rad/s smears it along the
