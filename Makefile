@@ -20,11 +20,15 @@ lint: venv
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
+# the test files in parallel, one worker per core (at most 4: each loads numpy, OpenCV and zenoh); a file's tests stay
+# in one worker, so its module fixtures (an explored model, a daemon) are built once
+PYTEST := $(BIN)/python -m pytest -q -n auto --maxprocesses 4 --dist loadfile
+
 test: lint
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 test-fast: lint  ## skips the long explorations (marked slow); CI runs them all
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(PYTEST) -m "not slow"
 
 run: venv
 	$(BIN)/robotd run --status

@@ -82,7 +82,9 @@ def test_deadman_stops_a_base_left_without_commands(make_device, clock):
         base.set_speed(0.1, 0.1)
         assert wait_until(lambda: commands(dev)[-1] == "D,0,0", timeout=3.0)
         assert dev.firmware.body.speed_units == (0, 0)
-        assert base.status().counters["deadman_stops"] == 1
+        # (counted once the firmware's reply is read: the emulator logs the command before it answers, so a loaded
+        # machine can show "D,0,0" here a moment before the count; 2026-12-25, tests run two at a time)
+        assert wait_until(lambda: base.status().counters["deadman_stops"] == 1, timeout=3.0)
         # and it keeps quiet while the robot stands still
         n = len(dev.received)
         time.sleep(0.5)
