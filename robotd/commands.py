@@ -6,6 +6,11 @@ A command is a JSON object, one of::
     {"mode": "goal", "goal": "drink"} | {"save": true} | {"learning": false}
     {"mode": "velocity", "linear_mps": 0.1, "angular_rps": 0.5}   (ROS 2 cmd_vel arrives as this)
 
+``{"learning": false}`` freezes what the model knows: no new place cell, transition, landmark neuron or goal is
+learned, prototypes and the compass curve stay as they are. What the robot does with the map goes on as it moves:
+a transition it completes still refreshes the link from the one before (section 5's reinforcement and decay, which
+plan its way) and averages its learned movement, as in the goal trials of ``robotd experiment goals``.
+
 :func:`parse` returns a :class:`Command` or raises :class:`CommandError` whose
 ``field`` names what was wrong; the loop applies only parsed commands.
 

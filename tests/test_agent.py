@@ -474,3 +474,30 @@ def test_a_transition_that_leads_elsewhere_twice_is_left_out_of_the_choice(explo
 
     with pytest.raises(ValueError, match="plan.habituate_after"):
         Planner(PlanParams(habituate_after=-1))
+
+
+def test_learning_off_freezes_what_the_model_knows_from_camera_frames():
+    """{"learning": false} (robotd.commands): a robot driving on through frames it has not seen learns no place
+    cell, transition, landmark neuron or prototype; the same drive with learning on does (the control)."""
+    from robotd.experiments import SimRun
+
+    run = SimRun("one-room", seed=4, vision=True)
+    run.run(150)
+    learner = copy.deepcopy(run)
+
+    def known(r):
+        a = r.agent
+        st = a.places.state()
+        return (int(a.places.count[0]), int(a.transitions.count[0]), a.vision.n, a.vision.prototypes.copy(),
+                {k: v.copy() for k, v in st.items()})
+
+    before = known(run)
+    run.agent.learning = False
+    run.run(150)
+    after = known(run)
+    assert before[:3] == after[:3]
+    assert np.array_equal(before[3], after[3])
+    assert before[4].keys() == after[4].keys() and all(np.array_equal(before[4][k], after[4][k]) for k in before[4])
+    learner.run(150)
+    learned = known(learner)
+    assert learned[0] > before[0] and learned[2] > before[2] and not np.array_equal(learned[3][: before[2]], before[3])
