@@ -794,9 +794,19 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         if any(parse_param(p)[0] == "place.rt" for p in args.param):
             raise UsageError("table1: --param place.rt: the threshold is --rt (several: --rt 0.95,0.97,0.98)")
         mp = _model_options(args.param, args.landmarks)
-        results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed, workers=args.workers,
-                             run=ex.ExplorationRun(landmarks=args.landmarks), curve_every=every, params=mp)
-                   for rt in args.rt]
+        if args.records:  # refused before a long run, not after it
+            if len(args.rt) > 1:
+                raise UsageError("table1: --records keeps one table: give one --rt")
+            _check_writable_dir(os.path.dirname(os.path.abspath(args.records)), f"--records {args.records}")
+        try:
+            results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed,
+                                 workers=args.workers, run=ex.ExplorationRun(landmarks=args.landmarks),
+                                 curve_every=every, params=mp, records=args.records)
+                       for rt in args.rt]
+        except ValueError as e:
+            if not args.records or not str(e).startswith(args.records):
+                raise
+            raise UsageError(f"table1 --records: {e}") from None
         if args.out:
             base, ext = os.path.splitext(args.out)
             for r in results:
@@ -1068,6 +1078,9 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--seed", type=_at_least(0), default=1)
     t1.add_argument("--workers", type=_at_least(1), default=None, help="processes (default: one per core)")
     t1.add_argument("--json", action="store_true")
+    t1.add_argument("--records", default=None, metavar="FILE.jsonl",
+                    help="one JSON line per animat as it ends, each animat a run of its own; run again with the "
+                         "same file to go on where it stopped (from images 10 animats take hours)")
     t1.set_defaults(func=cmd_experiment)
     go = exp_sub.add_parser("goals", help="goal reaching after exploration: soft vs strict competition, beside a "
                                           "random-walk control")

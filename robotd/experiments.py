@@ -156,33 +156,55 @@ _COST = {"four-rooms": 3, "two-rooms": 2, "one-room": 1}  # rough relative run t
 def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int = 1,
            worlds=("one-room", "two-rooms", "four-rooms"), workers: int | None = None,
            params: ModelParams | None = None, run: ExplorationRun = ExplorationRun(), out=sys.stderr,
-           curve_every: int = 0) -> dict:
+           curve_every: int = 0, records: str | None = None) -> dict:
     """Table 1: ``animats`` robots a world explore for ``cycles`` (the agent's own random exploration, through
     the daemon's cycle kernel); nbp, nbt and their ratio per world (mean and std over the animats) beside the
-    paper's. With ``curve_every``, the same every that many cycles (``curve``: the convergence of the ratio)."""
+    paper's. With ``curve_every``, the same every that many cycles (``curve``: the convergence of the ratio).
+
+    ``records``: a JSON-lines file that gets one line per animat as it ends, each animat a run of its own (its
+    seed ``seed + 100 * world index + animat``); run again with the same file and settings, the animats it holds
+    are not run again: from images the paper's 10 animats take hours (``table1_records``), and a run stopped part
+    way, or gathered over several sessions, keeps what was done. The table is read from the file."""
     mp = params or ModelParams()  # (every parameter reaches the animats, not only the place cells')
     place = replace(mp.place, rt=rt)
     workers = workers or min(len(worlds), os.cpu_count() or 1)
     t0 = time.perf_counter()
     results: dict[str, dict] = {}
     # Each world's animats in two halves when there are spare workers: six jobs balance two cores
-    # better than three (the largest world alone would otherwise set the wall-clock time).
-    split = 2 if workers > 1 and animats >= 4 else 1
+    # better than three (the largest world alone would otherwise set the wall-clock time). With records, an
+    # animat a job: each line one animat, whatever was done before.
+    split = animats if records else 2 if workers > 1 and animats >= 4 else 1
     chunks = [animats // split + (1 if i < animats % split else 0) for i in range(split)]
     jobs = [(w, n, cycles, place, seed + 100 * i + j, run, curve_every, mp)
             for i, w in enumerate(worlds) for j, n in enumerate(chunks)]
     jobs.sort(key=lambda j: -_COST.get(j[0], 2) * j[1])
     parts: dict[str, list[dict]] = {w: [] for w in worlds}
+    book = Table1Records(records, cycles, rt, run, curve_every, mp) if records else None
+    if book is not None:
+        for j in jobs:
+            kept = book.done.get((j[0], j[4]))
+            if kept is not None:
+                parts[j[0]].append(kept)
+        jobs = [j for j in jobs if (j[0], j[4]) not in book.done]
+        cut = f" (a last line cut short, {book.cut} bytes, dropped: its animat is run again)" if book.cut else ""
+        print(f"  {records}: {sum(len(v) for v in parts.values())} animats done before, {len(jobs)} to run{cut}",
+              file=out, flush=True)
+
+    def keep(r: dict, seed_of: int) -> None:
+        parts[r["world"]].append(r)
+        if book is not None:
+            book.write(r, seed_of)
+
     if workers == 1:
         for j in jobs:
-            parts[j[0]].append(explore_world(*j[:6], progress=lambda w, c: print(f"  {w}: {c}/{cycles}", file=out),
-                                             curve_every=curve_every, params=mp))
-    else:
+            keep(explore_world(*j[:6], progress=lambda w, c: print(f"  {w}: {c}/{cycles}", file=out),
+                               curve_every=curve_every, params=mp), j[4])
+    elif jobs:
         with local_pool(workers) as pool:
-            futures = [pool.submit(_job, j) for j in jobs]
+            futures = {pool.submit(_job, j): j for j in jobs}
             for fut in as_completed(futures):
                 r = fut.result()
-                parts[r["world"]].append(r)
+                keep(r, futures[fut][4])
                 done = sum(len(v) for v in parts.values())
                 print(f"  {r['world']}: {len(r['nbp'])} animats done in {r['seconds']:.1f} s ({done}/{len(jobs)})",
                       file=out, flush=True)
@@ -219,6 +241,63 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
             "place": (place.for_abstract_landmarks() if run.landmarks == "abstract" else place).__dict__,
             "worlds": rows,
             "ratio_max_over_min": max(ratios) / min(ratios), "seconds": time.perf_counter() - t0}
+
+
+class Table1Records:
+    """:func:`table1`'s ``records`` file: one JSON line an animat (its world, seed, nbp, nbt, curve, seconds),
+    each with the settings it ran under and the code's fingerprint (:func:`robotd.goal_records.code_version`).
+    Lines of other settings or code are refused by name: a table mixing them would be no table of one model."""
+
+    def __init__(self, path: str, cycles: int, rt: float, run: ExplorationRun, curve_every: int,
+                 params: ModelParams) -> None:
+        from .goal_records import code_version
+        from .sweep import changed_params
+
+        self.path = path
+        self.settings = {"cycles": cycles, "rt": rt, "landmarks": run.landmarks, "dt_s": run.dt_s,
+                         "azimuth_noise_deg": run.azimuth_noise_deg, "curve_every": curve_every,
+                         "params": changed_params(replace(params, place=replace(params.place,
+                                                                                rt=ModelParams().place.rt)))}
+        self.code = code_version()
+        self.done: dict[tuple[str, int], dict] = {}
+        self.cut = 0  # bytes of a last line cut short (a run killed while writing it), dropped
+        if not os.path.exists(path):
+            return
+        with open(path, "rb") as fb:
+            data = fb.read()
+        if data and not data.endswith(b"\n"):  # that animat is run again; its line would run into the next one
+            whole = data.rfind(b"\n") + 1
+            self.cut = len(data) - whole
+            with open(path, "r+b") as fb:
+                fb.truncate(whole)
+            data = data[:whole]
+        for n, line in enumerate(data.decode("utf-8", errors="replace").splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+                key = (str(rec["world"]), int(rec["seed"]))
+                got = {k: rec["settings"][k] for k in self.settings}
+            except (ValueError, KeyError, TypeError) as e:
+                raise ValueError(f"{path}:{n}: not a table1 record ({e!r})") from None
+            if got != json.loads(json.dumps(self.settings)):
+                diff = {k: (got[k], self.settings[k]) for k in self.settings if got[k] != self.settings[k]}
+                raise ValueError(f"{path}:{n}: an animat run with other settings (recorded, asked): {diff}; "
+                                 "use another file")
+            if rec.get("code") != self.code:
+                raise ValueError(f"{path}:{n}: an animat run by other code (fingerprint {rec.get('code')}, this "
+                                 f"code {self.code}); use another file")
+            self.done[key] = {"world": key[0], "nbp": rec["nbp"], "nbt": rec["nbt"], "ratio": rec["ratio"],
+                              "seconds": rec["seconds"], "curve": rec["curve"]}
+
+    def write(self, r: dict, seed: int) -> None:
+        line = json.dumps({"world": r["world"], "seed": seed, "settings": self.settings, "code": self.code,
+                           "nbp": r["nbp"], "nbt": r["nbt"], "ratio": r["ratio"], "seconds": r["seconds"],
+                           "curve": r["curve"]}, default=float)
+        with open(self.path, "a", encoding="utf-8") as f:  # a line at a time: a run killed keeps what it wrote
+            f.write(line + "\n")
+            f.flush()
+            os.fsync(f.fileno())
 
 
 def format_table1(res: dict) -> str:

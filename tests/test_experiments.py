@@ -47,6 +47,45 @@ def test_table1_runs_the_model_it_is_given_whole_in_one_process_or_several():
     assert quick["worlds"]["one-room"]["nbp"] == pytest.approx(float(np.mean(job["nbp"])))
 
 
+def test_table1_records_go_on_where_a_run_stopped_and_refuse_another_run_s(tmp_path):
+    """--records: an animat a line as it ends; the same command again runs only the animats the file lacks (a
+    line cut by a kill is run again), and its table is the one a whole run gives; lines of other settings are
+    refused by name."""
+    import io
+
+    path = str(tmp_path / "t1.jsonl")
+    small = {"animats": 3, "cycles": 120, "workers": 1, "worlds": ("one-room",), "seed": 2, "run": ABSTRACT}
+    whole = table1(records=path, **small)["worlds"]["one-room"]
+
+    def read() -> list[str]:
+        with open(path) as f:
+            return f.read().splitlines()
+
+    def timeless(text: list[str]) -> list[dict]:
+        return [{k: v for k, v in json.loads(x).items() if k != "seconds"} for x in text]
+
+    lines = read()
+    assert len(lines) == 3 and len({json.loads(x)["seed"] for x in lines}) == 3
+    assert json.loads(lines[0])["settings"]["cycles"] == 120 and json.loads(lines[0])["code"]
+    keys = ("nbp", "nbt", "ratio", "nbp_std", "ratio_std")
+
+    def again(text: str) -> tuple[dict, str]:
+        with open(path, "w") as f:
+            f.write(text)
+        said = io.StringIO()
+        row = table1(records=path, out=said, **small)["worlds"]["one-room"]
+        return row, said.getvalue()
+
+    row, said = again("\n".join(lines) + "\n")
+    assert "3 animats done before, 0 to run" in said and [row[k] for k in keys] == [whole[k] for k in keys]
+    row, said = again("\n".join(lines[:2]) + "\n" + lines[2][:40])  # killed while writing the third
+    assert "2 animats done before, 1 to run (a last line cut short" in said
+    assert [row[k] for k in keys] == pytest.approx([whole[k] for k in keys])
+    assert timeless(read()) == timeless(lines)  # the cut line gone, the animat's whole line in its place
+    with pytest.raises(ValueError, match=r"other settings.*'cycles': \(120, 150\)"):
+        table1(records=path, **{**small, "cycles": 150})
+
+
 def test_table1_and_recognition_take_the_model_s_options_by_name_and_say_them():
     """``--param SECTION.FIELD=VALUE`` on table1 and recognition: the run's model, in the table's header and in
     its JSON (a run with the defaults names none); place.rt is table1's --rt, and a bad one is refused."""
