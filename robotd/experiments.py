@@ -163,8 +163,8 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
 
     ``records``: a JSON-lines file that gets one line per animat as it ends, each animat a run of its own (its
     seed ``seed + 100 * world index + animat``); run again with the same file and settings, the animats it holds
-    are not run again: from images the paper's 10 animats take hours (``table1_records``), and a run stopped part
-    way, or gathered over several sessions, keeps what was done. The table is read from the file."""
+    are not run again: from images the paper's 10 animats take hours (:class:`Table1Records`), and a run
+    stopped part way, or gathered over several sessions, keeps what was done. The table is read from the file."""
     mp = params or ModelParams()  # (every parameter reaches the animats, not only the place cells')
     place = replace(mp.place, rt=rt)
     workers = workers or min(len(worlds), os.cpu_count() or 1)
@@ -189,6 +189,7 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
         cut = f" (a last line cut short, {book.cut} bytes, dropped: its animat is run again)" if book.cut else ""
         print(f"  {records}: {sum(len(v) for v in parts.values())} animats done before, {len(jobs)} to run{cut}",
               file=out, flush=True)
+    total = len(jobs) + sum(len(v) for v in parts.values())  # (jobs and those the records hold)
 
     def keep(r: dict, seed_of: int) -> None:
         parts[r["world"]].append(r)
@@ -206,7 +207,7 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
                 r = fut.result()
                 keep(r, futures[fut][4])
                 done = sum(len(v) for v in parts.values())
-                print(f"  {r['world']}: {len(r['nbp'])} animats done in {r['seconds']:.1f} s ({done}/{len(jobs)})",
+                print(f"  {r['world']}: {len(r['nbp'])} animats done in {r['seconds']:.1f} s ({done}/{total})",
                       file=out, flush=True)
     for w in worlds:
         ps = parts[w]
