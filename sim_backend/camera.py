@@ -456,6 +456,7 @@ def _plus(a: np.ndarray, b) -> np.ndarray:
 
 
 def _times(a: np.ndarray, b) -> np.ndarray:
+    """``a * b`` into ``a`` (as :func:`_plus`)."""
     a *= b
     return a
 
