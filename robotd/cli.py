@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -146,6 +147,26 @@ def _check_writable_dir(path: str, what: str) -> None:
             pass
     except OSError as e:
         raise UsageError(f"{what}: {path} is not a writable directory ({e.strerror or e})") from None
+
+
+@contextlib.contextmanager
+def _records_lock(path: str, what: str):
+    """Hold an exclusive lock on a ``--records`` file while a run writes it; a second run given the same file
+    is refused up front (a UsageError naming it) instead of running the same missing animats or trials again and
+    appending them twice (table1) or truncating the first run's file (goals). The lock is ``flock``'s, advisory
+    and released by the kernel when the process ends however it ends, so a killed run leaves no stale lock."""
+    import fcntl
+
+    f = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed below; "a": the file's lines are kept)
+    try:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UsageError(f"{what}: {path} is being written by another run (it holds a lock on the file); "
+                             "wait for it to end or give another file") from None
+        yield
+    finally:
+        f.close()
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -799,10 +820,11 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                 raise UsageError("table1: --records keeps one table: give one --rt")
             _check_writable_dir(os.path.dirname(os.path.abspath(args.records)), f"--records {args.records}")
         try:
-            results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed,
-                                 workers=args.workers, run=ex.ExplorationRun(landmarks=args.landmarks),
-                                 curve_every=every, params=mp, records=args.records)
-                       for rt in args.rt]
+            with _records_lock(args.records, "table1 --records") if args.records else contextlib.nullcontext():
+                results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed,
+                                     workers=args.workers, run=ex.ExplorationRun(landmarks=args.landmarks),
+                                     curve_every=every, params=mp, records=args.records)
+                           for rt in args.rt]
         except ValueError as e:
             if not args.records or not str(e).startswith(args.records):
                 raise
@@ -819,9 +841,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if args.experiment == "goals":
         if args.records:  # refused before a long run, not after it
             _check_writable_dir(os.path.dirname(os.path.abspath(args.records)), f"--records {args.records}")
-        res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
-                       landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout, workers=args.workers,
-                       records=args.records, params=_model_options(args.param, args.landmarks))
+        with _records_lock(args.records, "goals --records") if args.records else contextlib.nullcontext():
+            res = ex.goals(cycles=args.cycles, trials=args.trials, seed=args.seed, world=args.world,
+                           landmarks=args.landmarks, seeds=args.seeds, timeout=args.timeout, workers=args.workers,
+                           records=args.records, params=_model_options(args.param, args.landmarks))
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
     if args.experiment == "goals-pool":

@@ -86,6 +86,28 @@ def test_table1_records_go_on_where_a_run_stopped_and_refuse_another_run_s(tmp_p
         table1(records=path, **{**small, "cycles": 150})
 
 
+def test_a_records_file_another_run_is_writing_is_refused(tmp_path):
+    """Two commands given one --records file: the second is refused up front, naming the file, and the file is
+    left as the first run has it; once that run has ended (its lock gone with it) the same command runs."""
+    import fcntl
+
+    base = [sys.executable, "-m", "robotd", "experiment"]
+    small = ["--landmarks", "abstract", "--cycles", "100", "--workers", "1"]
+    t1, go = tmp_path / "t1.jsonl", tmp_path / "goals.jsonl"
+    commands = {t1: [*base, "table1", *small, "--animats", "1", "--records", str(t1)],
+                go: [*base, "goals", *small, "--trials", "1", "--seeds", "1", "--records", str(go)]}
+    for path, cmd in commands.items():
+        path.write_text('{"a line": "the first run wrote"}\n')
+        with open(path, "a") as held:  # the first run, as the command holds it
+            fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and f"{path} is being written by another run" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr and path.read_text() == '{"a line": "the first run wrote"}\n'
+    t1.unlink()  # (its line is no table1 record: the control starts a new file)
+    r = subprocess.run(commands[t1], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and len(t1.read_text().splitlines()) == 3, r.stderr  # (an animat a world)
+
+
 def test_table1_and_recognition_take_the_model_s_options_by_name_and_say_them():
     """``--param SECTION.FIELD=VALUE`` on table1 and recognition: the run's model, in the table's header and in
     its JSON (a run with the defaults names none); place.rt is table1's --rt, and a bad one is refused."""
