@@ -856,6 +856,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(f"goals-pool: {e}") from None
         print(json.dumps(res, default=float) if args.json else ex.format_goals(res))
         return 0
+    if args.experiment == "table1-pool":
+        try:
+            res = ex.pool_table1_records(args.files)
+        except ValueError as e:
+            raise UsageError(f"table1-pool: {e}") from None
+        print(ex.table1_json(res) if args.json else ex.format_table1(res))
+        return 0
     if args.experiment == "figures":
         print(f"figures of {args.world} ({args.landmarks} landmarks), {args.cycles} exploration cycles, "
               f"seed {args.seed}")
@@ -1130,6 +1137,11 @@ def build_parser() -> argparse.ArgumentParser:
     gp.add_argument("files", nargs="+", metavar="FILE.jsonl")
     gp.add_argument("--json", action="store_true")
     gp.set_defaults(func=cmd_experiment)
+    tp = exp_sub.add_parser("table1-pool", help="the Table 1 of table1 --records files as they are kept "
+                                                "(whatever the code is now; the records' code versions named)")
+    tp.add_argument("files", nargs="+", metavar="FILE.jsonl")
+    tp.add_argument("--json", action="store_true")
+    tp.set_defaults(func=cmd_experiment)
     fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6, 7 and 8")
     fg.add_argument("--out", required=True, help="directory to write into")
     fg.add_argument("--world", default="one-room")

@@ -169,7 +169,6 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
     place = replace(mp.place, rt=rt)
     workers = workers or min(len(worlds), os.cpu_count() or 1)
     t0 = time.perf_counter()
-    results: dict[str, dict] = {}
     # Each world's animats in two halves when there are spare workers: six jobs balance two cores
     # better than three (the largest world alone would otherwise set the wall-clock time). With records, an
     # animat a job: each line one animat, whatever was done before.
@@ -209,30 +208,8 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
                 done = sum(len(v) for v in parts.values())
                 print(f"  {r['world']}: {len(r['nbp'])} animats done in {r['seconds']:.1f} s ({done}/{total})",
                       file=out, flush=True)
-    for w in worlds:
-        ps = parts[w]
-        results[w] = {"nbp": sum((p["nbp"] for p in ps), []), "nbt": sum((p["nbt"] for p in ps), []),
-                      "ratio": sum((p["ratio"] for p in ps), []), "seconds": sum(p["seconds"] for p in ps)}
-    rows = {}
-    for w in worlds:
-        r = results[w]
-        nbp, nbt, ratio = (np.array(r[k]) for k in ("nbp", "nbt", "ratio"))
-        rows[w] = {"nbp": nbp.mean(), "nbp_std": nbp.std(), "nbt": nbt.mean(), "nbt_std": nbt.std(),
-                   "ratio": ratio.mean(), "ratio_std": ratio.std(), "seconds": r["seconds"]}
-        if w in PAPER_TABLE1:
-            pr = PAPER_TABLE1[w]
-            rows[w]["paper"] = {"nbp": pr[0], "nbt": pr[2], "ratio": pr[4]}
-            rows[w]["ratio_vs_paper"] = rows[w]["ratio"] / pr[4] - 1.0
-        if curve_every:  # the animats of every part, point by point
-            points = []
-            for i, first in enumerate(parts[w][0]["curve"]):
-                nbp = np.concatenate([p["curve"][i]["nbp"] for p in parts[w]])
-                nbt = np.concatenate([p["curve"][i]["nbt"] for p in parts[w]])
-                points.append({"cycles": first["cycles"], "nbp": float(nbp.mean()), "nbp_std": float(nbp.std()),
-                               "nbt": float(nbt.mean()), "ratio": float((nbt / nbp).mean()),
-                               "ratio_std": float((nbt / nbp).std())})
-            rows[w]["curve"] = points
-    ratios = [rows[w]["ratio"] for w in worlds]
+    rows = _table1_rows(parts, curve_every)
+    ratios = [r["ratio"] for r in rows.values()]
     from .sweep import changed_params
 
     given = changed_params(replace(mp, place=replace(mp.place, rt=ModelParams().place.rt)))  # (rt: its own key)
@@ -242,6 +219,34 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
             "place": (place.for_abstract_landmarks() if run.landmarks == "abstract" else place).__dict__,
             "worlds": rows,
             "ratio_max_over_min": max(ratios) / min(ratios), "seconds": time.perf_counter() - t0}
+
+
+def _table1_rows(parts: dict[str, list[dict]], curve_every: int) -> dict[str, dict]:
+    """Table 1's row per world (in ``parts``' order; a world without animats has none) from its animats' parts
+    (each an :func:`explore_world` result of one or more animats): nbp, nbt, the ratio, their std over the animats,
+    the paper's, and with ``curve_every`` the curve point by point."""
+    rows = {}
+    for w, ps in parts.items():
+        if not ps:
+            continue
+        nbp, nbt, ratio = (np.array(sum((p[k] for p in ps), []), float) for k in ("nbp", "nbt", "ratio"))
+        rows[w] = {"nbp": nbp.mean(), "nbp_std": nbp.std(), "nbt": nbt.mean(), "nbt_std": nbt.std(),
+                   "ratio": ratio.mean(), "ratio_std": ratio.std(), "seconds": sum(p["seconds"] for p in ps),
+                   "animats": len(nbp)}
+        if w in PAPER_TABLE1:
+            pr = PAPER_TABLE1[w]
+            rows[w]["paper"] = {"nbp": pr[0], "nbt": pr[2], "ratio": pr[4]}
+            rows[w]["ratio_vs_paper"] = rows[w]["ratio"] / pr[4] - 1.0
+        if curve_every:  # the animats of every part, point by point
+            points = []
+            for i, first in enumerate(ps[0]["curve"]):
+                nbp = np.concatenate([p["curve"][i]["nbp"] for p in ps])
+                nbt = np.concatenate([p["curve"][i]["nbt"] for p in ps])
+                points.append({"cycles": first["cycles"], "nbp": float(nbp.mean()), "nbp_std": float(nbp.std()),
+                               "nbt": float(nbt.mean()), "ratio": float((nbt / nbp).mean()),
+                               "ratio_std": float((nbt / nbp).std())})
+            rows[w]["curve"] = points
+    return rows
 
 
 class Table1Records:
@@ -272,15 +277,7 @@ class Table1Records:
             with open(path, "r+b") as fb:
                 fb.truncate(whole)
             data = data[:whole]
-        for n, line in enumerate(data.decode("utf-8", errors="replace").splitlines(), 1):
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-                key = (str(rec["world"]), int(rec["seed"]))
-                got = {k: rec["settings"][k] for k in self.settings}
-            except (ValueError, KeyError, TypeError) as e:
-                raise ValueError(f"{path}:{n}: not a table1 record ({e!r})") from None
+        for n, rec, key, got in _table1_lines(path, data, self.settings):
             if got != json.loads(json.dumps(self.settings)):
                 diff = {k: (got[k], self.settings[k]) for k in self.settings if got[k] != self.settings[k]}
                 raise ValueError(f"{path}:{n}: an animat run with other settings (recorded, asked): {diff}; "
@@ -288,8 +285,7 @@ class Table1Records:
             if rec.get("code") != self.code:
                 raise ValueError(f"{path}:{n}: an animat run by other code (fingerprint {rec.get('code')}, this "
                                  f"code {self.code}); use another file")
-            self.done[key] = {"world": key[0], "nbp": rec["nbp"], "nbt": rec["nbt"], "ratio": rec["ratio"],
-                              "seconds": rec["seconds"], "curve": rec["curve"]}
+            self.done[key] = _table1_part(rec)
 
     def write(self, r: dict, seed: int) -> None:
         line = json.dumps({"world": r["world"], "seed": seed, "settings": self.settings, "code": self.code,
@@ -301,10 +297,99 @@ class Table1Records:
             os.fsync(f.fileno())
 
 
+def _table1_lines(path: str, data: bytes, keys):
+    """(line number, record, (world, seed), its settings' ``keys``) for each line of a records file; a
+    ValueError naming the line that is none."""
+    for n, line in enumerate(data.decode("utf-8", errors="replace").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+            key = (str(rec["world"]), int(rec["seed"]))
+            got = {k: rec["settings"][k] for k in keys}
+            _table1_part(rec)
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
+            raise ValueError(f"{path}:{n}: not a table1 record ({e!r})") from None
+        yield n, rec, key, got
+
+
+def _table1_part(rec: dict) -> dict:
+    """A record as :func:`explore_world`'s result for its one animat (a KeyError or TypeError if it is none)."""
+    nbp, nbt, ratio = list(rec["nbp"]), list(rec["nbt"]), list(rec["ratio"])
+    if not (len(nbp) == len(nbt) == len(ratio) == 1):
+        raise TypeError("nbp, nbt and ratio are not one animat's")
+    return {"world": str(rec["world"]), "nbp": nbp, "nbt": nbt, "ratio": ratio, "seconds": float(rec["seconds"]),
+            "curve": list(rec["curve"])}
+
+
+TABLE1_SETTINGS = ("cycles", "rt", "landmarks", "dt_s", "azimuth_noise_deg", "curve_every", "params")
+
+
+def pool_table1_records(paths: list[str]) -> dict:
+    """The Table 1 of the animats in ``table1 --records`` files, read as they are kept: any code version (each
+    record's fingerprint is listed in ``code_versions``, a table of more than one says so), one set of settings
+    (cycles, RT, landmarks, the run's and the model's parameters: other settings are refused by name), no animat
+    (world, seed) twice. The form of :func:`table1`'s result, each world's row with its own count of animats
+    (``animats``: the most of any world); ``seconds`` is the animats' own time added up, not the wall time.
+
+    A records file holds the code's fingerprint, so :func:`table1` goes on with it only on that code; this reads
+    it whatever the code is now: a table gathered over sessions stays readable after the model changes."""
+    from .goal_records import code_version
+
+    parts: dict[str, list[dict]] = {}
+    where: dict[tuple[str, int], str] = {}
+    first: tuple[str, dict] | None = None
+    codes: dict[str, int] = {}
+    for path in paths:
+        try:
+            with open(path, "rb") as fb:
+                data = fb.read()
+        except OSError as e:
+            raise ValueError(f"{path}: {e.strerror or e}") from None
+        for n, rec, key, got in _table1_lines(path, data, TABLE1_SETTINGS):
+            if first is None:
+                first = (f"{path}:{n}", got)
+            elif got != first[1]:
+                diff = {k: (got[k], first[1][k]) for k in TABLE1_SETTINGS if got[k] != first[1][k]}
+                raise ValueError(f"{path}:{n}: an animat run with other settings than {first[0]}'s (this, that): "
+                                 f"{diff}; only one table's animats pool")
+            if key in where:
+                raise ValueError(f"{path}:{n}: {key[0]} seed {key[1]} is already in {where[key]}: the same animat "
+                                 "twice?")
+            where[key] = f"{path}:{n}"
+            parts.setdefault(key[0], []).append(_table1_part(rec))
+            code = str(rec.get("code") or "unrecorded")
+            codes[code] = codes.get(code, 0) + 1
+    if first is None:
+        raise ValueError(f"{', '.join(paths)}: no table1 records in it (a run stopped before its first animat ended?)")
+    settings = first[1]
+    paper = ("one-room", "two-rooms", "four-rooms")  # the paper's order, then any other world
+    order = [w for w in paper if w in parts] + sorted(w for w in parts if w not in paper)
+    rows = _table1_rows({w: parts[w] for w in order}, settings["curve_every"])
+    ratios = [r["ratio"] for r in rows.values()]
+    return {"animats": max(r["animats"] for r in rows.values()), "cycles": settings["cycles"], "rt": settings["rt"],
+            "seed": None, "workers": None,
+            "run": {"landmarks": settings["landmarks"], "dt_s": settings["dt_s"],
+                    "azimuth_noise_deg": settings["azimuth_noise_deg"]},
+            "params": settings["params"], "worlds": rows, "ratio_max_over_min": max(ratios) / min(ratios),
+            "seconds": sum(r["seconds"] for r in rows.values()), "pooled_from": list(paths),
+            "code_versions": codes, "code_now": code_version()}
+
+
 def format_table1(res: dict) -> str:
-    lines = [f"Table 1 ({res['run']['landmarks']} landmarks) — {res['animats']} animats x {res['cycles']} cycles, "
-             f"RT = {res['rt']}, "
-             f"{res['seconds']:.1f} s on {res['workers']} process(es)",
+    if "pooled_from" in res:  # (pool_table1_records: each world its own count, the animats' own time)
+        counts = ", ".join(f"{w} {r['animats']}" for w, r in res["worlds"].items())
+        codes = ", ".join(f"{c} ({k})" for c, k in res["code_versions"].items())
+        head = [f"Table 1 ({res['run']['landmarks']} landmarks) — pooled from {len(res['pooled_from'])} records "
+                f"file(s): animats {counts}, x {res['cycles']} cycles, RT = {res['rt']}, {res['seconds']:.0f} s of "
+                "animat time",
+                f"code version{'s' if len(res['code_versions']) > 1 else ''} (records): {codes}"
+                + ("  -- A TABLE OF MORE THAN ONE CODE" if len(res["code_versions"]) > 1 else "")
+                + f"; this code: {res['code_now']}"]
+    else:
+        head = [f"Table 1 ({res['run']['landmarks']} landmarks) — {res['animats']} animats x {res['cycles']} cycles, "
+                f"RT = {res['rt']}, {res['seconds']:.1f} s on {res['workers']} process(es)"]
+    lines = [*head,
              *changed_line(res.get("params", {})),
              f"{'world':<11} {'nbp (std)':>16} {'paper':>8} {'nbt (std)':>18} {'paper':>8} "
              f"{'ratio (std)':>14} {'paper':>6} {'vs paper':>9}"]

@@ -108,6 +108,48 @@ def test_a_records_file_another_run_is_writing_is_refused(tmp_path):
     assert r.returncode == 0 and len(t1.read_text().splitlines()) == 3, r.stderr  # (an animat a world)
 
 
+def test_table1_pool_reads_records_files_as_kept_whatever_the_code_is_now(tmp_path):
+    """table1-pool: the animats of records files made apart give the table one run of them all gives; a file of
+    other code is read (its version named, a mix flagged), where table1 --records refuses to go on with it; an
+    animat twice or other settings are refused by name."""
+    from robotd.experiments import pool_table1_records
+
+    small = {"cycles": 150, "workers": 1, "worlds": ("one-room", "two-rooms"), "run": ABSTRACT}
+    a, b, c = (str(tmp_path / f"{n}.jsonl") for n in "abc")
+    table1(animats=2, seed=2, records=a, **small)  # seeds 2, 3 (one room), 102, 103 (two rooms)
+    table1(animats=2, seed=4, records=b, **small)  # seeds 4, 5, 104, 105
+    whole = table1(animats=4, seed=2, records=c, **small)  # all of them, one run
+    pooled = pool_table1_records([a, b])
+    keys = ("nbp", "nbt", "ratio", "nbp_std", "nbt_std", "ratio_std", "animats")
+    for w in small["worlds"]:
+        assert [pooled["worlds"][w][k] for k in keys] == pytest.approx([whole["worlds"][w][k] for k in keys])
+    assert pooled["worlds"]["one-room"]["animats"] == 4 and list(pooled["code_versions"].values()) == [8]
+    text = format_table1(pooled)
+    assert "pooled from 2 records file(s): animats one-room 4, two-rooms 4" in text and "MORE THAN ONE" not in text
+    with open(b) as f:  # b's animats as an older code made them
+        older = [json.loads(x) | {"code": "0123456789ab"} for x in f.read().splitlines()]
+    with open(b, "w") as f:
+        f.write("".join(json.dumps(r) + "\n" for r in older))
+    with pytest.raises(ValueError, match="by other code.*fingerprint 0123456789ab"):
+        table1(animats=2, seed=4, records=b, **small)
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1-pool", a, b, "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    mixed = json.loads(r.stdout)
+    assert mixed["code_versions"]["0123456789ab"] == 4 and len(mixed["code_versions"]) == 2
+    assert mixed["worlds"]["two-rooms"]["nbp"] == pytest.approx(whole["worlds"]["two-rooms"]["nbp"])
+    assert "A TABLE OF MORE THAN ONE CODE" in format_table1(pool_table1_records([a, b]))
+    with pytest.raises(ValueError, match=r"c.jsonl:\d+: \S+ seed \d+ is already in .*a.jsonl:\d+: the same animat"):
+        pool_table1_records([a, c])
+    table1(animats=1, seed=9, records=str(tmp_path / "d.jsonl"), **{**small, "cycles": 120})
+    with pytest.raises(ValueError, match=r"d.jsonl:1: an animat run with other settings.*'cycles': \(120, 150\)"):
+        pool_table1_records([a, str(tmp_path / "d.jsonl")])
+    (tmp_path / "e.jsonl").write_text('{"world": "one-room"}\n')
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1-pool", str(tmp_path / "e.jsonl")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "e.jsonl:1: not a table1 record" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_table1_and_recognition_take_the_model_s_options_by_name_and_say_them():
     """``--param SECTION.FIELD=VALUE`` on table1 and recognition: the run's model, in the table's header and in
     its JSON (a run with the defaults names none); place.rt is table1's --rt, and a bad one is refused."""
