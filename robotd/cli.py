@@ -137,6 +137,17 @@ def _positive(text: str) -> float:
     return x
 
 
+def _shard(text: str) -> tuple[int, int]:
+    """--shard K/N: 1 <= K <= N."""
+    try:
+        k, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not K/N (e.g. 1/3)") from None
+    if not 1 <= k <= n:
+        raise argparse.ArgumentTypeError(f"{text!r}: K/N needs 1 <= K <= N")
+    return k, n
+
+
 def _check_writable_dir(path: str, what: str) -> None:
     """``path`` exists (or can be made) and a file can be written in it; else a UsageError naming ``what``."""
     import tempfile
@@ -815,6 +826,12 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         if any(parse_param(p)[0] == "place.rt" for p in args.param):
             raise UsageError("table1: --param place.rt: the threshold is --rt (several: --rt 0.95,0.97,0.98)")
         mp = _model_options(args.param, args.landmarks)
+        if args.shard is not None:  # (refused before a long run, not after it, as the rest)
+            if not args.records:
+                raise UsageError("table1: --shard K/N writes the shard's animats for table1-pool: add --records")
+            if args.shard[1] > 3 * args.animats:
+                raise UsageError(f"table1: --shard {args.shard[0]}/{args.shard[1]}: more shards than the "
+                                 f"{3 * args.animats} animats (--animats {args.animats} in each of 3 worlds)")
         if args.records:  # refused before a long run, not after it
             if len(args.rt) > 1:
                 raise UsageError("table1: --records keeps one table: give one --rt")
@@ -823,7 +840,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             with _records_lock(args.records, "table1 --records") if args.records else contextlib.nullcontext():
                 results = [ex.table1(animats=args.animats, cycles=args.cycles, rt=rt, seed=args.seed,
                                      workers=args.workers, run=ex.ExplorationRun(landmarks=args.landmarks),
-                                     curve_every=every, params=mp, records=args.records)
+                                     curve_every=every, params=mp, records=args.records, shard=args.shard)
                            for rt in args.rt]
         except ValueError as e:
             if not args.records or not str(e).startswith(args.records):
@@ -1108,6 +1125,9 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--seed", type=_at_least(0), default=1)
     t1.add_argument("--workers", type=_at_least(1), default=None, help="processes (default: one per core)")
     t1.add_argument("--json", action="store_true")
+    t1.add_argument("--shard", type=_shard, default=None, metavar="K/N",
+                    help="with --records: only the animats K of every N (N machines, a file each; table1-pool "
+                         "reads the N files as one table)")
     t1.add_argument("--records", default=None, metavar="FILE.jsonl",
                     help="one JSON line per animat as it ends, each animat a run of its own; run again with the "
                          "same file to go on where it stopped (from images 10 animats take hours)")

@@ -156,7 +156,7 @@ _COST = {"four-rooms": 3, "two-rooms": 2, "one-room": 1}  # rough relative run t
 def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int = 1,
            worlds=("one-room", "two-rooms", "four-rooms"), workers: int | None = None,
            params: ModelParams | None = None, run: ExplorationRun = ExplorationRun(), out=sys.stderr,
-           curve_every: int = 0, records: str | None = None) -> dict:
+           curve_every: int = 0, records: str | None = None, shard: tuple[int, int] | None = None) -> dict:
     """Table 1: ``animats`` robots a world explore for ``cycles`` (the agent's own random exploration, through
     the daemon's cycle kernel); nbp, nbt and their ratio per world (mean and std over the animats) beside the
     paper's. With ``curve_every``, the same every that many cycles (``curve``: the convergence of the ratio).
@@ -164,7 +164,11 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
     ``records``: a JSON-lines file that gets one line per animat as it ends, each animat a run of its own (its
     seed ``seed + 100 * world index + animat``); run again with the same file and settings, the animats it holds
     are not run again: from images the paper's 10 animats take hours (:class:`Table1Records`), and a run
-    stopped part way, or gathered over several sessions, keeps what was done. The table is read from the file."""
+    stopped part way, or gathered over several sessions, keeps what was done. The table is read from the file.
+
+    ``shard`` (k, n), with ``records``: only the animats k of every n (1 <= k <= n; the animats of all worlds
+    counted in one order, so the n shards have every animat once): n machines each run one shard into a file of
+    its own, and :func:`pool_table1_records` reads the n files as one table. The table returned is the shard's."""
     mp = params or ModelParams()  # (every parameter reaches the animats, not only the place cells')
     place = replace(mp.place, rt=rt)
     workers = workers or min(len(worlds), os.cpu_count() or 1)
@@ -176,6 +180,12 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
     chunks = [animats // split + (1 if i < animats % split else 0) for i in range(split)]
     jobs = [(w, n, cycles, place, seed + 100 * i + j, run, curve_every, mp)
             for i, w in enumerate(worlds) for j, n in enumerate(chunks)]
+    if shard is not None:
+        k_of, n_of = shard
+        if records is None or not 1 <= k_of <= n_of or n_of > len(jobs):
+            raise ValueError(f"table1: shard {k_of}/{n_of}: a shard is k/n with 1 <= k <= n <= the {len(jobs)} "
+                             "animats, and takes records")
+        jobs = jobs[k_of - 1::n_of]
     jobs.sort(key=lambda j: -_COST.get(j[0], 2) * j[1])
     parts: dict[str, list[dict]] = {w: [] for w in worlds}
     book = Table1Records(records, cycles, rt, run, curve_every, mp) if records else None
@@ -214,6 +224,7 @@ def table1(animats: int = 10, cycles: int = 50_000, rt: float = 0.97, seed: int 
 
     given = changed_params(replace(mp, place=replace(mp.place, rt=ModelParams().place.rt)))  # (rt: its own key)
     return {"animats": animats, "cycles": cycles, "rt": rt, "seed": seed, "workers": workers,
+            **({"shard": f"{shard[0]}/{shard[1]}"} if shard is not None else {}),
             "run": run.__dict__, "params": given,
             # the place-cell rule the animats ran (abstract landmarks: their window and the paper's frame rule)
             "place": (place.for_abstract_landmarks() if run.landmarks == "abstract" else place).__dict__,
@@ -388,7 +399,9 @@ def format_table1(res: dict) -> str:
                 + f"; this code: {res['code_now']}"]
     else:
         head = [f"Table 1 ({res['run']['landmarks']} landmarks) — {res['animats']} animats x {res['cycles']} cycles, "
-                f"RT = {res['rt']}, {res['seconds']:.1f} s on {res['workers']} process(es)"]
+                f"RT = {res['rt']}, {res['seconds']:.1f} s on {res['workers']} process(es)"
+                + (f"; shard {res['shard']}: its animats alone (table1-pool reads the shards' files as one table)"
+                   if "shard" in res else "")]
     lines = [*head,
              *changed_line(res.get("params", {})),
              f"{'world':<11} {'nbp (std)':>16} {'paper':>8} {'nbt (std)':>18} {'paper':>8} "

@@ -88,7 +88,8 @@ def test_table1_records_go_on_where_a_run_stopped_and_refuse_another_run_s(tmp_p
 
 def test_a_records_file_another_run_is_writing_is_refused(tmp_path):
     """Two commands given one --records file: the second is refused up front, naming the file, and the file is
-    left as the first run has it; once that run has ended (its lock gone with it) the same command runs."""
+    left as the first run has it; once that run has ended (its lock gone with it) the same command runs. (And a
+    --shard that cannot be: without records, K > N, more shards than animats.)"""
     import fcntl
 
     base = [sys.executable, "-m", "robotd", "experiment"]
@@ -106,19 +107,28 @@ def test_a_records_file_another_run_is_writing_is_refused(tmp_path):
     t1.unlink()  # (its line is no table1 record: the control starts a new file)
     r = subprocess.run(commands[t1], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and len(t1.read_text().splitlines()) == 3, r.stderr  # (an animat a world)
+    for shard, more, said in (("1/2", [], "add --records"), ("3/2", [], "needs 1 <= K <= N"),
+                              ("1/4", ["--records", str(t1)], "more shards than the 3 animats")):
+        r = subprocess.run([*commands[t1][:commands[t1].index("--records")], "--shard", shard, *more],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 def test_table1_pool_reads_records_files_as_kept_whatever_the_code_is_now(tmp_path):
-    """table1-pool: the animats of records files made apart give the table one run of them all gives; a file of
-    other code is read (its version named, a mix flagged), where table1 --records refuses to go on with it; an
-    animat twice or other settings are refused by name."""
+    """table1-pool: the shards of a table run apart (--shard K/N, a file each) give the table one run of them all
+    gives; a file of other code is read (its version named, a mix flagged), where table1 --records refuses to go
+    on with it; an animat twice or other settings are refused by name."""
     from robotd.experiments import pool_table1_records
 
-    small = {"cycles": 150, "workers": 1, "worlds": ("one-room", "two-rooms"), "run": ABSTRACT}
+    small = {"cycles": 150, "workers": 1, "worlds": ("one-room", "two-rooms"), "run": ABSTRACT, "seed": 2}
     a, b, c = (str(tmp_path / f"{n}.jsonl") for n in "abc")
-    table1(animats=2, seed=2, records=a, **small)  # seeds 2, 3 (one room), 102, 103 (two rooms)
-    table1(animats=2, seed=4, records=b, **small)  # seeds 4, 5, 104, 105
-    whole = table1(animats=4, seed=2, records=c, **small)  # all of them, one run
+    half = table1(animats=4, records=a, shard=(1, 2), **small)
+    table1(animats=4, records=b, shard=(2, 2), **small)
+    whole = table1(animats=4, records=c, **small)  # all of them, one run
+    assert half["shard"] == "1/2" and [half["worlds"][w]["animats"] for w in small["worlds"]] == [2, 2]
+    with open(a) as fa, open(b) as fb:
+        assert {json.loads(x)["seed"] for x in fa} | {json.loads(x)["seed"] for x in fb} == {2, 3, 4, 5, 102, 103,
+                                                                                              104, 105}
     pooled = pool_table1_records([a, b])
     keys = ("nbp", "nbt", "ratio", "nbp_std", "nbt_std", "ratio_std", "animats")
     for w in small["worlds"]:
@@ -131,7 +141,7 @@ def test_table1_pool_reads_records_files_as_kept_whatever_the_code_is_now(tmp_pa
     with open(b, "w") as f:
         f.write("".join(json.dumps(r) + "\n" for r in older))
     with pytest.raises(ValueError, match="by other code.*fingerprint 0123456789ab"):
-        table1(animats=2, seed=4, records=b, **small)
+        table1(animats=4, records=b, shard=(2, 2), **small)
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1-pool", a, b, "--json"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
@@ -141,7 +151,7 @@ def test_table1_pool_reads_records_files_as_kept_whatever_the_code_is_now(tmp_pa
     assert "A TABLE OF MORE THAN ONE CODE" in format_table1(pool_table1_records([a, b]))
     with pytest.raises(ValueError, match=r"c.jsonl:\d+: \S+ seed \d+ is already in .*a.jsonl:\d+: the same animat"):
         pool_table1_records([a, c])
-    table1(animats=1, seed=9, records=str(tmp_path / "d.jsonl"), **{**small, "cycles": 120})
+    table1(animats=1, records=str(tmp_path / "d.jsonl"), **{**small, "cycles": 120, "seed": 9})
     with pytest.raises(ValueError, match=r"d.jsonl:1: an animat run with other settings.*'cycles': \(120, 150\)"):
         pool_table1_records([a, str(tmp_path / "d.jsonl")])
     (tmp_path / "e.jsonl").write_text('{"world": "one-room"}\n')
