@@ -168,7 +168,10 @@ def _records_lock(path: str, what: str):
     and released by the kernel when the process ends however it ends, so a killed run leaves no stale lock."""
     import fcntl
 
-    f = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed below; "a": the file's lines are kept)
+    try:
+        f = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed below; "a": the file's lines are kept)
+    except OSError as e:  # (a directory of that name, a file not ours to write)
+        raise UsageError(f"{what}: {path} cannot be written ({e.strerror or e})") from None
     try:
         try:
             fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -89,7 +89,7 @@ def test_table1_records_go_on_where_a_run_stopped_and_refuse_another_run_s(tmp_p
 def test_a_records_file_another_run_is_writing_is_refused(tmp_path):
     """Two commands given one --records file: the second is refused up front, naming the file, and the file is
     left as the first run has it; once that run has ended (its lock gone with it) the same command runs. (And a
-    --shard that cannot be: without records, K > N, more shards than animats.)"""
+    --shard that cannot be: without records, K > N, more shards than animats; a directory as the file.)"""
     import fcntl
 
     base = [sys.executable, "-m", "robotd", "experiment"]
@@ -107,10 +107,11 @@ def test_a_records_file_another_run_is_writing_is_refused(tmp_path):
     t1.unlink()  # (its line is no table1 record: the control starts a new file)
     r = subprocess.run(commands[t1], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and len(t1.read_text().splitlines()) == 3, r.stderr  # (an animat a world)
-    for shard, more, said in (("1/2", [], "add --records"), ("3/2", [], "needs 1 <= K <= N"),
-                              ("1/4", ["--records", str(t1)], "more shards than the 3 animats")):
-        r = subprocess.run([*commands[t1][:commands[t1].index("--records")], "--shard", shard, *more],
-                           capture_output=True, text=True, timeout=60)
+    bare = commands[t1][:commands[t1].index("--records")]
+    for more, said in ((["--shard", "1/2"], "add --records"), (["--shard", "3/2"], "needs 1 <= K <= N"),
+                       (["--shard", "1/4", "--records", str(t1)], "more shards than the 3 animats"),
+                       (["--records", str(tmp_path)], f"{tmp_path} cannot be written")):  # (a directory)
+        r = subprocess.run([*bare, *more], capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
