@@ -881,6 +881,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             res = ex.pool_table1_records(args.files)
         except ValueError as e:
             raise UsageError(f"table1-pool: {e}") from None
+        if args.out:
+            if not any(r.get("curve") for r in res["worlds"].values()):
+                raise UsageError("table1-pool --out: these records hold no curve (their run had no --curve)")
+            ex.draw_table1_curve(res, args.out)
         print(ex.table1_json(res) if args.json else ex.format_table1(res))
         return 0
     if args.experiment == "figures":
@@ -1163,6 +1167,7 @@ def build_parser() -> argparse.ArgumentParser:
     tp = exp_sub.add_parser("table1-pool", help="the Table 1 of table1 --records files as they are kept "
                                                 "(whatever the code is now; the records' code versions named)")
     tp.add_argument("files", nargs="+", metavar="FILE.jsonl")
+    tp.add_argument("--out", default=None, metavar="FILE.png", help="draw the convergence curve the records hold")
     tp.add_argument("--json", action="store_true")
     tp.set_defaults(func=cmd_experiment)
     fg = exp_sub.add_parser("figures", help="PNGs like the paper's Fig. 3, 5, 6, 7 and 8")

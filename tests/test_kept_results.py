@@ -37,3 +37,17 @@ def test_kept_table1_records_pool(path):
     for w, row in res["worlds"].items():
         mine = [x["ratio"][0] for x in lines if x["world"] == w]
         assert row["ratio"] == pytest.approx(sum(mine) / len(mine))
+
+
+def test_kept_table1_records_draw_their_convergence_curve(tmp_path):
+    import subprocess
+    import sys
+
+    import cv2
+
+    out = tmp_path / "curve.png"
+    r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1-pool", *TABLE1_FILES, "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "convergence, one-room" in r.stdout, r.stderr
+    img = cv2.imread(str(out))
+    assert img is not None and img.shape[0] > 100 and img.shape[1] > 600 and img.std() > 5  # (not a blank page)
