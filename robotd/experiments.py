@@ -308,16 +308,16 @@ class Table1Records:
             os.fsync(f.fileno())
 
 
-def _table1_lines(path: str, data: bytes, keys):
-    """(line number, record, (world, seed), its settings' ``keys``) for each line of a records file; a
-    ValueError naming the line that is none."""
+def _table1_lines(path: str, data: bytes, keys=None):
+    """(line number, record, (world, seed), its settings' ``keys``, or all its settings) for each line of a
+    records file; a ValueError naming the line that is none."""
     for n, line in enumerate(data.decode("utf-8", errors="replace").splitlines(), 1):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
             key = (str(rec["world"]), int(rec["seed"]))
-            got = {k: rec["settings"][k] for k in keys}
+            got = {k: rec["settings"][k] for k in (rec["settings"] if keys is None else keys)}
             _table1_part(rec)
         except (ValueError, KeyError, TypeError, AttributeError) as e:
             raise ValueError(f"{path}:{n}: not a table1 record ({e!r})") from None
@@ -325,15 +325,20 @@ def _table1_lines(path: str, data: bytes, keys):
 
 
 def _table1_part(rec: dict) -> dict:
-    """A record as :func:`explore_world`'s result for its one animat (a KeyError or TypeError if it is none)."""
-    nbp, nbt, ratio = list(rec["nbp"]), list(rec["nbt"]), list(rec["ratio"])
-    if not (len(nbp) == len(nbt) == len(ratio) == 1):
-        raise TypeError("nbp, nbt and ratio are not one animat's")
-    return {"world": str(rec["world"]), "nbp": nbp, "nbt": nbt, "ratio": ratio, "seconds": float(rec["seconds"]),
-            "curve": list(rec["curve"])}
+    """A record as :func:`explore_world`'s result for its one animat (a KeyError, TypeError or ValueError naming
+    what is not: one animat's counts, its curve's points)."""
+    def one(v, what: str) -> list[float]:
+        if not isinstance(v, list) or len(v) != 1:
+            raise TypeError(f"{what} = {v!r} is not one animat's")
+        return [float(v[0])]
 
-
-TABLE1_SETTINGS = ("cycles", "rt", "landmarks", "dt_s", "azimuth_noise_deg", "curve_every", "params")
+    curve = rec["curve"]
+    if not isinstance(curve, list):
+        raise TypeError(f"curve = {curve!r} is not a list")
+    for point in curve:
+        int(point["cycles"]), one(point["nbp"], "a curve point's nbp"), one(point["nbt"], "a curve point's nbt")
+    return {"world": str(rec["world"]), "nbp": one(rec["nbp"], "nbp"), "nbt": one(rec["nbt"], "nbt"),
+            "ratio": one(rec["ratio"], "ratio"), "seconds": float(rec["seconds"]), "curve": curve}
 
 
 def pool_table1_records(paths: list[str]) -> dict:
@@ -357,11 +362,16 @@ def pool_table1_records(paths: list[str]) -> dict:
                 data = fb.read()
         except OSError as e:
             raise ValueError(f"{path}: {e.strerror or e}") from None
-        for n, rec, key, got in _table1_lines(path, data, TABLE1_SETTINGS):
+        for n, rec, key, got in _table1_lines(path, data):  # (every setting the records hold, as table1 wrote them)
             if first is None:
+                missing = [k for k in ("cycles", "rt", "landmarks", "dt_s", "azimuth_noise_deg", "curve_every",
+                                       "params") if k not in got]  # (what the table's header reads)
+                if missing:
+                    raise ValueError(f"{path}:{n}: not a table1 record (its settings lack {', '.join(missing)})")
                 first = (f"{path}:{n}", got)
             elif got != first[1]:
-                diff = {k: (got[k], first[1][k]) for k in TABLE1_SETTINGS if got[k] != first[1][k]}
+                diff = {k: (got.get(k), first[1].get(k)) for k in sorted({*got, *first[1]})
+                        if got.get(k) != first[1].get(k)}
                 raise ValueError(f"{path}:{n}: an animat run with other settings than {first[0]}'s (this, that): "
                                  f"{diff}; only one table's animats pool")
             if key in where:
@@ -374,6 +384,8 @@ def pool_table1_records(paths: list[str]) -> dict:
     if first is None:
         raise ValueError(f"{', '.join(paths)}: no table1 records in it (a run stopped before its first animat ended?)")
     settings = first[1]
+    if len({len(p["curve"]) for ps in parts.values() for p in ps}) > 1:  # (one curve_every and cycles: one length)
+        raise ValueError(f"{', '.join(paths)}: the animats' curves have different numbers of points")
     paper = ("one-room", "two-rooms", "four-rooms")  # the paper's order, then any other world
     order = [w for w in paper if w in parts] + sorted(w for w in parts if w not in paper)
     rows = _table1_rows({w: parts[w] for w in order}, settings["curve_every"])

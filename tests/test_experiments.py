@@ -155,6 +155,14 @@ def test_table1_pool_reads_records_files_as_kept_whatever_the_code_is_now(tmp_pa
     table1(animats=1, records=str(tmp_path / "d.jsonl"), **{**small, "cycles": 120, "seed": 9})
     with pytest.raises(ValueError, match=r"d.jsonl:1: an animat run with other settings.*'cycles': \(120, 150\)"):
         pool_table1_records([a, str(tmp_path / "d.jsonl")])
+    with open(a) as f:
+        line = json.loads(f.readline())
+    for bad, said in (({"nbp": ["many"]}, "could not convert"), ({"nbt": [1.0, 2.0]}, "nbt = .* is not one animat"),
+                      ({"curve": [{"cycles": 10}]}, "KeyError"),
+                      ({"settings": {"cycles": 150}}, "its settings lack rt")):
+        (tmp_path / "bad.jsonl").write_text(json.dumps(line | bad) + "\n")
+        with pytest.raises(ValueError, match=f"bad.jsonl:1: not a table1 record.*{said}"):
+            pool_table1_records([str(tmp_path / "bad.jsonl")])
     (tmp_path / "e.jsonl").write_text('{"world": "one-room"}\n')
     r = subprocess.run([sys.executable, "-m", "robotd", "experiment", "table1-pool", str(tmp_path / "e.jsonl")],
                        capture_output=True, text=True, timeout=120)
